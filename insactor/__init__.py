@@ -1,0 +1,1 @@
+"""insactor: instruction-driven physics-based humanoid control."""

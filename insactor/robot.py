@@ -1,0 +1,272 @@
+"""The robot description: joints, limits, gains and hardware mapping, loaded from a TOML file.
+
+A robot config names an MJCF file (bodies and geoms only) and lists the actuated hinges in the
+order that every other part of insactor uses: the MuJoCo model, the HAL, the skill controller and
+the state layout. Loading validates every field; an invalid file raises ConfigError naming the
+file, the field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+from insactor.errors import ConfigError
+
+BUS_KINDS = ("dynamixel", "can")
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """One actuated hinge: its place in the model, its limits, its PD gains and its servo."""
+
+    name: str
+    body: str
+    axis: tuple[float, float, float]
+    range_rad: tuple[float, float]
+    kp: float
+    kd: float
+    max_velocity_rad_s: float
+    max_torque_nm: float
+    armature: float = 0.01
+    bus: str | None = None
+    id: int | None = None
+    direction: int = 1
+    offset_rad: float = 0.0
+    hardware: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """One servo bus: a Dynamixel serial port or a CAN channel; `settings` are checked by the HAL."""
+
+    name: str
+    kind: str
+    settings: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class FallConfig:
+    """When the character counts as fallen: pelvis below a height or torso tilted past an angle."""
+
+    min_pelvis_height_m: float = 0.45
+    max_torso_tilt_rad: float = 1.2
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """A whole robot: MJCF path, rates, joints in canonical order, buses and fall thresholds."""
+
+    name: str
+    path: Path
+    mjcf_path: Path
+    root_body: str
+    torso_body: str
+    imu_body: str
+    control_hz: float
+    physics_substeps: int
+    joints: tuple[JointConfig, ...]
+    buses: Mapping[str, BusConfig]
+    fall: FallConfig
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint names in canonical order."""
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def control_dt_s(self) -> float:
+        """Length of one control tick in seconds."""
+        return 1.0 / self.control_hz
+
+    @property
+    def physics_dt_s(self) -> float:
+        """Length of one physics substep in seconds."""
+        return self.control_dt_s / self.physics_substeps
+
+    def joint(self, name: str) -> JointConfig:
+        """The joint called `name`; KeyError when there is none."""
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+
+def builtin_robot_path(name: str = "humanoid") -> Path:
+    """Path of a robot config shipped with insactor under configs/robots/."""
+    return Path(str(resources.files("insactor.configs") / "robots" / f"{name}.toml"))
+
+
+def load_robot(path: str | Path | None = None) -> RobotConfig:
+    """Load and validate a robot config; None loads the built-in humanoid."""
+    path = Path(path) if path is not None else builtin_robot_path()
+    if not path.is_file():
+        raise ConfigError(path, "file", "no such file")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(path, "file", f"not valid TOML ({exc})") from None
+    return parse_robot(raw, path)
+
+
+class _Reader:
+    """Typed field access on a raw TOML table that reports errors with the field's full name."""
+
+    def __init__(self, path: Path, table: Mapping[str, Any], prefix: str):
+        self.path = path
+        self.table = table
+        self.prefix = prefix
+
+    def name(self, key: str) -> str:
+        return f"{self.prefix}{key}"
+
+    def fail(self, key: str, problem: str) -> ConfigError:
+        return ConfigError(self.path, self.name(key), problem)
+
+    def get(self, key: str, default: Any = ..., kind: type | tuple[type, ...] = object) -> Any:
+        if key not in self.table:
+            if default is ...:
+                raise self.fail(key, "missing")
+            return default
+        value = self.table[key]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or (isinstance(value, bool) and kind in (int, float)):
+            expected = kind.__name__ if isinstance(kind, type) else "/".join(k.__name__ for k in kind)
+            raise self.fail(key, f"expected {expected}, got {value!r}")
+        return value
+
+    def number(self, key: str, default: Any = ..., positive: bool = False, minimum: float | None = None) -> float:
+        value = self.get(key, default, float)
+        if not math.isfinite(value):
+            raise self.fail(key, f"must be finite, got {value!r}")
+        if positive and value <= 0:
+            raise self.fail(key, f"must be > 0, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.fail(key, f"must be >= {minimum}, got {value!r}")
+        return value
+
+    def vector(self, key: str, length: int) -> tuple[float, ...]:
+        value = self.get(key, ..., list)
+        if len(value) != length or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise self.fail(key, f"expected {length} numbers, got {value!r}")
+        if not all(math.isfinite(v) for v in value):
+            raise self.fail(key, f"must be finite, got {value!r}")
+        return tuple(float(v) for v in value)
+
+    def unknown_keys(self, allowed: set[str]) -> None:
+        for key in self.table:
+            if key not in allowed:
+                raise self.fail(key, f"unknown field (allowed: {', '.join(sorted(allowed))})")
+
+
+_JOINT_KEYS = {
+    "name", "body", "axis", "range_rad", "kp", "kd", "max_velocity_rad_s", "max_torque_nm",
+    "armature", "bus", "id", "direction", "offset_rad", "hardware",
+}
+
+
+def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig]) -> JointConfig:
+    prefix = f"joints[{index}]."
+    if not isinstance(raw, dict):
+        raise ConfigError(path, f"joints[{index}]", f"expected a table, got {raw!r}")
+    r = _Reader(path, raw, prefix)
+    r.unknown_keys(_JOINT_KEYS)
+    axis = r.vector("axis", 3)
+    norm = math.sqrt(sum(a * a for a in axis))
+    if abs(norm - 1.0) > 1e-6:
+        raise r.fail("axis", f"must be a unit vector, got {list(axis)}")
+    lo, hi = r.vector("range_rad", 2)
+    if not lo < hi:
+        raise r.fail("range_rad", f"lower must be below upper, got {[lo, hi]}")
+    bus = r.get("bus", None, str)
+    if bus is not None and bus not in buses:
+        raise r.fail("bus", f"no bus named {bus!r} (buses: {', '.join(buses) or 'none'})")
+    servo_id = r.get("id", None, int)
+    if servo_id is not None and not 0 <= servo_id <= 252:
+        raise r.fail("id", f"must be in 0..252, got {servo_id}")
+    if bus is not None and servo_id is None:
+        raise r.fail("id", "missing (a joint on a bus needs an id)")
+    direction = r.get("direction", 1, int)
+    if direction not in (1, -1):
+        raise r.fail("direction", f"must be 1 or -1, got {direction}")
+    return JointConfig(
+        name=r.get("name", ..., str),
+        body=r.get("body", ..., str),
+        axis=axis,  # type: ignore[arg-type]
+        range_rad=(lo, hi),
+        kp=r.number("kp", positive=True),
+        kd=r.number("kd", minimum=0.0),
+        max_velocity_rad_s=r.number("max_velocity_rad_s", positive=True),
+        max_torque_nm=r.number("max_torque_nm", positive=True),
+        armature=r.number("armature", 0.01, minimum=0.0),
+        bus=bus,
+        id=servo_id,
+        direction=direction,
+        offset_rad=r.number("offset_rad", 0.0),
+        hardware=dict(r.get("hardware", {}, dict)),
+    )
+
+
+def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
+    """Validate a raw TOML mapping as a robot config read from `path`."""
+    top = _Reader(path, raw, "")
+    top.unknown_keys({"robot", "fall", "buses", "joints"})
+    robot = _Reader(path, top.get("robot", ..., dict), "robot.")
+    robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "control_hz", "physics_substeps"})
+    mjcf_path = (path.parent / robot.get("mjcf", ..., str)).resolve()
+    if not mjcf_path.is_file():
+        raise robot.fail("mjcf", f"no such file {str(mjcf_path)!r}")
+    substeps = robot.get("physics_substeps", 16, int)
+    if substeps < 1:
+        raise robot.fail("physics_substeps", f"must be >= 1, got {substeps}")
+
+    fall_raw = _Reader(path, top.get("fall", {}, dict), "fall.")
+    fall_raw.unknown_keys({"min_pelvis_height_m", "max_torso_tilt_rad"})
+    fall = FallConfig(
+        min_pelvis_height_m=fall_raw.number("min_pelvis_height_m", FallConfig.min_pelvis_height_m, positive=True),
+        max_torso_tilt_rad=fall_raw.number("max_torso_tilt_rad", FallConfig.max_torso_tilt_rad, positive=True),
+    )
+
+    buses: dict[str, BusConfig] = {}
+    for bus_name, bus_raw in top.get("buses", {}, dict).items():
+        b = _Reader(path, bus_raw if isinstance(bus_raw, dict) else {}, f"buses.{bus_name}.")
+        if not isinstance(bus_raw, dict):
+            raise ConfigError(path, f"buses.{bus_name}", f"expected a table, got {bus_raw!r}")
+        kind = b.get("kind", ..., str)
+        if kind not in BUS_KINDS:
+            raise b.fail("kind", f"must be one of {', '.join(BUS_KINDS)}, got {kind!r}")
+        buses[bus_name] = BusConfig(name=bus_name, kind=kind, settings={k: v for k, v in bus_raw.items() if k != "kind"})
+
+    joints_raw = top.get("joints", ..., list)
+    if not joints_raw:
+        raise top.fail("joints", "must list at least one joint")
+    joints = tuple(_parse_joint(path, j, i, buses) for i, j in enumerate(joints_raw))
+    seen: set[str] = set()
+    ids: set[tuple[str, int]] = set()
+    for i, j in enumerate(joints):
+        if j.name in seen:
+            raise ConfigError(path, f"joints[{i}].name", f"duplicate joint name {j.name!r}")
+        seen.add(j.name)
+        if j.bus is not None and j.id is not None:
+            if (j.bus, j.id) in ids:
+                raise ConfigError(path, f"joints[{i}].id", f"id {j.id} used twice on bus {j.bus!r}")
+            ids.add((j.bus, j.id))
+
+    return RobotConfig(
+        name=robot.get("name", ..., str),
+        path=path,
+        mjcf_path=mjcf_path,
+        root_body=robot.get("root_body", "pelvis", str),
+        torso_body=robot.get("torso_body", "chest", str),
+        imu_body=robot.get("imu_body", "pelvis", str),
+        control_hz=robot.number("control_hz", 30.0, positive=True),
+        physics_substeps=substeps,
+        joints=joints,
+        buses=buses,
+        fall=fall,
+    )

@@ -1,0 +1,1 @@
+"""insactor.planners"""
