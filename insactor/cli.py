@@ -1,2 +1,138 @@
-def main():
-    print("hi")
+"""The `insactor` command line: one subcommand per job; user errors print one line and exit 2."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from insactor.errors import UserError
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _add_sim(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sim", help="run the humanoid in MuJoCo at the control rate")
+    p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
+    p.add_argument("--clip", default="humanoid3d_walk", help="clip for the open-loop PD baseline (default: %(default)s)")
+    p.add_argument("--seconds", type=_positive_float, default=10.0, help="simulated seconds (default: %(default)s)")
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument("--headless", action="store_true", help="as fast as possible (the default)")
+    pace.add_argument("--realtime", action="store_true", help="paced to the wall clock")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--perturb", action="store_true", help="throw a 2 kg box at the character every second")
+    p.add_argument("--render", type=Path, metavar="FILE.mp4", help="write an offscreen video")
+    p.add_argument("--viewer", action="store_true", help="open MuJoCo's passive viewer (needs a display)")
+    p.add_argument("--control-hz", type=_positive_float, help="control rate (default: the robot config's, 30)")
+    p.add_argument("--substeps", type=_positive_int, help="physics substeps per control tick (default: 16)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+    p.set_defaults(func=_run_sim)
+
+
+def _run_sim(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from insactor.datasets.deepmimic import import_clip
+    from insactor.robot import load_robot
+    from insactor.sim.clip_baseline import ClipTrackingBaseline
+    from insactor.sim.runner import RunOptions, make_world, run
+
+    robot = load_robot(args.robot)
+    overrides = {}
+    if args.control_hz:
+        overrides["control_hz"] = args.control_hz
+    if args.substeps:
+        overrides["physics_substeps"] = args.substeps
+    robot = dataclasses.replace(robot, **overrides)
+    options = RunOptions(
+        seconds=args.seconds, realtime=args.realtime, seed=args.seed, perturb=args.perturb,
+        render_path=args.render, viewer=args.viewer,
+    )
+    clip = import_clip(args.clip, robot)
+    world = make_world(robot, options)
+    world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
+    source = ClipTrackingBaseline(clip, world.index.qpos_adr)
+    print(f"controller: {source.name} (a named baseline: open-loop PD tracking of the clip, no feedback)", flush=True)
+    summary = run(robot, world, source, options, log=lambda m: print(m, file=sys.stderr, flush=True))
+    result = summary.as_json()
+    status = f"fell at {summary.fell_at_s:.2f} s" if summary.fell else "did not fall"
+    print(
+        f"{summary.ticks} ticks at {robot.control_hz:g} Hz x {robot.physics_substeps} substeps, {status}, "
+        f"root at ({result['final_root_xy'][0]:.2f}, {result['final_root_xy'][1]:.2f}) m, "
+        f"{result['realtime_factor']:.1f}x real time",
+        flush=True,
+    )
+    if args.json:
+        print(json.dumps(result), flush=True)
+    return 0
+
+
+def _add_clips(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("clips", help="list the DeepMimic motion clips")
+    p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
+    p.add_argument("--json", action="store_true", help="print the list as JSON")
+    p.set_defaults(func=_run_clips)
+
+
+def _run_clips(args: argparse.Namespace) -> int:
+    from insactor.datasets.deepmimic import load_clips
+    from insactor.robot import load_robot
+
+    clips = load_clips(load_robot(args.robot))
+    rows = [
+        {"name": c.name, "frames": c.frames, "duration_s": round(c.duration_s, 3), "fps": c.fps,
+         "source_fps": round(c.source_fps, 2), "loop": c.loop}
+        for c in clips.values()
+    ]
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"{'clip':28s} {'frames':>6s} {'seconds':>8s} {'fps':>5s} {'source fps':>10s} loop")
+    for r in rows:
+        print(f"{r['name']:28s} {r['frames']:6d} {r['duration_s']:8.2f} {r['fps']:5g} {r['source_fps']:10g} {'yes' if r['loop'] else 'no'}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(prog="insactor", description="Instruction-driven physics-based humanoid control.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_sim(sub)
+    _add_clips(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `insactor` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except UserError as exc:
+        print(f"insactor: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("insactor: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -144,3 +144,24 @@ def hinge_chain_matrix(angles: np.ndarray, axes: np.ndarray) -> np.ndarray:
     for k in range(1, len(axes)):
         q = quat_mul(q, axis_angle_to_quat(axes[k], angles[..., k]))
     return quat_to_mat(q)
+
+
+def hinge_angles_continuous(rels: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Hinge angles along a sequence of rotation matrices (T, 3, 3), continuous in time.
+
+    Of the two equivalent solutions of a three-hinge chain, (a, b, c) and (a + pi, pi - b, c + pi),
+    and of their 2 pi shifts, each frame takes the one nearest the previous frame's angles, so
+    passing close to the chain's singularity does not flip the first and third hinge.
+    """
+    angles = hinge_angles(rels, axes)
+    if angles.shape[-1] == 1:
+        return np.unwrap(angles, axis=0)
+    out = np.empty_like(angles)
+    prev = angles[0]
+    for t, (a, b, c) in enumerate(angles):
+        candidates = np.array([[a, b, c], [a + np.pi, np.pi - b, c + np.pi]])
+        candidates = prev + (candidates - prev + np.pi) % (2 * np.pi) - np.pi
+        best = candidates[np.argmin(np.abs(candidates - prev).sum(axis=1))]
+        out[t] = best
+        prev = best
+    return out

@@ -1,0 +1,168 @@
+"""Dynamixel bus settings and per-joint tick mapping, validated from the robot config.
+
+Bus table `[buses.NAME]`: kind = "dynamixel", port (str), baudrate (int, default 1_000_000),
+latency_timer_ms (float, default 1: the USB adapter's latency timer, set it to 1 ms),
+retry_budget_ms (default: half a control period), fault_after_cycles (default 3).
+Joint `hardware` table: model (e.g. "XM430-W350", checked against the ping's model number),
+ticks_per_rev (default 4096), zero_ticks (ticks at motor angle 0, default ticks_per_rev / 2).
+Mapping: motor_rad = direction * joint_rad + offset_rad; ticks = zero_ticks + motor_rad * ticks_per_rev / 2 pi.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from insactor.errors import ConfigError
+from insactor.hal.dynamixel.control_table import BAUD_RATE_CODES, MODEL_NUMBERS, TICKS_PER_REV, VELOCITY_UNIT_RAD_S
+from insactor.robot import JointConfig, RobotConfig
+
+_BUS_KEYS = {"port", "baudrate", "latency_timer_ms", "retry_budget_ms", "fault_after_cycles"}
+_HARDWARE_KEYS = {"model", "ticks_per_rev", "zero_ticks"}
+
+
+@dataclass(frozen=True)
+class DxlBusSettings:
+    """One serial port: baud rate, USB latency timer, retry budget per cycle, fault threshold."""
+
+    name: str
+    port: str
+    baudrate: int
+    latency_timer_ms: float
+    retry_budget_ms: float
+    fault_after_cycles: int
+
+
+@dataclass(frozen=True)
+class TickMap:
+    """One joint on a servo: id, model, and the joint-rad <-> ticks mapping with tick limits."""
+
+    joint_index: int
+    name: str
+    id: int
+    model: str
+    model_number: int
+    direction: int
+    offset_rad: float
+    ticks_per_rev: int
+    zero_ticks: int
+    min_ticks: int
+    max_ticks: int
+
+    @property
+    def ticks_per_rad(self) -> float:
+        """Position ticks per radian of motor angle."""
+        return self.ticks_per_rev / (2.0 * math.pi)
+
+    def ticks(self, joint_rad: float) -> int:
+        """Goal ticks for a joint angle, clipped to the servo's tick limits."""
+        raw = self.zero_ticks + (self.direction * joint_rad + self.offset_rad) * self.ticks_per_rad
+        return int(min(max(round(raw), self.min_ticks), self.max_ticks))
+
+    def joint_rad(self, ticks: int) -> float:
+        """Joint angle of a present position in ticks."""
+        return self.direction * ((ticks - self.zero_ticks) / self.ticks_per_rad - self.offset_rad)
+
+    def joint_rad_s(self, velocity_units: int) -> float:
+        """Joint velocity of a present velocity in 0.229 rpm units."""
+        return self.direction * velocity_units * VELOCITY_UNIT_RAD_S
+
+
+@dataclass(frozen=True)
+class DxlBus:
+    """One bus: its settings and its joints (in config order)."""
+
+    settings: DxlBusSettings
+    joints: tuple[TickMap, ...]
+
+
+def dynamixel_buses(robot: RobotConfig) -> tuple[DxlBus, ...]:
+    """Every Dynamixel bus of the robot with its joints; ConfigError naming file, field and value."""
+    buses = []
+    for name, bus in robot.buses.items():
+        if bus.kind != "dynamixel":
+            continue
+        settings = _bus_settings(robot, name, bus.settings)
+        maps = tuple(_tick_map(robot, i, j) for i, j in enumerate(robot.joints) if j.bus == name)
+        buses.append(DxlBus(settings, maps))
+    return tuple(buses)
+
+
+def _bus_settings(robot: RobotConfig, name: str, raw) -> DxlBusSettings:
+    def fail(key: str, problem: str) -> ConfigError:
+        return ConfigError(robot.path, f"buses.{name}.{key}", problem)
+
+    for key in raw:
+        if key not in _BUS_KEYS:
+            raise fail(key, f"unknown field (allowed: {', '.join(sorted(_BUS_KEYS))})")
+    port = raw.get("port")
+    if not isinstance(port, str) or not port:
+        raise fail("port", f"expected a serial port path, got {port!r}")
+    baudrate = raw.get("baudrate", 1_000_000)
+    if baudrate not in BAUD_RATE_CODES:
+        raise fail("baudrate", f"must be one of {sorted(BAUD_RATE_CODES)}, got {baudrate!r}")
+    latency = raw.get("latency_timer_ms", 1.0)
+    if isinstance(latency, bool) or not isinstance(latency, (int, float)) or not 0 < latency <= 16:
+        raise fail("latency_timer_ms", f"must be in (0, 16], got {latency!r}")
+    budget = raw.get("retry_budget_ms", 500.0 * robot.control_dt_s)
+    if isinstance(budget, bool) or not isinstance(budget, (int, float)) or not 0 <= budget < 1000.0 * robot.control_dt_s:
+        raise fail("retry_budget_ms", f"must be >= 0 and below one control period ({1000 * robot.control_dt_s:.1f} ms), got {budget!r}")
+    cycles = raw.get("fault_after_cycles", 3)
+    if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
+        raise fail("fault_after_cycles", f"must be an integer >= 1, got {cycles!r}")
+    return DxlBusSettings(name, port, int(baudrate), float(latency), float(budget), cycles)
+
+
+def _tick_map(robot: RobotConfig, index: int, joint: JointConfig) -> TickMap:
+    def fail(key: str, problem: str) -> ConfigError:
+        return ConfigError(robot.path, f"joints[{index}].{key}", problem)
+
+    hw = joint.hardware
+    for key in hw:
+        if key not in _HARDWARE_KEYS:
+            raise fail(f"hardware.{key}", f"unknown field (allowed: {', '.join(sorted(_HARDWARE_KEYS))})")
+    model = hw.get("model")
+    if model not in MODEL_NUMBERS:
+        raise fail("hardware.model", f"must be one of {', '.join(MODEL_NUMBERS)}, got {model!r}")
+    tpr = hw.get("ticks_per_rev", TICKS_PER_REV)
+    if isinstance(tpr, bool) or not isinstance(tpr, int) or tpr < 2:
+        raise fail("hardware.ticks_per_rev", f"must be an integer >= 2, got {tpr!r}")
+    zero = hw.get("zero_ticks", tpr // 2)
+    if isinstance(zero, bool) or not isinstance(zero, int) or not 0 <= zero < tpr:
+        raise fail("hardware.zero_ticks", f"must be an integer in 0..{tpr - 1}, got {zero!r}")
+    scale = tpr / (2.0 * math.pi)
+    ends = [zero + (joint.direction * q + joint.offset_rad) * scale for q in joint.range_rad]
+    lo, hi = math.ceil(min(ends) - 1e-9), math.floor(max(ends) + 1e-9)
+    if lo < 0 or hi > tpr - 1:
+        raise fail("range_rad", f"{list(joint.range_rad)} maps to ticks {lo}..{hi}, outside 0..{tpr - 1} (one revolution in position mode)")
+    return TickMap(index, joint.name, int(joint.id), model, MODEL_NUMBERS[model], joint.direction,
+                   joint.offset_rad, tpr, zero, lo, hi)
+
+
+class BusArrays:
+    """A bus's tick maps as numpy arrays, for encoding and decoding all its joints at once."""
+
+    def __init__(self, joints: tuple[TickMap, ...]):
+        self.joint_index = np.array([m.joint_index for m in joints])
+        self.ids = [m.id for m in joints]
+        self.direction = np.array([m.direction for m in joints], dtype=np.float64)
+        self.offset_rad = np.array([m.offset_rad for m in joints])
+        self.ticks_per_rad = np.array([m.ticks_per_rad for m in joints])
+        self.zero_ticks = np.array([m.zero_ticks for m in joints], dtype=np.float64)
+        self.min_ticks = np.array([m.min_ticks for m in joints])
+        self.max_ticks = np.array([m.max_ticks for m in joints])
+
+    def ticks(self, joint_rad: np.ndarray) -> np.ndarray:
+        """Goal ticks (int64) of this bus's joints, clipped to their tick limits."""
+        raw = self.zero_ticks + (self.direction * joint_rad + self.offset_rad) * self.ticks_per_rad
+        return np.clip(np.rint(raw).astype(np.int64), self.min_ticks, self.max_ticks)
+
+    def joint_rad(self, ticks: np.ndarray) -> np.ndarray:
+        """Joint angles of present positions in ticks."""
+        return self.direction * ((ticks - self.zero_ticks) / self.ticks_per_rad - self.offset_rad)
+
+    def joint_rad_s(self, velocity_units: np.ndarray) -> np.ndarray:
+        """Joint velocities of present velocities in 0.229 rpm units."""
+        return self.direction * velocity_units * VELOCITY_UNIT_RAD_S

@@ -1,0 +1,281 @@
+"""A byte-level chain of X-series servos on a pseudo-terminal that dynamixel-sdk talks to unchanged.
+
+The chain answers Ping, Read, Write, Sync Read, Sync Write and Bulk Read with Protocol 2.0 status
+packets; a packet with a bad CRC is answered with the CRC error code (never as success) and the
+parser resynchronises on the next header. Each servo keeps an X-series control table: torque
+enable, EEPROM locked while torque is on, goal positions checked against the position limits,
+present position/velocity, hardware error status (any bit sets the alert bit and turns torque off).
+With a MuJoCo plant attached, present values come from the simulated joint and the goal position
+(through the same tick mapping as the backend) becomes the joint's position-actuator target.
+Faults for tests are set per servo in `EmulatedServo.faults`.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import tty
+from dataclasses import dataclass
+
+from insactor.hal.dynamixel.config import TickMap
+from insactor.hal.dynamixel.control_table import BY_NAME, EEPROM_END, REGISTERS, TABLE_SIZE_BYTES, VELOCITY_UNIT_RAD_S, register_at
+from insactor.hal.emulators import dxl_wire as w
+from insactor.hal.emulators.plant import MujocoPlant
+
+POLL_S = 0.05
+DEFAULT_P_GAIN = BY_NAME["position_p_gain"].default
+
+
+@dataclass
+class ServoFaults:
+    """Injected faults of one servo; counters count down per status packet."""
+
+    silent: bool = False
+    bad_crc_replies: int = 0
+    truncated_replies: int = 0
+    reply_as_id: int | None = None
+
+
+@dataclass(frozen=True)
+class PlantLink:
+    """Where a servo sits in the plant: joint index, its tick mapping and the config's PD gains."""
+
+    plant: MujocoPlant
+    tick_map: TickMap
+    kp: float
+    kd: float
+
+
+class EmulatedServo:
+    """One X-series servo: its control table and, optionally, its joint in a MuJoCo plant."""
+
+    def __init__(self, servo_id: int, model_number: int, link: PlantLink | None = None):
+        self.table = bytearray(TABLE_SIZE_BYTES)
+        for r in REGISTERS:
+            self._set(r.address, r.size, r.default)
+        self._set(BY_NAME["model_number"].address, 2, model_number)
+        self._set(BY_NAME["id"].address, 1, servo_id)
+        self.link = link
+        self.faults = ServoFaults()
+        self.limit_violations = 0
+        self.goals_received: list[int] = []
+
+    @property
+    def id(self) -> int:
+        """The servo's id (control-table address 7)."""
+        return self.table[BY_NAME["id"].address]
+
+    def value(self, name: str) -> int:
+        """A register's value by name (signed where the register is)."""
+        r = BY_NAME[name]
+        return int.from_bytes(self.table[r.address:r.address + r.size], "little", signed=r.signed)
+
+    def set_value(self, name: str, value: int) -> None:
+        """Set a register by name, as the servo itself would (no access checks)."""
+        r = BY_NAME[name]
+        self._set(r.address, r.size, value)
+        if name in ("hardware_error_status", "torque_enable"):
+            if self.value("hardware_error_status"):
+                self._set(BY_NAME["torque_enable"].address, 1, 0)
+            self._drive_plant()
+
+    def read(self, address: int, length: int) -> tuple[int, bytes]:
+        """(error code, data) of a Read of `length` bytes at `address`."""
+        if length < 1 or address + length > TABLE_SIZE_BYTES:
+            return w.ERR_ACCESS, b""
+        self._sense_plant()
+        return 0, bytes(self.table[address:address + length])
+
+    def write(self, address: int, data: bytes) -> int:
+        """Error code of a Write of `data` at `address`; nothing is applied when it is not 0."""
+        if not data or address + len(data) > TABLE_SIZE_BYTES:
+            return w.ERR_ACCESS
+        torque_on = self.value("torque_enable") == 1
+        touched = {register_at(a) for a in range(address, address + len(data))} - {None}
+        for r in touched:
+            if not r.writable or (r.address < EEPROM_END and torque_on) or r.address < address or r.address + r.size > address + len(data):
+                return w.ERR_ACCESS
+        new = bytearray(self.table)
+        new[address:address + len(data)] = data
+        for r in touched:
+            value = int.from_bytes(new[r.address:r.address + r.size], "little", signed=r.signed)
+            if r.name == "torque_enable" and value not in (0, 1):
+                return w.ERR_DATA_RANGE
+            if r.name == "goal_position":
+                self.goals_received.append(value)
+                if not self.value("min_position_limit") <= value <= self.value("max_position_limit"):
+                    self.limit_violations += 1
+                    return w.ERR_DATA_LIMIT
+        self.table[:] = new
+        if self.value("hardware_error_status"):
+            self._set(BY_NAME["torque_enable"].address, 1, 0)
+        self._drive_plant()
+        return 0
+
+    def error_byte(self, error: int) -> int:
+        """Status error byte: the error code plus the alert bit while a hardware error is set."""
+        return error | (w.ERR_ALERT_BIT if self.value("hardware_error_status") else 0)
+
+    def _set(self, address: int, size: int, value: int) -> None:
+        self.table[address:address + size] = (value & ((1 << (8 * size)) - 1)).to_bytes(size, "little")
+
+    def _sense_plant(self) -> None:
+        if self.link is None:
+            return
+        m = self.link.tick_map
+        q, qd = self.link.plant.state(m.joint_index)
+        ticks = round(m.zero_ticks + (m.direction * q + m.offset_rad) * m.ticks_per_rad)
+        self._set(BY_NAME["present_position"].address, 4, ticks)
+        self._set(BY_NAME["present_velocity"].address, 4, round(m.direction * qd / VELOCITY_UNIT_RAD_S))
+
+    def _drive_plant(self) -> None:
+        if self.link is None:
+            return
+        m = self.link.tick_map
+        if self.value("torque_enable"):
+            kp = self.link.kp * self.value("position_p_gain") / DEFAULT_P_GAIN
+            self.link.plant.command(m.joint_index, m.joint_rad(self.value("goal_position")), kp, self.link.kd)
+        else:
+            self.link.plant.command(m.joint_index, 0.0, 0.0, 0.0)
+
+
+class DynamixelChain:
+    """Servos sharing one pseudo-terminal; `port` is the path to hand to dynamixel-sdk."""
+
+    def __init__(self, servos: list[EmulatedServo]):
+        self.servos = {s.id: s for s in servos}
+        self.crc_errors = 0
+        self.packets = 0
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.port = os.ttyname(self._slave)
+        self._buffer = bytearray()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name="dynamixel-chain", daemon=True)
+
+    def start(self) -> DynamixelChain:
+        """Start answering on the pty (in a daemon thread)."""
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop answering and close the pty."""
+        self._stop.set()
+        self._thread.join()
+        os.close(self._master)
+        os.close(self._slave)
+
+    def __enter__(self) -> DynamixelChain:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def remove(self, servo_id: int) -> None:
+        """Take a servo off the chain (it vanishes: no more replies)."""
+        with self._lock:
+            del self.servos[servo_id]
+
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self._master], [], [], POLL_S)
+            if ready:
+                self._buffer += os.read(self._master, 4096)
+                with self._lock:
+                    self._drain()
+
+    def _drain(self) -> None:
+        buf = self._buffer
+        while True:
+            start = buf.find(w.HEADER)
+            if start < 0:
+                del buf[:max(0, len(buf) - 3)]
+                return
+            del buf[:start]
+            if len(buf) < 7:
+                return
+            length = int.from_bytes(buf[5:7], "little")
+            if not 3 <= length <= w.MAX_LENGTH:
+                del buf[0]
+                continue
+            if len(buf) < 7 + length:
+                return
+            pkt = bytes(buf[:7 + length])
+            if w.crc16(pkt[:-2]) != int.from_bytes(pkt[-2:], "little"):
+                self.crc_errors += 1
+                self._reply_to(pkt[4], w.ERR_CRC)
+                del buf[0]
+                continue
+            del buf[:7 + length]
+            self.packets += 1
+            self._handle(pkt[4], w.unstuff(pkt[7:-2]))
+
+    def _handle(self, servo_id: int, body: bytes) -> None:
+        inst, params = body[0], body[1:]
+        if inst == w.SYNC_WRITE and servo_id == w.BROADCAST_ID and len(params) >= 4:
+            self._sync_write(params)
+        elif inst == w.SYNC_READ and servo_id == w.BROADCAST_ID and len(params) >= 4:
+            address, length = int.from_bytes(params[0:2], "little"), int.from_bytes(params[2:4], "little")
+            self._send(b"".join(self._read_reply(i, address, length) for i in params[4:]))
+        elif inst == w.BULK_READ and servo_id == w.BROADCAST_ID and len(params) % 5 == 0:
+            self._send(b"".join(self._read_reply(params[k], int.from_bytes(params[k + 1:k + 3], "little"),
+                                                 int.from_bytes(params[k + 3:k + 5], "little"))
+                                for k in range(0, len(params), 5)))
+        elif inst == w.PING and servo_id == w.BROADCAST_ID:
+            self._send(b"".join(self._ping_reply(i) for i in sorted(self.servos)))
+        elif inst == w.PING:
+            self._send(self._ping_reply(servo_id))
+        elif inst == w.READ and len(params) == 4:
+            self._send(self._read_reply(servo_id, int.from_bytes(params[0:2], "little"), int.from_bytes(params[2:4], "little")))
+        elif inst == w.WRITE and len(params) >= 3 and servo_id in self.servos:
+            error = self.servos[servo_id].write(int.from_bytes(params[0:2], "little"), params[2:])
+            self._reply_to(servo_id, error)
+        elif inst in (w.READ, w.WRITE):
+            self._reply_to(servo_id, w.ERR_DATA_LENGTH)
+        else:
+            self._reply_to(servo_id, w.ERR_INSTRUCTION)
+
+    def _sync_write(self, params: bytes) -> None:
+        address, length = int.from_bytes(params[0:2], "little"), int.from_bytes(params[2:4], "little")
+        for k in range(4, len(params) - length, length + 1):
+            servo = self.servos.get(params[k])
+            if servo is not None:
+                servo.write(address, params[k + 1:k + 1 + length])
+
+    def _ping_reply(self, servo_id: int) -> bytes:
+        servo = self.servos.get(servo_id)
+        if servo is None:
+            return b""
+        params = servo.value("model_number").to_bytes(2, "little") + bytes([servo.value("firmware_version")])
+        return self._status(servo, 0, params)
+
+    def _read_reply(self, servo_id: int, address: int, length: int) -> bytes:
+        servo = self.servos.get(servo_id)
+        if servo is None:
+            return b""
+        error, data = servo.read(address, length)
+        return self._status(servo, error, data)
+
+    def _reply_to(self, servo_id: int, error: int) -> None:
+        servo = self.servos.get(servo_id)
+        if servo is not None:
+            self._send(self._status(servo, error))
+
+    def _status(self, servo: EmulatedServo, error: int, params: bytes = b"") -> bytes:
+        f = servo.faults
+        if f.silent:
+            return b""
+        pkt = w.status_packet(servo.id if f.reply_as_id is None else f.reply_as_id, servo.error_byte(error), params)
+        if f.bad_crc_replies > 0:
+            f.bad_crc_replies -= 1
+            pkt = pkt[:-2] + bytes([pkt[-2] ^ 0xFF, pkt[-1]])
+        elif f.truncated_replies > 0:
+            f.truncated_replies -= 1
+            pkt = pkt[:len(pkt) // 2]
+        return pkt
+
+    def _send(self, data: bytes) -> None:
+        if data:
+            os.write(self._master, data)

@@ -1,0 +1,74 @@
+"""The simulated humanoid behind the bus emulators (software in the loop).
+
+The emulated servos read present positions and velocities from it and put their goals and PD
+commands into it; whoever owns time steps it: a test calls `step()`, the `emulate` command runs
+`run_realtime()`. Every access holds one lock, so emulator threads and the stepping thread agree.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import mujoco
+import numpy as np
+
+from insactor.hal.interface import ImuReading
+from insactor.hal.mujoco_io import MujocoJoints
+from insactor.robot import RobotConfig
+from insactor.sim.model import build_model
+
+
+class MujocoPlant:
+    """A MuJoCo humanoid that emulated servos drive joint by joint (all joints start limp)."""
+
+    def __init__(self, robot: RobotConfig, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None):
+        model = model if model is not None else build_model(robot)
+        data = data if data is not None else mujoco.MjData(model)
+        self.joints = MujocoJoints(robot, model, data)
+        self.lock = threading.Lock()
+        self.joints.set_gains(0.0, 0.0)
+        mujoco.mj_forward(model, data)
+
+    def state(self, joint: int) -> tuple[float, float]:
+        """(position rad, velocity rad/s) of one joint in the model's joint frame."""
+        with self.lock:
+            return (float(self.joints.data.qpos[self.joints.index.qpos_adr[joint]]),
+                    float(self.joints.data.qvel[self.joints.index.qvel_adr[joint]]))
+
+    def torque_nm(self, joint: int) -> float:
+        """Torque the joint's actuator (plus feed-forward) applies now."""
+        with self.lock:
+            return float(self.joints.joint_torques_nm()[joint])
+
+    def command(self, joint: int, target_rad: float, kp: float, kd: float, bias_nm: float = 0.0) -> None:
+        """PD command of one joint: kp (target - q) - kd qdot + bias; kp = kd = 0 is limp."""
+        with self.lock:
+            self.joints.set_targets(np.array([target_rad]), np.array([joint]))
+            self.joints.set_gains(np.array([kp]), np.array([kd]), np.array([joint]))
+            self.joints.set_bias(np.array([bias_nm]), np.array([joint]))
+
+    def read_imu(self) -> ImuReading:
+        """The emulated IMU: the model's IMU sensors."""
+        with self.lock:
+            return self.joints.read_imu()
+
+    def step(self, substeps: int = 1) -> None:
+        """Advance the physics by `substeps` of mj_step."""
+        with self.lock:
+            for _ in range(substeps):
+                mujoco.mj_step(self.joints.model, self.joints.data)
+
+    def run_realtime(self, stop: threading.Event) -> None:
+        """Step in wall-clock time (one control tick of substeps per tick) until `stop` is set."""
+        robot = self.joints.robot
+        tick_s = robot.control_dt_s
+        deadline_s = time.monotonic()
+        while not stop.is_set():
+            self.step(robot.physics_substeps)
+            deadline_s += tick_s
+            delay_s = deadline_s - time.monotonic()
+            if delay_s > 0:
+                stop.wait(delay_s)
+            else:
+                deadline_s = time.monotonic()

@@ -1,0 +1,230 @@
+"""The one HAL interface that the controller drives, unchanged, in simulation and on hardware.
+
+Contract (every backend):
+- joint vectors are float64 numpy arrays of length len(robot.joints), in the robot config's joint
+  order (the order of `RobotConfig.joints`), in the joint frame of the MuJoCo model: radians and
+  radians per second, after each backend has applied its per-joint direction and zero offset;
+- stamps are `time.monotonic()` seconds taken when the reading was complete;
+- `write` takes PD position targets in radians; the backend's own PD (MuJoCo position actuator,
+  servo firmware, MIT-mode motor) tracks them with the config's gains;
+- nothing outside a joint's `range_rad` is ever sent: `write` replaces non-finite targets by the
+  last target and clips to the range before the backend encodes bytes (and encoders clip again).
+
+Lifecycle (in the spirit of ros2_control): DISCONNECTED -connect-> CONNECTED (read only)
+-arm-> ARMED (torque on, holding the measured pose) -write-> RUNNING; damp() -> DAMPING (kp 0,
+kd > 0), torque_off() -> TORQUE_OFF, a persistent fault -> FAULT (the backend damps first);
+arm() again from CONNECTED, DAMPING or TORQUE_OFF; close() -> DISCONNECTED from any state.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from insactor.robot import RobotConfig
+
+
+class HalState(enum.Enum):
+    """Lifecycle state of a HAL backend."""
+
+    DISCONNECTED = "disconnected"
+    CONNECTED = "connected"
+    ARMED = "armed"
+    RUNNING = "running"
+    DAMPING = "damping"
+    TORQUE_OFF = "torque_off"
+    FAULT = "fault"
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Measured joints in config order: positions (rad), velocities (rad/s), monotonic stamp (s)."""
+
+    positions_rad: np.ndarray
+    velocities_rad_s: np.ndarray
+    stamp_s: float
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """IMU in its body frame: orientation quaternion (w, x, y, z) in the world frame, angular
+    velocity (rad/s), specific force (m/s^2, +9.81 up at rest), monotonic stamp (s)."""
+
+    quat_wxyz: np.ndarray
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+    stamp_s: float
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A fault with its place: bus name, servo id (None for the whole bus) and cause."""
+
+    bus: str
+    id: int | None
+    cause: str
+
+    def __str__(self) -> str:
+        where = f"bus {self.bus!r}" + (f" id {self.id}" if self.id is not None else "")
+        return f"{where}: {self.cause}"
+
+
+class HalFault(Exception):
+    """A persistent fault: the backend is in FAULT (damped where the bus still answers)."""
+
+    def __init__(self, fault: Fault):
+        self.fault = fault
+        super().__init__(str(fault))
+
+
+class HalStateError(RuntimeError):
+    """A lifecycle call in a state that does not allow it (e.g. write before arm)."""
+
+
+class ImuSource(Protocol):
+    """Anything that yields IMU readings (a real IMU driver, the emulated IMU of a plant)."""
+
+    def read_imu(self) -> ImuReading:
+        """The latest IMU reading."""
+
+
+_TORQUE_STATES = (HalState.ARMED, HalState.RUNNING, HalState.DAMPING)
+
+
+class Hal(ABC):
+    """Base of every backend: the lifecycle, the limit check before the bytes, the fault path."""
+
+    def __init__(self, robot: RobotConfig, imu: ImuSource | None = None):
+        self.robot = robot
+        self.imu = imu
+        self.state = HalState.DISCONNECTED
+        self.fault: Fault | None = None
+        self.lower_rad = np.array([j.range_rad[0] for j in robot.joints])
+        self.upper_rad = np.array([j.range_rad[1] for j in robot.joints])
+        self.last_targets_rad: np.ndarray | None = None
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints (length of every joint vector)."""
+        return len(self.robot.joints)
+
+    def connect(self) -> None:
+        """Open the buses and check every device; torque stays off (read-only state)."""
+        self._require(HalState.DISCONNECTED)
+        self._guard(self._connect)
+        self.state = HalState.CONNECTED
+
+    def arm(self) -> None:
+        """Torque on, holding the measured pose (clipped to the limits) as the first target."""
+        self._require(HalState.CONNECTED, HalState.DAMPING, HalState.TORQUE_OFF)
+        hold = self.limit(self.read().positions_rad)
+        self.last_targets_rad = hold
+        self._guard(lambda: self._arm(hold))
+        self.state = HalState.ARMED
+
+    def read(self) -> JointState:
+        """Measured joint state; raises HalFault (after entering FAULT) on a persistent fault."""
+        if self.state is HalState.DISCONNECTED:
+            raise HalStateError("read before connect")
+        return self._guard(self._read)
+
+    def read_imu(self) -> ImuReading | None:
+        """The IMU reading, or None when the robot has no IMU source."""
+        return self.imu.read_imu() if self.imu is not None else None
+
+    def write(self, targets_rad: np.ndarray) -> np.ndarray:
+        """Send PD position targets; returns what was sent (finite, clipped to the limits)."""
+        self._require(HalState.ARMED, HalState.RUNNING)
+        sent = self.limit(targets_rad)
+        self._guard(lambda: self._write(sent))
+        self.last_targets_rad = sent
+        self.state = HalState.RUNNING
+        return sent
+
+    def damp(self) -> None:
+        """Damping mode: no position stiffness, velocity damping only (kp 0, kd > 0)."""
+        self._require(HalState.ARMED, HalState.RUNNING, HalState.DAMPING, HalState.FAULT)
+        self._damp()
+        if self.state is not HalState.FAULT:
+            self.state = HalState.DAMPING
+
+    def torque_off(self) -> None:
+        """Torque off on every joint (limp)."""
+        if self.state is HalState.DISCONNECTED:
+            raise HalStateError("torque_off before connect")
+        self._torque_off()
+        if self.state is not HalState.FAULT:
+            self.state = HalState.TORQUE_OFF
+
+    def close(self) -> None:
+        """Torque off where it is on (best effort), close the buses; always ends DISCONNECTED."""
+        try:
+            if self.state in _TORQUE_STATES or self.state is HalState.FAULT:
+                self._torque_off()
+        except (HalFault, OSError):
+            pass
+        finally:
+            self._close()
+            self.state = HalState.DISCONNECTED
+
+    def limit(self, targets_rad: np.ndarray) -> np.ndarray:
+        """Targets made safe to send: non-finite entries -> last target (or 0 clipped), clipped."""
+        t = np.array(targets_rad, dtype=np.float64).reshape(-1)
+        if t.shape != (self.n_joints,):
+            raise ValueError(f"expected {self.n_joints} targets, got shape {np.shape(targets_rad)}")
+        fallback = self.last_targets_rad if self.last_targets_rad is not None else np.zeros(self.n_joints)
+        t = np.where(np.isfinite(t), t, fallback)
+        return np.clip(t, self.lower_rad, self.upper_rad)
+
+    def _require(self, *states: HalState) -> None:
+        if self.state not in states:
+            allowed = ", ".join(s.value for s in states)
+            raise HalStateError(f"not allowed in state {self.state.value} (needs {allowed})")
+
+    def _guard(self, action):
+        try:
+            return action()
+        except HalFault as exc:
+            self._enter_fault(exc.fault)
+            raise
+
+    def _enter_fault(self, fault: Fault) -> None:
+        self.fault = fault
+        was_powered = self.state in _TORQUE_STATES
+        self.state = HalState.FAULT
+        if was_powered:
+            try:
+                self._damp()
+            except (HalFault, OSError):
+                pass
+
+    @staticmethod
+    def now_s() -> float:
+        """The clock of every stamp: time.monotonic() in seconds."""
+        return time.monotonic()
+
+    @abstractmethod
+    def _connect(self) -> None: ...
+
+    @abstractmethod
+    def _arm(self, hold_rad: np.ndarray) -> None: ...
+
+    @abstractmethod
+    def _read(self) -> JointState: ...
+
+    @abstractmethod
+    def _write(self, targets_rad: np.ndarray) -> None: ...
+
+    @abstractmethod
+    def _damp(self) -> None: ...
+
+    @abstractmethod
+    def _torque_off(self) -> None: ...
+
+    @abstractmethod
+    def _close(self) -> None: ...

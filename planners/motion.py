@@ -1,0 +1,165 @@
+"""Operations on state sequences (T, dim) in the sim/state.py layout, used by the corpus and the sampler.
+
+Body quantities in that layout are already in the heading frame, so moving or turning a whole
+sequence on the floor only changes the world root position and orientation. Every function here
+takes and returns plain float arrays and leaves its input untouched.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, quat_slerp, rotate, yaw_quat
+from insactor.sim.state import StateLayout
+
+_MIRROR_VEC = np.array([1.0, -1.0, 1.0])
+_MIRROR_PSEUDO = np.array([-1.0, 1.0, -1.0])
+_MIRROR_QUAT = np.array([1.0, -1.0, 1.0, -1.0])
+
+
+@lru_cache(maxsize=1)
+def humanoid_layout() -> StateLayout:
+    """The state layout of the built-in humanoid (13 bodies, dim 176)."""
+    from insactor.robot import load_robot
+    from insactor.sim.model import build_model, model_index
+
+    robot = load_robot()
+    return StateLayout(model_index(build_model(robot), robot).body_names)
+
+
+def move_on_floor(states: np.ndarray, layout: StateLayout, yaw_rad: float, shift_xy: np.ndarray) -> np.ndarray:
+    """The sequence turned by `yaw_rad` about the world origin's z axis, then shifted by `shift_xy` (m)."""
+    out = np.array(states, dtype=float, copy=True)
+    turn = yaw_quat(np.full(out.shape[:-1], float(yaw_rad)))
+    root = out[..., layout.root_pos]
+    root[..., :] = rotate(turn, root)
+    root[..., :2] += np.asarray(shift_xy, dtype=float)
+    out[..., layout.root_quat] = quat_normalize(quat_mul(turn, out[..., layout.root_quat]))
+    return out
+
+
+def root_frame(state: np.ndarray, layout: StateLayout) -> tuple[float, np.ndarray]:
+    """Heading (rad) and floor position (m) of one state's root."""
+    return float(heading_angle(state[layout.root_quat])), np.array(state[layout.root_pos][:2], dtype=float)
+
+
+def canonicalise(states: np.ndarray, layout: StateLayout) -> np.ndarray:
+    """The sequence moved so that its first frame's root is at the floor origin with heading 0."""
+    yaw, xy = root_frame(states[0], layout)
+    c, s = np.cos(-yaw), np.sin(-yaw)
+    shift = -np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
+    return move_on_floor(states, layout, -yaw, shift)
+
+
+def continuous_quats(states: np.ndarray, layout: StateLayout) -> np.ndarray:
+    """Quaternion signs chosen so each quaternion has w >= 0 in frame 0 and never flips between frames."""
+    out = np.array(states, dtype=float, copy=True)
+    for sl, n in ((layout.root_quat, 1), (layout.body_quat, layout.n_bodies)):
+        q = out[:, sl].reshape(len(out), n, 4)
+        step = np.ones((len(q), n))
+        step[0] = np.where(q[0, :, 0] < 0, -1.0, 1.0)
+        step[1:] = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0, -1.0, 1.0)
+        out[:, sl] = (q * np.cumprod(step, axis=0)[:, :, None]).reshape(len(out), 4 * n)
+    return out
+
+
+def mirror_permutation(layout: StateLayout) -> np.ndarray:
+    """For each body, the index of its left/right counterpart (itself when it has none)."""
+    names = list(layout.body_names)
+
+    def other(name: str) -> str:
+        if name.startswith("left_"):
+            return "right_" + name[5:]
+        if name.startswith("right_"):
+            return "left_" + name[6:]
+        return name
+
+    return np.array([names.index(other(n)) for n in names])
+
+
+def mirror(states: np.ndarray, layout: StateLayout) -> np.ndarray:
+    """The left/right mirror image of a sequence (reflection y -> -y, left and right bodies swapped).
+
+    Exact for a character whose left and right halves mirror each other (the humanoid's do).
+    """
+    p = layout.split(np.asarray(states, dtype=float))
+    perm = mirror_permutation(layout)
+    return layout.join(
+        p["root_pos"] * _MIRROR_VEC,
+        p["root_quat"] * _MIRROR_QUAT,
+        (p["body_pos"] * _MIRROR_VEC)[..., perm, :],
+        (p["body_quat"] * _MIRROR_QUAT)[..., perm, :],
+        (p["body_linvel"] * _MIRROR_VEC)[..., perm, :],
+        (p["body_angvel"] * _MIRROR_PSEUDO)[..., perm, :],
+    )
+
+
+def append_aligned(first: np.ndarray, second: np.ndarray, layout: StateLayout, blend_frames: int) -> np.ndarray:
+    """`second` moved to continue from `first`'s last frame, cross-faded over `blend_frames` frames.
+
+    The second sequence's first frame is put on the floor where `first` ends (same root position
+    and heading); the last `blend_frames` frames of `first` and first ones of `second` are blended
+    (positions and velocities linearly, orientations by slerp), so the result is
+    len(first) + len(second) - blend_frames - 1 frames long.
+    """
+    yaw_a, xy_a = root_frame(first[-1], layout)
+    moved = move_on_floor(canonicalise(second, layout), layout, yaw_a, xy_a)
+    moved[:, layout.root_pos.start + 2] = second[:, layout.root_pos.start + 2]
+    k = max(int(blend_frames), 0)
+    head, tail = first[: len(first) - k], moved[1:]
+    if k == 0:
+        return np.concatenate([head, tail])
+    a, b = first[len(first) - k :], tail[:k]
+    w = (np.arange(1, k + 1) / (k + 1))[:, None]
+    blended = (1 - w) * a + w * b
+    for sl, n in ((layout.root_quat, 1), (layout.body_quat, layout.n_bodies)):
+        qa = a[:, sl].reshape(k, n, 4)
+        qb = b[:, sl].reshape(k, n, 4)
+        blended[:, sl] = quat_slerp(qa, qb, np.broadcast_to(w, (k, n))).reshape(k, 4 * n)
+    return np.concatenate([head, blended, tail[k:]])
+
+
+def loop_to_length(states: np.ndarray, layout: StateLayout, n_frames: int) -> np.ndarray:
+    """A looping clip repeated cycle after cycle (each cycle starting where the last ended) to `n_frames`."""
+    out = np.array(states, dtype=float, copy=True)
+    while len(out) < n_frames:
+        out = append_aligned(out, states, layout, blend_frames=0)
+    return out[:n_frames]
+
+
+def hold_to_length(states: np.ndarray, layout: StateLayout, n_frames: int) -> np.ndarray:
+    """A clip padded to `n_frames` by holding its last pose still (velocities zero)."""
+    out = np.array(states[:n_frames], dtype=float, copy=True)
+    if len(out) >= n_frames:
+        return out
+    last = out[-1].copy()
+    last[layout.body_linvel] = 0.0
+    last[layout.body_angvel] = 0.0
+    return np.concatenate([out, np.repeat(last[None], n_frames - len(out), axis=0)])
+
+
+def change_speed(states: np.ndarray, layout: StateLayout, factor: float) -> np.ndarray:
+    """The sequence played `factor` times as fast (same frame rate): resampled, velocities scaled."""
+    states = continuous_quats(np.asarray(states, dtype=float), layout)
+    t = np.arange(0.0, len(states) - 1 + 1e-9, factor)
+    i = np.minimum(np.floor(t).astype(int), len(states) - 2)
+    w = (t - i)[:, None]
+    out = (1 - w) * states[i] + w * states[i + 1]
+    for sl, n in ((layout.root_quat, 1), (layout.body_quat, layout.n_bodies)):
+        qa = states[i][:, sl].reshape(len(t), n, 4)
+        qb = states[i + 1][:, sl].reshape(len(t), n, 4)
+        out[:, sl] = quat_slerp(qa, qb, np.broadcast_to(w, (len(t), n))).reshape(len(t), 4 * n)
+    out[:, layout.body_linvel] *= factor
+    out[:, layout.body_angvel] *= factor
+    return out
+
+
+def normalise_quats(states: np.ndarray, layout: StateLayout) -> np.ndarray:
+    """The sequence with every quaternion scaled to unit length (for network outputs)."""
+    out = np.array(states, dtype=float, copy=True)
+    for sl, n in ((layout.root_quat, 1), (layout.body_quat, layout.n_bodies)):
+        q = out[..., sl].reshape(out.shape[:-1] + (n, 4))
+        out[..., sl] = quat_normalize(q).reshape(out.shape[:-1] + (4 * n,))
+    return out

@@ -1,0 +1,86 @@
+"""A MuJoCo world holding one robot: model, data, index, optional thrown box, stepping and fall checks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from insactor.robot import RobotConfig
+from insactor.sim.model import ModelIndex, build_model, build_spec, model_index
+from insactor.sim.perturb import BoxThrower, PerturbConfig, add_box
+from insactor.sim.state import StateLayout, layout_for, set_state, state_from_data
+
+
+@dataclass(frozen=True)
+class FallStatus:
+    """Whether the character is down now, with the two measures the decision uses."""
+
+    fallen: bool
+    pelvis_height_m: float
+    torso_tilt_rad: float
+
+
+class World:
+    """The simulated robot at its control rate: one `step` applies PD targets for one control tick."""
+
+    def __init__(self, robot: RobotConfig, perturb: PerturbConfig | None = None, seed: int = 0):
+        spec = build_spec(robot)
+        if perturb is not None:
+            add_box(spec, perturb)
+        self.robot = robot
+        self.model: mujoco.MjModel = build_model(robot, spec)
+        self.data = mujoco.MjData(self.model)
+        self.index: ModelIndex = model_index(self.model, robot)
+        self.layout: StateLayout = layout_for(self.index)
+        self.rng = np.random.default_rng(seed)
+        self.thrower = BoxThrower(self.model, self.index.root_body, perturb, self.rng) if perturb else None
+        self.substeps = robot.physics_substeps
+        self._lo = np.array([j.range_rad[0] for j in robot.joints])
+        self._hi = np.array([j.range_rad[1] for j in robot.joints])
+        mujoco.mj_forward(self.model, self.data)
+
+    def reset_to_qpos(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Put the robot at joint coordinates (its own part of qpos/qvel, root first)."""
+        self.data.qpos[: len(qpos)] = qpos
+        self.data.qvel[: len(qvel)] = qvel
+        self.data.time = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def reset_to_state(self, state: np.ndarray) -> None:
+        """Put the robot at a character state (sim/state.py layout)."""
+        set_state(self.model, self.data, self.index, state)
+        self.data.time = 0.0
+
+    def step(self, targets_rad: np.ndarray) -> None:
+        """Run one control tick: PD position targets (config joint order, clipped to limits), substeps."""
+        self.data.ctrl[self.index.actuator_ids] = np.clip(targets_rad, self._lo, self._hi)
+        if self.thrower is not None:
+            self.thrower.maybe_throw(self.data)
+        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+
+    def joint_positions(self) -> np.ndarray:
+        """Hinge angles in config order (rad)."""
+        return self.data.qpos[self.index.qpos_adr].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        """Hinge rates in config order (rad/s)."""
+        return self.data.qvel[self.index.qvel_adr].copy()
+
+    def state(self) -> np.ndarray:
+        """The character state now (sim/state.py layout)."""
+        return state_from_data(self.model, self.data, self.index)
+
+    def root_xy(self) -> np.ndarray:
+        """Root position on the floor (m)."""
+        return self.data.xpos[self.index.root_body, :2].copy()
+
+    def fall_status(self) -> FallStatus:
+        """Fallen when the pelvis is below `fall.min_pelvis_height_m` or the torso's up axis tilts
+        more than `fall.max_torso_tilt_rad` from the world's."""
+        height = float(self.data.xpos[self.index.root_body, 2])
+        up_z = float(self.data.xmat[self.index.torso_body].reshape(3, 3)[2, 2])
+        tilt = float(np.arccos(np.clip(up_z, -1.0, 1.0)))
+        fall = self.robot.fall
+        return FallStatus(height < fall.min_pelvis_height_m or tilt > fall.max_torso_tilt_rad, height, tilt)
