@@ -1,0 +1,109 @@
+"""The plan denoiser (torch; training and export only, never imported at run time).
+
+A transformer over the plan frames: the (normalised) frames are grouped into patches of
+`patch_frames` consecutive frames, each patch is one token; a condition token made of the
+diffusion step (sinusoidal + MLP) and the text embedding (linear) is prepended; the output is the
+clean plan x0 (x0-prediction). Attention is written out with matmul/softmax so that the legacy
+ONNX exporter (dynamo=False) handles it. A zero text vector is the unconditional input
+(classifier-free guidance; training drops the text for `cond_drop` of the samples).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+
+@dataclass(frozen=True)
+class DenoiserConfig:
+    """Size of the denoiser."""
+
+    feature_dim: int = 176
+    plan_frames: int = 196
+    patch_frames: int = 4
+    width: int = 256
+    layers: int = 4
+    heads: int = 4
+    text_dim: int = 256
+    train_steps: int = 1000
+
+    @property
+    def tokens(self) -> int:
+        """Number of frame tokens (plan_frames / patch_frames)."""
+        return self.plan_frames // self.patch_frames
+
+
+class _Block(nn.Module):
+    """Pre-norm transformer block: self-attention then MLP."""
+
+    def __init__(self, width: int, heads: int):
+        super().__init__()
+        self.heads = heads
+        self.head_dim = width // heads
+        self.scale = 1.0 / math.sqrt(self.head_dim)
+        self.norm1 = nn.LayerNorm(width)
+        self.qkv = nn.Linear(width, 3 * width)
+        self.proj = nn.Linear(width, width)
+        self.norm2 = nn.LayerNorm(width)
+        self.mlp = nn.Sequential(nn.Linear(width, 4 * width), nn.GELU(), nn.Linear(4 * width, width))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b, n, c = x.shape
+        q, k, v = self.qkv(self.norm1(x)).reshape(b, n, 3, self.heads, self.head_dim).permute(2, 0, 3, 1, 4).unbind(0)
+        att = torch.softmax((q @ k.transpose(-1, -2)) * self.scale, dim=-1)
+        x = x + self.proj((att @ v).transpose(1, 2).reshape(b, n, c))
+        return x + self.mlp(self.norm2(x))
+
+
+class Denoiser(nn.Module):
+    """x0 = f(x_t, t, text): (B, L, F) noisy plan, (B,) step, (B, text_dim) embedding -> (B, L, F)."""
+
+    def __init__(self, cfg: DenoiserConfig):
+        super().__init__()
+        if cfg.plan_frames % cfg.patch_frames:
+            raise ValueError(f"plan_frames {cfg.plan_frames} is not a multiple of patch_frames {cfg.patch_frames}")
+        self.cfg = cfg
+        patch = cfg.patch_frames * cfg.feature_dim
+        self.inp = nn.Linear(patch, cfg.width)
+        self.pos = nn.Parameter(torch.randn(1, cfg.tokens + 1, cfg.width) * 0.02)
+        self.time_mlp = nn.Sequential(nn.Linear(cfg.width, cfg.width), nn.SiLU(), nn.Linear(cfg.width, cfg.width))
+        self.text = nn.Linear(cfg.text_dim, cfg.width)
+        self.blocks = nn.ModuleList(_Block(cfg.width, cfg.heads) for _ in range(cfg.layers))
+        self.norm = nn.LayerNorm(cfg.width)
+        self.out = nn.Linear(cfg.width, patch)
+        half = cfg.width // 2
+        self.register_buffer("freqs", torch.exp(-math.log(10000.0) * torch.arange(half) / half), persistent=False)
+
+    def forward(self, x_t: torch.Tensor, t: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
+        b = x_t.shape[0]
+        cfg = self.cfg
+        tokens = self.inp(x_t.reshape(b, cfg.tokens, cfg.patch_frames * cfg.feature_dim))
+        angle = t.to(x_t.dtype)[:, None] * self.freqs[None, :]
+        cond = self.time_mlp(torch.cat([torch.sin(angle), torch.cos(angle)], dim=-1)) + self.text(text)
+        h = torch.cat([cond[:, None, :], tokens], dim=1) + self.pos
+        for block in self.blocks:
+            h = block(h)
+        return self.out(self.norm(h[:, 1:])).reshape(b, cfg.plan_frames, cfg.feature_dim)
+
+
+def export_onnx(model: Denoiser, path: str) -> None:
+    """Write the denoiser as ONNX (opset 17, legacy exporter), batch size dynamic."""
+    cfg = model.cfg
+    model = model.eval()
+    x = torch.zeros(2, cfg.plan_frames, cfg.feature_dim)
+    t = torch.zeros(2, dtype=torch.int64)
+    text = torch.zeros(2, cfg.text_dim)
+    with torch.no_grad():
+        torch.onnx.export(
+            model,
+            (x, t, text),
+            path,
+            input_names=["x_t", "t", "text"],
+            output_names=["x0"],
+            dynamic_axes={"x_t": {0: "batch"}, "t": {0: "batch"}, "text": {0: "batch"}, "x0": {0: "batch"}},
+            opset_version=17,
+            dynamo=False,
+        )

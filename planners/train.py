@@ -1,0 +1,259 @@
+"""Training of the plan denoiser (torch): `insactor train planner`.
+
+x0-prediction with the loss of the paper (eq. 3), uniform diffusion steps, the text condition
+dropped (set to zeros) for `cond_drop` of the samples (classifier-free guidance), an EMA of the
+weights for export. Runs unchanged under `torchrun` (DistributedDataParallel: gloo on CPU,
+nccl on GPU): every process draws its own batches, rank 0 writes checkpoints and the model.
+Randomness is drawn from (seed, rank, step), so a resumed run continues exactly where it stopped.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime as dt
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as tdist
+from torch import nn
+
+from insactor.errors import UserError
+from insactor.planners import corpus as corpus_mod
+from insactor.planners.denoiser import Denoiser, DenoiserConfig, export_onnx
+from insactor.planners.manifest import PlannerManifest, TrainingRecord, file_sha256, save_manifest
+from insactor.planners.motion import humanoid_layout
+from insactor.planners.schedule import Schedule
+from insactor.planners.text_encoder import ENCODER_ID, EMBED_DIM, TextEncoder
+
+STD_FLOOR = 1e-2
+ONNX_NAME = "planner.onnx"
+MANIFEST_NAME = "planner.json"
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run: data, model size, optimisation, outputs."""
+
+    out_dir: Path
+    checkpoint_dir: Path
+    data: str = "deepmimic"
+    steps: int = 20000
+    batch_size: int = 64
+    lr: float = 2e-4
+    warmup_steps: int = 500
+    weight_decay: float = 0.01
+    cond_drop: float = 0.1
+    ema_decay: float = 0.999
+    checkpoint_every: int = 500
+    seed: int = 0
+    threads: int = 1
+    resume: bool = False
+    ddim_steps: int = 10
+    guidance: float = 2.5
+    model: DenoiserConfig = field(default_factory=DenoiserConfig)
+    corpus: corpus_mod.CorpusConfig = field(default_factory=corpus_mod.CorpusConfig)
+    schedule: Schedule = field(default_factory=Schedule)
+
+
+@dataclass(frozen=True)
+class Dist:
+    """This process's place in a torchrun job (world_size 1 without torchrun)."""
+
+    rank: int
+    world_size: int
+    device: torch.device
+
+
+def setup_distributed() -> Dist:
+    """Join the torchrun process group when launched by torchrun; gloo on CPU, nccl on GPU."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    cuda = torch.cuda.is_available()
+    if world > 1 and not tdist.is_initialized():
+        tdist.init_process_group(backend="nccl" if cuda else "gloo")
+    rank = tdist.get_rank() if world > 1 else 0
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    if cuda:
+        torch.cuda.set_device(local)
+    return Dist(rank, world, torch.device(f"cuda:{local}") if cuda else torch.device("cpu"))
+
+
+def load_clips(data: str) -> dict[str, corpus_mod.ClipStates]:
+    """Clips of a named data source: "deepmimic" (the 20 DeepMimic clips) or "synthetic" (posed stand-ins)."""
+    if data == "deepmimic":
+        return corpus_mod.deepmimic_clips()
+    if data == "synthetic":
+        from insactor.planners.synthetic import synthetic_clips
+
+        return synthetic_clips()
+    raise UserError(f"--data must be deepmimic or synthetic, got {data!r}")
+
+
+class _Progress:
+    """A one-line progress bar on stderr (a new line every 5% when stderr is not a terminal)."""
+
+    def __init__(self, total: int, start: int):
+        self.total, self.start, self.t0 = total, start, time.monotonic()
+        self.tty = sys.stderr.isatty()
+        self.last_print = 0.0
+        self.last_pct = -1
+
+    def update(self, step: int, loss: float) -> None:
+        now = time.monotonic()
+        pct = int(100 * step / self.total)
+        if self.tty and now - self.last_print < 0.5 and step < self.total:
+            return
+        if not self.tty and pct // 5 == self.last_pct // 5 and step < self.total:
+            return
+        self.last_print, self.last_pct = now, pct
+        rate = (step - self.start) / max(now - self.t0, 1e-9)
+        eta = (self.total - step) / rate if rate > 0 else float("inf")
+        bar = "#" * (pct // 4) + "." * (25 - pct // 4)
+        line = f"train planner [{bar}] {step}/{self.total} loss {loss:.4f} {rate:.1f} it/s eta {eta / 60:.1f} min"
+        sys.stderr.write(("\r" + line) if self.tty else line + "\n")
+        if self.tty and step >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _lr_at(cfg: TrainConfig, step: int) -> float:
+    """Linear warm-up, then cosine decay to 10%."""
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    frac = (step - cfg.warmup_steps) / max(cfg.steps - cfg.warmup_steps, 1)
+    return cfg.lr * (0.1 + 0.9 * 0.5 * (1 + np.cos(np.pi * min(frac, 1.0))))
+
+
+def _save_checkpoint(path: Path, payload: dict) -> None:
+    """Write atomically, so an interrupted save never leaves a broken checkpoint."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def train(cfg: TrainConfig, command: str) -> Path | None:
+    """Train, checkpoint, export ONNX + manifest into cfg.out_dir; returns the manifest path (None on ranks > 0)."""
+    torch.set_num_threads(cfg.threads)
+    dist = setup_distributed()
+    layout = humanoid_layout()
+    corpus = corpus_mod.build_corpus(load_clips(cfg.data), layout, cfg.corpus)
+    if cfg.model.plan_frames != cfg.corpus.plan_frames or cfg.model.feature_dim != layout.dim:
+        raise UserError("model plan_frames/feature_dim must match the corpus")
+    windows = corpus.windows.astype(np.float64)
+    mean = windows.mean(axis=(0, 1))
+    std = np.maximum(windows.std(axis=(0, 1)), STD_FLOOR)
+    data = torch.tensor((windows - mean) / std, dtype=torch.float32)
+    caption_texts = corpus.caption_list()
+    caption_index = {c: i for i, c in enumerate(caption_texts)}
+    embeddings = torch.tensor(TextEncoder().encode_many(caption_texts))
+    window_captions = [np.array([caption_index[c] for c in caps]) for caps in corpus.captions]
+    alpha_bar = torch.tensor(cfg.schedule.alpha_bar, dtype=torch.float32)
+
+    torch.manual_seed(cfg.seed)
+    model = Denoiser(cfg.model).to(dist.device)
+    ema = copy.deepcopy(model).requires_grad_(False)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    ckpt_path = cfg.checkpoint_dir / CHECKPOINT_NAME
+    step, seconds = 0, 0.0
+    if cfg.resume and ckpt_path.is_file():
+        ckpt = torch.load(ckpt_path, map_location=dist.device, weights_only=False)
+        if ckpt["corpus_hash"] != corpus.hash:
+            raise UserError(f"{ckpt_path}: corpus_hash: checkpoint was trained on {ckpt['corpus_hash']}, the corpus is now {corpus.hash}")
+        if ckpt["model_config"] != asdict(cfg.model):
+            raise UserError(f"{ckpt_path}: model_config: checkpoint has {ckpt['model_config']}, asked for {asdict(cfg.model)}")
+        model.load_state_dict(ckpt["model"])
+        ema.load_state_dict(ckpt["ema"])
+        opt.load_state_dict(ckpt["opt"])
+        step, seconds = int(ckpt["step"]), float(ckpt["seconds"])
+    net: nn.Module = model
+    if dist.world_size > 1:
+        net = nn.parallel.DistributedDataParallel(model, device_ids=[dist.device.index] if dist.device.type == "cuda" else None)
+
+    progress = _Progress(cfg.steps, step) if dist.rank == 0 else None
+    t0 = time.monotonic()
+    loss_value = float("nan")
+    while step < cfg.steps:
+        rng = np.random.default_rng([cfg.seed, dist.rank, step])
+        gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
+        idx = rng.integers(len(data), size=cfg.batch_size)
+        cap = np.array([rng.choice(window_captions[i]) for i in idx])
+        x0 = data[idx].to(dist.device)
+        text = embeddings[cap].clone()
+        text[torch.from_numpy(rng.random(cfg.batch_size) < cfg.cond_drop)] = 0.0
+        t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen)
+        noise = torch.randn(x0.shape, generator=gen).to(dist.device)
+        ab = alpha_bar[t].to(dist.device)[:, None, None]
+        x_t = ab.sqrt() * x0 + (1 - ab).sqrt() * noise
+        for group in opt.param_groups:
+            group["lr"] = _lr_at(cfg, step)
+        loss = torch.mean((net(x_t, t.to(dist.device), text.to(dist.device)) - x0) ** 2)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        with torch.no_grad():
+            for pe, pm in zip(ema.parameters(), model.parameters()):
+                pe.lerp_(pm, 1.0 - cfg.ema_decay)
+        step += 1
+        loss_value = float(loss.detach())
+        if progress is not None:
+            progress.update(step, loss_value)
+        if dist.rank == 0 and (step % cfg.checkpoint_every == 0 or step == cfg.steps):
+            _save_checkpoint(
+                ckpt_path,
+                {
+                    "model": model.state_dict(),
+                    "ema": ema.state_dict(),
+                    "opt": opt.state_dict(),
+                    "step": step,
+                    "seconds": seconds + time.monotonic() - t0,
+                    "corpus_hash": corpus.hash,
+                    "model_config": asdict(cfg.model),
+                    "loss": loss_value,
+                },
+            )
+    seconds += time.monotonic() - t0
+    if dist.world_size > 1:
+        tdist.barrier()
+    if dist.rank != 0:
+        tdist.destroy_process_group()
+        return None
+    cfg.out_dir.mkdir(parents=True, exist_ok=True)
+    onnx_path = cfg.out_dir / ONNX_NAME
+    export_onnx(copy.deepcopy(ema).cpu(), str(onnx_path))
+    manifest = PlannerManifest(
+        onnx_file=ONNX_NAME,
+        onnx_sha256=file_sha256(onnx_path),
+        state_dim=layout.dim,
+        body_names=layout.body_names,
+        fps=corpus_mod.PLAN_FPS,
+        plan_frames=cfg.model.plan_frames,
+        feature_mean=tuple(float(v) for v in mean),
+        feature_std=tuple(float(v) for v in std),
+        text_encoder=ENCODER_ID,
+        text_dim=EMBED_DIM,
+        diffusion=cfg.schedule,
+        prediction="x0",
+        ddim_steps=cfg.ddim_steps,
+        guidance=cfg.guidance,
+        corpus_hash=corpus.hash,
+        vocabulary=tuple(sorted(corpus.vocabulary)),
+        training=TrainingRecord(
+            command=command,
+            steps=step,
+            seconds=round(seconds, 1),
+            world_size=dist.world_size,
+            finished_utc=dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        ),
+    )
+    manifest_path = cfg.out_dir / MANIFEST_NAME
+    save_manifest(manifest, manifest_path)
+    if dist.world_size > 1:
+        tdist.destroy_process_group()
+    return manifest_path
