@@ -1,0 +1,84 @@
+"""The robot config: the built-in humanoid loads, and invalid files are rejected naming file, field and value."""
+
+from pathlib import Path
+
+import pytest
+
+from insactor.errors import ConfigError
+from insactor.robot import builtin_robot_path, load_robot
+
+
+def _write_variant(tmp_path: Path, old: str, new: str) -> Path:
+    text = builtin_robot_path().read_text()
+    assert old in text
+    path = tmp_path / "robot.toml"
+    path.write_text(text.replace(old, new, 1))
+    (tmp_path / "humanoid.xml").write_text((builtin_robot_path().parent / "humanoid.xml").read_text())
+    return path
+
+
+def test_builtin_humanoid_has_28_hinges_at_30_hz_with_16_substeps():
+    robot = load_robot()
+    assert len(robot.joints) == 28
+    assert robot.control_hz == 30.0
+    assert robot.physics_substeps == 16
+
+
+def test_builtin_gains_are_the_papers_strengths_with_kd_a_tenth():
+    robot = load_robot()
+    strengths = {"chest": 200, "neck": 50, "shoulder": 100, "elbow": 70, "hip": 200, "knee": 150, "ankle": 90}
+    for joint in robot.joints:
+        part = next(p for p in strengths if p in joint.name)
+        assert joint.kp == strengths[part]
+        assert joint.kd == pytest.approx(strengths[part] / 10)
+
+
+def test_negative_gain_is_rejected_with_file_field_and_value(tmp_path):
+    path = _write_variant(tmp_path, "kp = 200.0", "kp = -5.0")
+    with pytest.raises(ConfigError) as err:
+        load_robot(path)
+    assert str(err.value) == f"{path}: joints[0].kp: must be > 0, got -5.0"
+
+
+def test_inverted_range_is_rejected(tmp_path):
+    path = _write_variant(tmp_path, "range_rad = [-0.55, 1.60]", "range_rad = [1.6, -0.55]")
+    with pytest.raises(ConfigError, match=r"joints\[0\]\.range_rad: lower must be below upper"):
+        load_robot(path)
+
+
+def test_unknown_field_is_rejected(tmp_path):
+    path = _write_variant(tmp_path, 'name = "chest_pitch"', 'name = "chest_pitch"\ngian = 3')
+    with pytest.raises(ConfigError, match=r"joints\[0\]\.gian: unknown field"):
+        load_robot(path)
+
+
+def test_malformed_toml_is_rejected(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[robot\nname = 1")
+    with pytest.raises(ConfigError, match=r"broken\.toml: file: not valid TOML"):
+        load_robot(path)
+
+
+def test_missing_file_is_rejected(tmp_path):
+    with pytest.raises(ConfigError, match=r"nope\.toml: file: no such file"):
+        load_robot(tmp_path / "nope.toml")
+
+
+def test_non_unit_axis_is_rejected(tmp_path):
+    path = _write_variant(tmp_path, "axis = [0, 1, 0]", "axis = [0, 2, 0]")
+    with pytest.raises(ConfigError, match=r"joints\[0\]\.axis: must be a unit vector, got \[0\.0, 2\.0, 0\.0\]"):
+        load_robot(path)
+
+
+def test_joint_on_unknown_bus_is_rejected(tmp_path):
+    path = _write_variant(tmp_path, 'name = "chest_pitch"', 'name = "chest_pitch"\nbus = "dxl9"\nid = 1')
+    with pytest.raises(ConfigError, match=r"joints\[0\]\.bus: no bus named 'dxl9'"):
+        load_robot(path)
+
+
+def test_unknown_body_is_rejected_when_the_model_is_built(tmp_path):
+    from insactor.sim.model import build_model
+
+    path = _write_variant(tmp_path, 'name = "chest_pitch"\nbody = "chest"', 'name = "chest_pitch"\nbody = "torso"')
+    with pytest.raises(ConfigError, match=r"joints\[0\]\.body: no body 'torso'"):
+        build_model(load_robot(path))
