@@ -39,6 +39,8 @@ def crc16(data: bytes) -> int:
 
 def stuff(payload: bytes) -> bytes:
     """Insert FD after every FF FF FD in the instruction/params bytes."""
+    if b"\xff\xff\xfd" not in payload:
+        return payload
     out = bytearray()
     for b in payload:
         out.append(b)
@@ -49,6 +51,8 @@ def stuff(payload: bytes) -> bytes:
 
 def unstuff(payload: bytes) -> bytes:
     """Drop the FD that follows every FF FF FD."""
+    if b"\xff\xff\xfd" not in payload:
+        return payload
     out = bytearray()
     i = 0
     while i < len(payload):

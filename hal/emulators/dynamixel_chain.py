@@ -4,7 +4,8 @@ The chain answers Ping, Read, Write, Sync Read, Sync Write and Bulk Read with Pr
 packets; a packet with a bad CRC is answered with the CRC error code (never as success) and the
 parser resynchronises on the next header. Each servo keeps an X-series control table: torque
 enable, EEPROM locked while torque is on, goal positions checked against the position limits,
-present position/velocity, hardware error status (any bit sets the alert bit and turns torque off).
+present position/velocity (equal to the goal while torque is on when no plant is attached),
+hardware error status (any bit sets the alert bit and turns torque off).
 With a MuJoCo plant attached, present values come from the simulated joint and the goal position
 (through the same tick mapping as the backend) becomes the joint's position-actuator target.
 Faults for tests are set per servo in `EmulatedServo.faults`.
@@ -18,10 +19,11 @@ import threading
 import tty
 from dataclasses import dataclass
 
-from insactor.hal.dynamixel.config import TickMap
+from insactor.hal.dynamixel.config import TickMap, dynamixel_buses
 from insactor.hal.dynamixel.control_table import BY_NAME, EEPROM_END, REGISTERS, TABLE_SIZE_BYTES, VELOCITY_UNIT_RAD_S, register_at
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.robot import RobotConfig
 
 POLL_S = 0.05
 DEFAULT_P_GAIN = BY_NAME["position_p_gain"].default
@@ -122,6 +124,8 @@ class EmulatedServo:
 
     def _sense_plant(self) -> None:
         if self.link is None:
+            if self.value("torque_enable"):
+                self._set(BY_NAME["present_position"].address, 4, self.value("goal_position"))
             return
         m = self.link.tick_map
         q, qd = self.link.plant.state(m.joint_index)
@@ -279,3 +283,16 @@ class DynamixelChain:
     def _send(self, data: bytes) -> None:
         if data:
             os.write(self._master, data)
+
+
+def robot_chains(robot: RobotConfig, plant: MujocoPlant | None = None) -> dict[str, DynamixelChain]:
+    """One (unstarted) chain per Dynamixel bus of `robot`, each servo linked to its joint in `plant`."""
+    chains = {}
+    for bus in dynamixel_buses(robot):
+        servos = []
+        for m in bus.joints:
+            joint = robot.joints[m.joint_index]
+            link = PlantLink(plant, m, joint.kp, joint.kd) if plant is not None else None
+            servos.append(EmulatedServo(m.id, m.model_number, link))
+        chains[bus.settings.name] = DynamixelChain(servos)
+    return chains

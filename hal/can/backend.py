@@ -1,0 +1,198 @@
+"""The CAN backend: MIT-mode motors on one or more CAN channels via python-can.
+
+write() sends one PD command frame per motor (p from the target, v 0, the config's kp and kd, t 0);
+the reply to it arrives while the controller computes. read() drains the receive queue with
+zero-timeout polls on the control thread (no reader thread competing for the GIL) and waits only
+for replies still missing, at most reply_timeout_ms each, resending their frame while the cycle's
+retry budget lasts. A motor without a good reply holds its last value; after fault_after_cycles
+cycles in a row the HAL faults, naming bus, id and cause. Error frames on a bus for that many reads
+in a row, or a failed send, fault the bus. A gap between commands longer than the motors'
+firmware timeout (they went limp) faults instead of resuming at full stiffness.
+"""
+
+from __future__ import annotations
+
+import time
+
+import can
+import numpy as np
+
+from insactor.errors import ConfigError
+from insactor.hal.can.config import CanBus, can_buses
+from insactor.hal.can.mit import (EXIT_MOTOR_MODE, ENTER_MOTOR_MODE, KD_BITS, KP_BITS, P_BITS, T_BITS, V_BITS,
+                                  decode_reply, pack_command, to_uint)
+from insactor.hal.interface import Fault, Hal, HalFault, ImuSource, JointState
+from insactor.robot import RobotConfig
+
+SEND_TRIES = 2
+REPLY_BYTES = 6
+
+
+class _Bus:
+    """Runtime state of one channel: the python-can bus, last frames, replies, misses."""
+
+    def __init__(self, bus: CanBus, interface: str, channel: str):
+        self.settings = bus.settings
+        self.motors = bus.motors
+        self.interface = interface
+        self.channel = channel
+        self.by_id = {m.id: k for k, m in enumerate(bus.motors)}
+        self.can: can.BusABC | None = None
+        n = len(bus.motors)
+        self.positions = np.zeros(n)
+        self.velocities = np.zeros(n)
+        self.last_frame: list[bytes | None] = [None] * n
+        self.pending = np.zeros(n, dtype=bool)
+        self.misses = np.zeros(n, dtype=np.int64)
+        self.error_reads = 0
+        self.error_streak = 0
+        self.last_command_s: float | None = None
+        self.zero_t = [to_uint(0.0, *m.ranges.t_nm, T_BITS) for m in bus.motors]
+        self.zero_v = [to_uint(0.0, *m.ranges.v_rad_s, V_BITS) for m in bus.motors]
+        self.kp = [to_uint(m.kp, *m.ranges.kp, KP_BITS) for m in bus.motors]
+        self.kd = [to_uint(m.kd, *m.ranges.kd, KD_BITS) for m in bus.motors]
+        self.kp_zero = [to_uint(0.0, *m.ranges.kp, KP_BITS) for m in bus.motors]
+
+    def fault(self, motor_id: int | None, cause: str) -> HalFault:
+        return HalFault(Fault(self.settings.name, motor_id, cause))
+
+
+class CanHal(Hal):
+    """HAL backend for a robot whose joints all sit on MIT-mode CAN motors."""
+
+    def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, channels: dict[str, str] | None = None,
+                 interface: str | None = None):
+        """`channels` overrides channels by bus name and `interface` every bus's interface (tests: "virtual")."""
+        super().__init__(robot, imu)
+        buses = can_buses(robot)
+        on_bus = {m.joint_index for b in buses for m in b.motors}
+        for i, j in enumerate(robot.joints):
+            if i not in on_bus:
+                raise ConfigError(robot.path, f"joints[{i}].bus", f"joint {j.name!r} is not on a can bus (got {j.bus!r})")
+        channels = channels or {}
+        self.buses = [_Bus(b, interface or b.settings.interface, channels.get(b.settings.name, b.settings.channel)) for b in buses]
+
+    def _connect(self) -> None:
+        for bus in self.buses:
+            try:
+                bus.can = can.Bus(interface=bus.interface, channel=bus.channel)
+            except (can.CanError, OSError) as exc:
+                raise bus.fault(None, f"cannot open {bus.interface} channel {bus.channel!r}: {exc}") from exc
+            for k in range(len(bus.motors)):
+                self._send(bus, k, EXIT_MOTOR_MODE)
+        self._collect(time.monotonic(), "no reply to exit motor mode")
+
+    def _arm(self, hold_rad: np.ndarray) -> None:
+        for bus in self.buses:
+            for k in range(len(bus.motors)):
+                self._send(bus, k, ENTER_MOTOR_MODE)
+        self._collect(time.monotonic(), "no reply to enter motor mode")
+        for bus in self.buses:
+            bus.last_command_s = None
+        self._write(hold_rad)
+
+    def _read(self) -> JointState:
+        self._collect(time.monotonic(), "no reply to the command")
+        positions = np.zeros(self.n_joints)
+        velocities = np.zeros(self.n_joints)
+        for bus in self.buses:
+            for k, m in enumerate(bus.motors):
+                positions[m.joint_index] = bus.positions[k]
+                velocities[m.joint_index] = bus.velocities[k]
+        return JointState(positions, velocities, self.now_s())
+
+    def _collect(self, start_s: float, cause: str) -> None:
+        """Take queued replies; wait for and resend the missing ones within the budget; count misses."""
+        for bus in self.buses:
+            budget_end_s = start_s + bus.settings.retry_budget_ms / 1000.0
+            self._drain(bus, 0.0)
+            while bus.pending.any() and time.monotonic() < budget_end_s:
+                self._drain(bus, bus.settings.reply_timeout_ms / 1000.0)
+                for k in np.flatnonzero(bus.pending):
+                    self._send(bus, k, bus.last_frame[k])
+            self._drain(bus, 0.0)
+            self._count(bus, cause)
+
+    def _drain(self, bus: _Bus, wait_s: float) -> None:
+        """Handle every queued frame; with wait_s > 0, keep polling until nothing is pending or it elapses."""
+        end_s = time.monotonic() + wait_s
+        while True:
+            msg = bus.can.recv(timeout=0.0)
+            if msg is None:
+                if not bus.pending.any() or time.monotonic() >= end_s:
+                    return
+                time.sleep(0.0001)
+                continue
+            if msg.is_error_frame:
+                bus.error_reads += 1
+            elif msg.arbitration_id == bus.settings.master_id and len(msg.data) >= REPLY_BYTES and msg.data[0] in bus.by_id:
+                k = bus.by_id[msg.data[0]]
+                m = bus.motors[k]
+                reply = decode_reply(bytes(msg.data), m.ranges)
+                bus.positions[k] = m.joint_rad(reply.p_rad)
+                bus.velocities[k] = m.direction * reply.v_rad_s
+                bus.pending[k] = False
+
+    def _count(self, bus: _Bus, cause: str) -> None:
+        errors_seen = bus.error_reads > 0
+        bus.error_reads = 0
+        bus.error_streak = bus.error_streak + 1 if errors_seen else 0
+        if bus.error_streak >= bus.settings.fault_after_cycles:
+            raise bus.fault(None, f"CAN bus error: error frames in {bus.error_streak} reads in a row")
+        bus.misses = np.where(bus.pending, bus.misses + 1, 0)
+        worst = int(np.argmax(bus.misses))
+        if bus.misses[worst] >= bus.settings.fault_after_cycles:
+            raise bus.fault(bus.motors[worst].id, f"{cause} (frame loss, {bus.misses[worst]} cycles in a row)")
+
+    def _write(self, targets_rad: np.ndarray) -> None:
+        now_s = time.monotonic()
+        for bus in self.buses:
+            if bus.last_command_s is not None and now_s - bus.last_command_s > bus.settings.motor_timeout_ms / 1000.0:
+                gap_ms = 1000.0 * (now_s - bus.last_command_s)
+                raise bus.fault(None, f"no command for {gap_ms:.0f} ms > motor timeout {bus.settings.motor_timeout_ms:.0f} ms: "
+                                      "the motors went limp; re-arm to resume")
+            for k, m in enumerate(bus.motors):
+                p = self._position_code(m, targets_rad[m.joint_index])
+                self._send(bus, k, pack_command(p, bus.zero_v[k], bus.kp[k], bus.kd[k], bus.zero_t[k]))
+            bus.last_command_s = now_s
+
+    @staticmethod
+    def _position_code(m, joint_rad: float) -> int:
+        """The p code of a joint target, clipped to the codes that decode inside the joint's range."""
+        lo, hi = m.ranges.p_rad
+        code = round((m.motor_rad(joint_rad) - lo) * ((1 << P_BITS) - 1) / (hi - lo))
+        return min(max(code, m.p_code_min), m.p_code_max)
+
+    def _send(self, bus: _Bus, k: int, data: bytes) -> None:
+        msg = can.Message(arbitration_id=bus.motors[k].id, data=data, is_extended_id=False)
+        for attempt in range(SEND_TRIES):
+            try:
+                bus.can.send(msg, timeout=0.001)
+                break
+            except can.CanError as exc:
+                if attempt == SEND_TRIES - 1:
+                    raise bus.fault(bus.motors[k].id, f"CAN bus error: send failed ({exc})") from exc
+        bus.last_frame[k] = data
+        bus.pending[k] = True
+
+    def _damp(self) -> None:
+        for bus in self.buses:
+            if bus.can is None:
+                continue
+            for k, m in enumerate(bus.motors):
+                p = self._position_code(m, 0.0)
+                self._send(bus, k, pack_command(p, bus.zero_v[k], bus.kp_zero[k], bus.kd[k], bus.zero_t[k]))
+            bus.last_command_s = time.monotonic()
+
+    def _torque_off(self) -> None:
+        for bus in self.buses:
+            if bus.can is not None:
+                for k in range(len(bus.motors)):
+                    self._send(bus, k, EXIT_MOTOR_MODE)
+                bus.last_command_s = None
+
+    def _close(self) -> None:
+        for bus in self.buses:
+            if bus.can is not None:
+                bus.can.shutdown()
+                bus.can = None

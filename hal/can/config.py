@@ -1,0 +1,148 @@
+"""CAN bus settings and per-motor mapping and ranges, validated from the robot config.
+
+Bus table `[buses.NAME]`: kind = "can", interface ("socketcan" on hardware, "virtual" in tests),
+channel (e.g. "can0"; the bitrate is set on the link: `ip link set can0 up type can bitrate 1000000`),
+bitrate (documentation of that link setting), master_id (arbitration id of replies, default 0),
+motor_timeout_ms (the motors' firmware command timeout), retry_budget_ms (default half a control
+period), reply_timeout_ms (wait for a missing reply, default 2), fault_after_cycles (default 3).
+Joint `hardware` table: model, p_range_rad, v_range_rad_s, kp_range, kd_range, t_range_nm.
+Mapping: motor_rad = direction * joint_rad + offset_rad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from insactor.errors import ConfigError
+from insactor.hal.can.mit import P_BITS, MitRanges
+from insactor.robot import JointConfig, RobotConfig
+
+INTERFACES = ("socketcan", "virtual")
+_BUS_KEYS = {"interface", "channel", "bitrate", "master_id", "motor_timeout_ms", "retry_budget_ms",
+             "reply_timeout_ms", "fault_after_cycles"}
+_RANGE_KEYS = {"p_range_rad": "p_rad", "v_range_rad_s": "v_rad_s", "kp_range": "kp", "kd_range": "kd", "t_range_nm": "t_nm"}
+
+
+@dataclass(frozen=True)
+class CanBusSettings:
+    """One CAN channel and its timing settings."""
+
+    name: str
+    interface: str
+    channel: str
+    bitrate: int
+    master_id: int
+    motor_timeout_ms: float
+    retry_budget_ms: float
+    reply_timeout_ms: float
+    fault_after_cycles: int
+
+
+@dataclass(frozen=True)
+class MotorMap:
+    """One joint on an MIT motor: id, ranges, mapping, gains and the position codes of its limits."""
+
+    joint_index: int
+    name: str
+    id: int
+    model: str
+    ranges: MitRanges
+    direction: int
+    offset_rad: float
+    kp: float
+    kd: float
+    p_code_min: int
+    p_code_max: int
+
+    def motor_rad(self, joint_rad: float) -> float:
+        """Motor angle of a joint angle."""
+        return self.direction * joint_rad + self.offset_rad
+
+    def joint_rad(self, motor_rad: float) -> float:
+        """Joint angle of a motor angle."""
+        return self.direction * (motor_rad - self.offset_rad)
+
+
+@dataclass(frozen=True)
+class CanBus:
+    """One bus: its settings and its motors (in config order)."""
+
+    settings: CanBusSettings
+    motors: tuple[MotorMap, ...]
+
+
+def can_buses(robot: RobotConfig) -> tuple[CanBus, ...]:
+    """Every CAN bus of the robot with its motors; ConfigError naming file, field and value."""
+    out = []
+    for name, bus in robot.buses.items():
+        if bus.kind == "can":
+            settings = _settings(robot, name, bus.settings)
+            out.append(CanBus(settings, tuple(_motor(robot, i, j) for i, j in enumerate(robot.joints) if j.bus == name)))
+    return tuple(out)
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _settings(robot: RobotConfig, name: str, raw) -> CanBusSettings:
+    def fail(key: str, problem: str) -> ConfigError:
+        return ConfigError(robot.path, f"buses.{name}.{key}", problem)
+
+    for key in raw:
+        if key not in _BUS_KEYS:
+            raise fail(key, f"unknown field (allowed: {', '.join(sorted(_BUS_KEYS))})")
+    interface = raw.get("interface", "socketcan")
+    if interface not in INTERFACES:
+        raise fail("interface", f"must be one of {', '.join(INTERFACES)}, got {interface!r}")
+    channel = raw.get("channel")
+    if not isinstance(channel, str) or not channel:
+        raise fail("channel", f"expected a channel name such as 'can0', got {channel!r}")
+    period_ms = 1000.0 * robot.control_dt_s
+    values = {}
+    for key, default, ok, rule in (
+        ("bitrate", 1_000_000, lambda v: isinstance(v, int) and not isinstance(v, bool) and v > 0, "an integer > 0"),
+        ("master_id", 0, lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 0x7FF, "an 11-bit id"),
+        ("motor_timeout_ms", 100.0, lambda v: _number(v) and v > 0, "a number > 0"),
+        ("retry_budget_ms", period_ms / 2, lambda v: _number(v) and 0 <= v < period_ms, f"in [0, {period_ms:.1f}) ms"),
+        ("reply_timeout_ms", 2.0, lambda v: _number(v) and 0 < v < period_ms, f"in (0, {period_ms:.1f}) ms"),
+        ("fault_after_cycles", 3, lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1"),
+    ):
+        value = raw.get(key, default)
+        if not ok(value):
+            raise fail(key, f"must be {rule}, got {value!r}")
+        values[key] = value
+    return CanBusSettings(name, interface, channel, values["bitrate"], values["master_id"], float(values["motor_timeout_ms"]),
+                          float(values["retry_budget_ms"]), float(values["reply_timeout_ms"]), values["fault_after_cycles"])
+
+
+def _motor(robot: RobotConfig, index: int, joint: JointConfig) -> MotorMap:
+    def fail(key: str, problem: str) -> ConfigError:
+        return ConfigError(robot.path, f"joints[{index}].{key}", problem)
+
+    hw = joint.hardware
+    for key in hw:
+        if key != "model" and key not in _RANGE_KEYS:
+            raise fail(f"hardware.{key}", f"unknown field (allowed: model, {', '.join(_RANGE_KEYS)})")
+    model = hw.get("model", "mit")
+    if not isinstance(model, str):
+        raise fail("hardware.model", f"expected a string, got {model!r}")
+    ranges = {}
+    for key, attr in _RANGE_KEYS.items():
+        value = hw.get(key, list(getattr(MitRanges(), attr)))
+        if not (isinstance(value, list) and len(value) == 2 and all(_number(v) for v in value) and value[0] < value[1]):
+            raise fail(f"hardware.{key}", f"expected [low, high] with low < high, got {value!r}")
+        ranges[attr] = (float(value[0]), float(value[1]))
+    r = MitRanges(**ranges)
+    for gain, (lo, hi), key in ((joint.kp, r.kp, "kp"), (joint.kd, r.kd, "kd")):
+        if not lo <= gain <= hi:
+            raise fail(key, f"{gain} outside the motor's range {list((lo, hi))} (hardware.{key}_range)")
+    ends = sorted(joint.direction * q + joint.offset_rad for q in joint.range_rad)
+    if ends[0] < r.p_rad[0] or ends[1] > r.p_rad[1]:
+        raise fail("range_rad", f"{list(joint.range_rad)} maps to motor angles {ends}, outside p_range_rad {list(r.p_rad)}")
+    scale = ((1 << P_BITS) - 1) / (r.p_rad[1] - r.p_rad[0])
+    code_min = math.ceil((ends[0] - r.p_rad[0]) * scale)
+    code_max = math.floor((ends[1] - r.p_rad[0]) * scale)
+    return MotorMap(index, joint.name, int(joint.id), model, r, joint.direction, joint.offset_rad,
+                    joint.kp, joint.kd, code_min, code_max)

@@ -1,0 +1,267 @@
+"""The Dynamixel backend: X-series servos on one or more serial ports, Protocol 2.0 via dynamixel-sdk.
+
+Per cycle and bus: one Sync Read of Present Velocity + Present Position (128..135, one contiguous
+8-byte block) and one Sync Write of Goal Position (116). Every status packet's alert bit is
+checked; on an alert the servo's Hardware Error Status (70) names the cause and the HAL faults.
+A servo whose reply is missing, corrupt or from the wrong id is retried with a unicast Read while
+the cycle's retry budget lasts; its last good value is held, and after `fault_after_cycles`
+cycles in a row without a good reply the HAL faults, naming bus, id and cause.
+Connect pings every id and checks its model number (read only); arm sets position mode and the
+position limits (EEPROM, torque off), writes the hold pose as goal, then enables torque.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import serial
+from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler, PortHandler
+
+from insactor.errors import ConfigError
+from insactor.hal.dynamixel.config import BusArrays, DxlBus, dynamixel_buses
+from insactor.hal.dynamixel.control_table import BY_NAME, MODEL_NUMBERS, OPERATING_MODE_POSITION, describe_hardware_error
+from insactor.hal.interface import Fault, Hal, HalFault, ImuSource, JointState
+from insactor.robot import RobotConfig
+
+PROTOCOL_VERSION = 2.0
+ALERT_BIT = 0x80
+PRESENT_BLOCK_ADDRESS = BY_NAME["present_velocity"].address
+PRESENT_BLOCK_BYTES = 8
+UNICAST_TRIES = 3
+STATUS_DATA_START = 9
+
+
+class LowLatencyPortHandler(PortHandler):
+    """dynamixel-sdk's PortHandler with the reply timeout sized for the adapter's latency timer.
+
+    The SDK assumes a 16 ms USB latency timer (34 ms per timeout, longer than a 30 Hz cycle);
+    with the adapter set to 1 ms (see docs/hal.md) a missing reply costs ~4 ms, so a retry fits.
+    """
+
+    def __init__(self, port_name: str, latency_timer_ms: float):
+        super().__init__(port_name)
+        self.latency_timer_ms = latency_timer_ms
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 (SDK method name)
+        """Timeout of a reply of `packet_length` bytes: wire time + 2 latency timers + 2 ms."""
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_timer_ms + 2.0
+
+
+class _Bus:
+    """Runtime state of one port: SDK handles, arrays, last good values, misses per servo."""
+
+    def __init__(self, bus: DxlBus, port_name: str):
+        self.settings = bus.settings
+        self.joints = bus.joints
+        self.arrays = BusArrays(bus.joints)
+        self.port = LowLatencyPortHandler(port_name, bus.settings.latency_timer_ms)
+        self.ph = PacketHandler(PROTOCOL_VERSION)
+        self.goal_write = GroupSyncWrite(self.port, self.ph, BY_NAME["goal_position"].address, 4)
+        n = len(bus.joints)
+        self.ticks = np.zeros(n, dtype=np.int64)
+        self.velocity_units = np.zeros(n, dtype=np.int64)
+        self.misses = np.zeros(n, dtype=np.int64)
+        self.sync_read_param = [m.id for m in bus.joints]
+
+    def fault(self, servo_id: int | None, cause: str) -> HalFault:
+        return HalFault(Fault(self.settings.name, servo_id, cause))
+
+
+class DynamixelHal(Hal):
+    """HAL backend for a robot whose joints all sit on Dynamixel buses."""
+
+    def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, ports: dict[str, str] | None = None):
+        """`ports` overrides bus ports by bus name (e.g. the pty of an emulator)."""
+        super().__init__(robot, imu)
+        buses = dynamixel_buses(robot)
+        on_bus = {m.joint_index for b in buses for m in b.joints}
+        for i, j in enumerate(robot.joints):
+            if i not in on_bus:
+                raise ConfigError(robot.path, f"joints[{i}].bus", f"joint {j.name!r} is not on a dynamixel bus (got {j.bus!r})")
+        ports = ports or {}
+        self.buses = [_Bus(b, ports.get(b.settings.name, b.settings.port)) for b in buses]
+
+    def _connect(self) -> None:
+        for bus in self.buses:
+            self._serial(bus, lambda: self._open(bus))
+            for m in bus.joints:
+                model_number, error = self._ping(bus, m.id)
+                if model_number != m.model_number:
+                    names = {v: k for k, v in MODEL_NUMBERS.items()}
+                    raise bus.fault(m.id, f"model number {model_number} ({names.get(model_number, 'unknown')}) "
+                                          f"but the config says {m.model} ({m.model_number})")
+                if error & ALERT_BIT:
+                    raise bus.fault(m.id, f"hardware error: {self._hardware_error(bus, m.id)}")
+
+    def _open(self, bus: _Bus) -> None:
+        if not bus.port.openPort() or not bus.port.setBaudRate(bus.settings.baudrate):
+            raise bus.fault(None, f"cannot open {bus.port.getPortName()} at {bus.settings.baudrate} baud")
+
+    def _ping(self, bus: _Bus, servo_id: int) -> tuple[int, int]:
+        result = COMM_SUCCESS
+        for _ in range(UNICAST_TRIES):
+            model_number, result, error = self._serial(bus, lambda: bus.ph.ping(bus.port, servo_id))
+            if result == COMM_SUCCESS:
+                return model_number, error
+        raise bus.fault(servo_id, f"no answer to ping ({bus.ph.getTxRxResult(result)}, {UNICAST_TRIES} tries)")
+
+    def _arm(self, hold_rad: np.ndarray) -> None:
+        for bus in self.buses:
+            for m in bus.joints:
+                self._write_register(bus, m.id, "torque_enable", 0)
+                self._write_register(bus, m.id, "operating_mode", OPERATING_MODE_POSITION)
+                self._write_register(bus, m.id, "min_position_limit", m.min_ticks)
+                self._write_register(bus, m.id, "max_position_limit", m.max_ticks)
+                self._write_register(bus, m.id, "position_p_gain", BY_NAME["position_p_gain"].default)
+            self._sync_write_goals(bus, hold_rad)
+            for m in bus.joints:
+                self._write_register(bus, m.id, "torque_enable", 1)
+
+    def _read(self) -> JointState:
+        deadline_s = time.monotonic()
+        positions = np.zeros(self.n_joints)
+        velocities = np.zeros(self.n_joints)
+        for bus in self.buses:
+            budget_end_s = deadline_s + bus.settings.retry_budget_ms / 1000.0
+            self._serial(bus, lambda: self._read_bus(bus, budget_end_s))
+            positions[bus.arrays.joint_index] = bus.arrays.joint_rad(bus.ticks)
+            velocities[bus.arrays.joint_index] = bus.arrays.joint_rad_s(bus.velocity_units)
+        return JointState(positions, velocities, self.now_s())
+
+    def _read_bus(self, bus: _Bus, budget_end_s: float) -> None:
+        causes: dict[int, str] = {}
+        good = self._sync_read(bus, causes)
+        for k, m in enumerate(bus.joints):
+            while m.id not in good and time.monotonic() < budget_end_s:
+                self._unicast_read(bus, m.id, good, causes)
+            if m.id in good:
+                error, data = good[m.id]
+                if error & ALERT_BIT:
+                    raise bus.fault(m.id, f"hardware error: {self._hardware_error(bus, m.id)}")
+                bus.velocity_units[k] = int.from_bytes(data[0:4], "little", signed=True)
+                bus.ticks[k] = int.from_bytes(data[4:8], "little", signed=True)
+                bus.misses[k] = 0
+            else:
+                bus.misses[k] += 1
+                if bus.misses[k] >= bus.settings.fault_after_cycles:
+                    raise bus.fault(m.id, f"{causes.get(m.id, 'no status packet')} ({bus.misses[k]} cycles in a row)")
+
+    def _sync_read(self, bus: _Bus, causes: dict[int, str]) -> dict[int, tuple[int, bytes]]:
+        """One Sync Read; returns {id: (error byte, 8 data bytes)} of the good replies."""
+        expected = set(bus.sync_read_param)
+        result = bus.ph.syncReadTx(bus.port, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES,
+                                   bus.sync_read_param, len(bus.sync_read_param), False)
+        if result != COMM_SUCCESS:
+            raise bus.fault(None, f"sync read not sent: {bus.ph.getTxRxResult(result)}")
+        good: dict[int, tuple[int, bytes]] = {}
+        doubled: set[int] = set()
+        while len(good) + len(doubled) < len(expected):
+            rx, result = bus.ph.rxPacket(bus.port, False)
+            if result != COMM_SUCCESS and len(rx) < 5:
+                break
+            rx_id = rx[4]
+            if result != COMM_SUCCESS:
+                causes[rx_id] = "corrupt status packet (bad CRC or truncated)"
+            elif rx_id not in expected or rx_id in doubled:
+                continue
+            elif rx_id in good:
+                del good[rx_id]
+                doubled.add(rx_id)
+                causes[rx_id] = f"two replies with id {rx_id} (a servo answers with the wrong id)"
+            else:
+                self._accept(rx, rx_id, good, causes)
+        return good
+
+    def _unicast_read(self, bus: _Bus, servo_id: int, good: dict, causes: dict[int, str]) -> None:
+        result = bus.ph.readTx(bus.port, servo_id, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES)
+        if result != COMM_SUCCESS:
+            raise bus.fault(servo_id, f"read not sent: {bus.ph.getTxRxResult(result)}")
+        rx, result = bus.ph.rxPacket(bus.port, False)
+        if result != COMM_SUCCESS:
+            causes[servo_id] = ("no status packet (timeout)" if len(rx) == 0
+                                else "corrupt status packet (bad CRC or truncated)")
+        elif rx[4] != servo_id:
+            causes[servo_id] = f"reply from wrong id {rx[4]}"
+        else:
+            self._accept(rx, servo_id, good, causes)
+
+    @staticmethod
+    def _accept(rx: list[int], servo_id: int, good: dict, causes: dict[int, str]) -> None:
+        error = rx[8]
+        data = bytes(rx[STATUS_DATA_START:STATUS_DATA_START + PRESENT_BLOCK_BYTES])
+        if error & ~ALERT_BIT:
+            causes[servo_id] = f"status error {bus_error_name(error)}"
+        elif len(data) != PRESENT_BLOCK_BYTES:
+            causes[servo_id] = f"status packet with {len(data)} data bytes, expected {PRESENT_BLOCK_BYTES}"
+        else:
+            good[servo_id] = (error, data)
+
+    def _write(self, targets_rad: np.ndarray) -> None:
+        for bus in self.buses:
+            self._sync_write_goals(bus, targets_rad)
+
+    def _sync_write_goals(self, bus: _Bus, targets_rad: np.ndarray) -> None:
+        ticks = bus.arrays.ticks(targets_rad[bus.arrays.joint_index])
+        self._sync_write(bus, bus.goal_write, ticks, 4)
+
+    def _sync_write(self, bus: _Bus, group: GroupSyncWrite, values, size: int) -> None:
+        for servo_id, value in zip(bus.arrays.ids, values):
+            data = list(int(value).to_bytes(size, "little", signed=bool(value < 0)))
+            if not group.changeParam(servo_id, data):
+                group.addParam(servo_id, data)
+        result = self._serial(bus, group.txPacket)
+        if result != COMM_SUCCESS:
+            raise bus.fault(None, f"sync write not sent: {bus.ph.getTxRxResult(result)}")
+
+    def _broadcast(self, bus: _Bus, register: str, value: int) -> None:
+        r = BY_NAME[register]
+        self._sync_write(bus, GroupSyncWrite(bus.port, bus.ph, r.address, r.size), [value] * len(bus.joints), r.size)
+
+    def _damp(self) -> None:
+        for bus in self.buses:
+            self._broadcast(bus, "position_p_gain", 0)
+
+    def _torque_off(self) -> None:
+        for bus in self.buses:
+            self._broadcast(bus, "torque_enable", 0)
+
+    def _close(self) -> None:
+        for bus in self.buses:
+            if bus.port.is_open:
+                bus.port.closePort()
+
+    def _write_register(self, bus: _Bus, servo_id: int, register: str, value: int) -> None:
+        r = BY_NAME[register]
+        data = list(int(value).to_bytes(r.size, "little", signed=bool(value < 0)))
+        result, error = COMM_SUCCESS, 0
+        for _ in range(UNICAST_TRIES):
+            result, error = self._serial(bus, lambda: bus.ph.writeTxRx(bus.port, servo_id, r.address, r.size, data))
+            if result == COMM_SUCCESS and not error & ~ALERT_BIT:
+                return
+        cause = bus.ph.getTxRxResult(result) if result != COMM_SUCCESS else f"status error {bus_error_name(error)}"
+        raise bus.fault(servo_id, f"writing {register} = {value} failed: {cause}")
+
+    def _hardware_error(self, bus: _Bus, servo_id: int) -> str:
+        for _ in range(UNICAST_TRIES):
+            status, result, _ = bus.ph.read1ByteTxRx(bus.port, servo_id, BY_NAME["hardware_error_status"].address)
+            if result == COMM_SUCCESS:
+                return describe_hardware_error(status)
+        return "alert bit set, Hardware Error Status unreadable"
+
+    @staticmethod
+    def _serial(bus: _Bus, action):
+        try:
+            return action()
+        except (serial.SerialException, OSError) as exc:
+            raise bus.fault(None, f"serial port error: {exc}") from exc
+
+
+_STATUS_ERRORS = {1: "result fail", 2: "instruction error", 3: "CRC error", 4: "data range error",
+                  5: "data length error", 6: "data limit error", 7: "access error"}
+
+
+def bus_error_name(error: int) -> str:
+    """The Protocol 2.0 status error code (low 7 bits) as words."""
+    return _STATUS_ERRORS.get(error & ~ALERT_BIT, f"unknown error 0x{error:02x}")

@@ -1,0 +1,187 @@
+"""The safety layer between the controller and any HAL backend, the same in sim and on hardware.
+
+Per target vector (in this order): non-finite entries -> the last command; clip to the joint
+limits; soft start (interpolate from the pose measured at arming to the target over
+`soft_start_s`, timed from the first target); rate limit (|change| <= max_velocity_rad_s x control
+period per write); clip again. The HAL then clips once more before the bytes. Torque stays off until
+`arm()`. Watchdog: no fresh target for `watchdog_hold_s` -> re-send the last command (hold), for
+`watchdog_damp_s` -> damp. IMU tilt beyond `max_tilt_rad` -> damp. SIGINT/SIGTERM (with
+`signal_guard()`) -> damp at the next read, then torque off and close. A HalFault leaves the HAL
+damped in FAULT; the layer records its message (bus, id, cause) and re-raises.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import math
+import signal
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterator
+
+import numpy as np
+
+from insactor.hal.interface import Hal, HalFault, HalState, ImuReading, JointState
+
+
+class SafetyState(enum.Enum):
+    """What the layer lets through."""
+
+    DISARMED = "disarmed"
+    SOFT_START = "soft_start"
+    RUNNING = "running"
+    HOLDING = "holding"
+    DAMPING = "damping"
+    FAULT = "fault"
+    CLOSED = "closed"
+
+
+_PASSING = (SafetyState.SOFT_START, SafetyState.RUNNING, SafetyState.HOLDING)
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Soft-start time, watchdog hold/damp times (s) and the IMU tilt limit (rad)."""
+
+    soft_start_s: float = 2.0
+    watchdog_hold_s: float = 0.1
+    watchdog_damp_s: float = 0.5
+    max_tilt_rad: float = 1.0
+
+
+def tilt_rad(quat_wxyz: np.ndarray) -> float:
+    """Angle between the body's z axis and the world's z axis, from an orientation quaternion."""
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    norm2 = w * w + x * x + y * y + z * z
+    cos_tilt = 1.0 - 2.0 * (x * x + y * y) / norm2 if norm2 > 0 else -1.0
+    return math.acos(min(1.0, max(-1.0, cos_tilt)))
+
+
+class SafetyLayer:
+    """Wraps a HAL: the controller calls read() then write(targets) once per control period."""
+
+    def __init__(self, hal: Hal, config: SafetyConfig = SafetyConfig(), clock: Callable[[], float] = time.monotonic):
+        self.hal = hal
+        self.config = config
+        self.clock = clock
+        self.state = SafetyState.DISARMED
+        self.reason = ""
+        self.stop_requested = False
+        joints = hal.robot.joints
+        self.lower_rad = hal.lower_rad
+        self.upper_rad = hal.upper_rad
+        self.max_step_rad = np.array([j.max_velocity_rad_s for j in joints]) * hal.robot.control_dt_s
+        self.last_command_rad: np.ndarray | None = None
+        self._start_pose_rad: np.ndarray | None = None
+        self._soft_start_t0_s: float | None = None
+        self._last_fresh_s = 0.0
+
+    def connect(self) -> None:
+        """Connect the HAL (read only: torque stays off)."""
+        self._guard(self.hal.connect)
+
+    def arm(self) -> None:
+        """Explicit arming: torque on holding the measured pose; soft start begins at the first target."""
+        self._guard(self.hal.arm)
+        self._start_pose_rad = self.hal.last_targets_rad.copy()
+        self.last_command_rad = self._start_pose_rad.copy()
+        self._soft_start_t0_s = None
+        self._last_fresh_s = self.clock()
+        self.state = SafetyState.SOFT_START
+        self.reason = ""
+
+    def read(self) -> tuple[JointState, ImuReading | None]:
+        """Joint state and IMU; applies the stop request, the tilt limit and the watchdog."""
+        state = self._guard(self.hal.read)
+        imu = self.hal.read_imu()
+        if self.stop_requested and self.state is not SafetyState.CLOSED:
+            self.shutdown("stop requested by signal")
+        elif self.state in _PASSING and imu is not None and tilt_rad(imu.quat_wxyz) > self.config.max_tilt_rad:
+            self.damp(f"tilt {tilt_rad(imu.quat_wxyz):.2f} rad > limit {self.config.max_tilt_rad:.2f} rad")
+        elif self.state in _PASSING:
+            self._watchdog()
+        elif self.state is SafetyState.DAMPING:
+            self._guard(self.hal.damp)
+        return state, imu
+
+    def write(self, targets_rad: np.ndarray) -> np.ndarray | None:
+        """Send the safe version of the controller's targets; None while nothing may pass."""
+        if self.state not in _PASSING:
+            return None
+        now_s = self.clock()
+        command = self.command(targets_rad, now_s)
+        self._guard(lambda: self.hal.write(command))
+        self._last_fresh_s = now_s
+        if self.state is SafetyState.HOLDING:
+            self.state = SafetyState.RUNNING if self._soft_start_done(now_s) else SafetyState.SOFT_START
+        return command
+
+    def command(self, targets_rad: np.ndarray, now_s: float) -> np.ndarray:
+        """The next command for `targets_rad` at time now_s (updates the rate limiter's memory)."""
+        last = self.last_command_rad
+        t = np.array(targets_rad, dtype=np.float64).reshape(-1)
+        if t.shape != last.shape:
+            raise ValueError(f"expected {last.shape[0]} targets, got shape {np.shape(targets_rad)}")
+        t = np.clip(np.where(np.isfinite(t), t, last), self.lower_rad, self.upper_rad)
+        if self._soft_start_t0_s is None:
+            self._soft_start_t0_s = now_s
+        if not self._soft_start_done(now_s):
+            alpha = (now_s - self._soft_start_t0_s) / self.config.soft_start_s
+            t = self._start_pose_rad + min(max(alpha, 0.0), 1.0) * (t - self._start_pose_rad)
+        elif self.state is SafetyState.SOFT_START:
+            self.state = SafetyState.RUNNING
+        command = np.clip(np.clip(t, last - self.max_step_rad, last + self.max_step_rad), self.lower_rad, self.upper_rad)
+        self.last_command_rad = command
+        return command
+
+    def damp(self, reason: str) -> None:
+        """Go to damping (kp 0, kd > 0) and stay there until arm(); `reason` is kept for reports."""
+        if self.hal.state in (HalState.ARMED, HalState.RUNNING, HalState.DAMPING, HalState.FAULT):
+            self._guard(self.hal.damp)
+        if self.state is not SafetyState.FAULT:
+            self.state = SafetyState.DAMPING
+            self.reason = reason
+
+    def shutdown(self, reason: str = "shutdown") -> None:
+        """Safe state and a clean close: damp, torque off, close the buses."""
+        try:
+            self.damp(reason)
+        except HalFault:
+            pass
+        self.hal.close()
+        if self.state is not SafetyState.FAULT:
+            self.reason = reason
+        self.state = SafetyState.CLOSED
+
+    @contextlib.contextmanager
+    def signal_guard(self) -> Iterator[None]:
+        """Within the block, SIGINT and SIGTERM request a stop (handled at the next read)."""
+        def request(signum, _frame) -> None:
+            self.stop_requested = True
+
+        previous = {s: signal.signal(s, request) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+    def _soft_start_done(self, now_s: float) -> bool:
+        return self._soft_start_t0_s is not None and now_s - self._soft_start_t0_s >= self.config.soft_start_s
+
+    def _watchdog(self) -> None:
+        age_s = self.clock() - self._last_fresh_s
+        if age_s > self.config.watchdog_damp_s:
+            self.damp(f"watchdog: no fresh target for {age_s:.3f} s > {self.config.watchdog_damp_s:.3f} s")
+        elif age_s > self.config.watchdog_hold_s:
+            self.state = SafetyState.HOLDING
+            self._guard(lambda: self.hal.write(self.last_command_rad))
+
+    def _guard(self, action):
+        try:
+            return action()
+        except HalFault as exc:
+            self.state = SafetyState.FAULT
+            self.reason = str(exc.fault)
+            raise
