@@ -58,7 +58,7 @@ class CorpusConfig:
     """How windows are cut and augmented; part of the corpus hash."""
 
     plan_frames: int = 196
-    window_stride_frames: int = 20
+    window_stride_frames: int = 8
     speed_factors: tuple[float, ...] = (0.85, 1.0, 1.15)
     mirror: bool = True
     chain_count: int = 240
@@ -94,6 +94,23 @@ class Corpus:
     layout: StateLayout
     hash: str = ""
     vocabulary: frozenset[str] = field(default_factory=frozenset)
+
+    def groups(self) -> list[str]:
+        """The clip each window comes from, mirroring and speed left out ("chain" for chained walks)."""
+        return ["chain" if "chain:" in s else s.split("@")[0].removeprefix("mirror:") for s in self.sources]
+
+    def sampling_weights(self, chain_share: float = 0.2) -> np.ndarray:
+        """Probabilities that give every clip the same share and the chained walks `chain_share` in all."""
+        groups = self.groups()
+        counts: dict[str, int] = {}
+        for g in groups:
+            counts[g] = counts.get(g, 0) + 1
+        clip_groups = [g for g in counts if g != "chain"]
+        share = {g: (1.0 - chain_share) / max(len(clip_groups), 1) for g in clip_groups}
+        if "chain" in counts:
+            share["chain"] = chain_share if clip_groups else 1.0
+        w = np.array([share[g] / counts[g] for g in groups])
+        return w / w.sum()
 
     def caption_list(self) -> list[str]:
         """Every distinct training caption, sorted."""

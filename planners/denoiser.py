@@ -11,29 +11,10 @@ ONNX exporter (dynamo=False) handles it. A zero text vector is the unconditional
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 import torch
 from torch import nn
 
-
-@dataclass(frozen=True)
-class DenoiserConfig:
-    """Size of the denoiser."""
-
-    feature_dim: int = 176
-    plan_frames: int = 196
-    patch_frames: int = 4
-    width: int = 256
-    layers: int = 4
-    heads: int = 4
-    text_dim: int = 256
-    train_steps: int = 1000
-
-    @property
-    def tokens(self) -> int:
-        """Number of frame tokens (plan_frames / patch_frames)."""
-        return self.plan_frames // self.patch_frames
+from insactor.planners.config import DenoiserConfig
 
 
 class _Block(nn.Module):

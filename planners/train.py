@@ -14,7 +14,7 @@ import datetime as dt
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,41 +24,16 @@ from torch import nn
 
 from insactor.errors import UserError
 from insactor.planners import corpus as corpus_mod
-from insactor.planners.denoiser import Denoiser, DenoiserConfig, export_onnx
+from insactor.planners.config import TrainConfig
+from insactor.planners.denoiser import Denoiser, export_onnx
 from insactor.planners.manifest import PlannerManifest, TrainingRecord, file_sha256, save_manifest
 from insactor.planners.motion import humanoid_layout
-from insactor.planners.schedule import Schedule
 from insactor.planners.text_encoder import ENCODER_ID, EMBED_DIM, TextEncoder
 
 STD_FLOOR = 1e-2
 ONNX_NAME = "planner.onnx"
 MANIFEST_NAME = "planner.json"
 CHECKPOINT_NAME = "checkpoint.pt"
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """One training run: data, model size, optimisation, outputs."""
-
-    out_dir: Path
-    checkpoint_dir: Path
-    data: str = "deepmimic"
-    steps: int = 20000
-    batch_size: int = 64
-    lr: float = 2e-4
-    warmup_steps: int = 500
-    weight_decay: float = 0.01
-    cond_drop: float = 0.1
-    ema_decay: float = 0.999
-    checkpoint_every: int = 500
-    seed: int = 0
-    threads: int = 1
-    resume: bool = False
-    ddim_steps: int = 10
-    guidance: float = 2.5
-    model: DenoiserConfig = field(default_factory=DenoiserConfig)
-    corpus: corpus_mod.CorpusConfig = field(default_factory=corpus_mod.CorpusConfig)
-    schedule: Schedule = field(default_factory=Schedule)
 
 
 @dataclass(frozen=True)
@@ -137,6 +112,29 @@ def _save_checkpoint(path: Path, payload: dict) -> None:
     os.replace(tmp, path)
 
 
+def _stop_all(dist: Dist, mine: bool) -> bool:
+    """True when any process wants to stop (all processes agree, so DDP never hangs)."""
+    if dist.world_size == 1:
+        return mine
+    flag = torch.tensor([1.0 if mine else 0.0], device=dist.device)
+    tdist.all_reduce(flag, op=tdist.ReduceOp.MAX)
+    return bool(flag.item() > 0)
+
+
+def _checkpoint(model: nn.Module, ema: nn.Module, opt: torch.optim.Optimizer, step: int, seconds: float, corpus_hash: str, cfg: TrainConfig, loss: float) -> dict:
+    """Everything a resumed run needs."""
+    return {
+        "model": model.state_dict(),
+        "ema": ema.state_dict(),
+        "opt": opt.state_dict(),
+        "step": step,
+        "seconds": seconds,
+        "corpus_hash": corpus_hash,
+        "model_config": asdict(cfg.model),
+        "loss": loss,
+    }
+
+
 def train(cfg: TrainConfig, command: str) -> Path | None:
     """Train, checkpoint, export ONNX + manifest into cfg.out_dir; returns the manifest path (None on ranks > 0)."""
     torch.set_num_threads(cfg.threads)
@@ -153,6 +151,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     caption_index = {c: i for i, c in enumerate(caption_texts)}
     embeddings = torch.tensor(TextEncoder().encode_many(caption_texts))
     window_captions = [np.array([caption_index[c] for c in caps]) for caps in corpus.captions]
+    weights = corpus.sampling_weights()
     alpha_bar = torch.tensor(cfg.schedule.alpha_bar, dtype=torch.float32)
 
     torch.manual_seed(cfg.seed)
@@ -178,10 +177,13 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     progress = _Progress(cfg.steps, step) if dist.rank == 0 else None
     t0 = time.monotonic()
     loss_value = float("nan")
+    deadline = None if cfg.max_minutes is None else t0 + 60.0 * cfg.max_minutes
     while step < cfg.steps:
+        if deadline is not None and _stop_all(dist, time.monotonic() > deadline):
+            break
         rng = np.random.default_rng([cfg.seed, dist.rank, step])
         gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
-        idx = rng.integers(len(data), size=cfg.batch_size)
+        idx = rng.choice(len(data), size=cfg.batch_size, p=weights)
         cap = np.array([rng.choice(window_captions[i]) for i in idx])
         x0 = data[idx].to(dist.device)
         text = embeddings[cap].clone()
@@ -205,20 +207,10 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         if progress is not None:
             progress.update(step, loss_value)
         if dist.rank == 0 and (step % cfg.checkpoint_every == 0 or step == cfg.steps):
-            _save_checkpoint(
-                ckpt_path,
-                {
-                    "model": model.state_dict(),
-                    "ema": ema.state_dict(),
-                    "opt": opt.state_dict(),
-                    "step": step,
-                    "seconds": seconds + time.monotonic() - t0,
-                    "corpus_hash": corpus.hash,
-                    "model_config": asdict(cfg.model),
-                    "loss": loss_value,
-                },
-            )
+            _save_checkpoint(ckpt_path, _checkpoint(model, ema, opt, step, seconds + time.monotonic() - t0, corpus.hash, cfg, loss_value))
     seconds += time.monotonic() - t0
+    if dist.rank == 0 and step % cfg.checkpoint_every:
+        _save_checkpoint(ckpt_path, _checkpoint(model, ema, opt, step, seconds, corpus.hash, cfg, loss_value))
     if dist.world_size > 1:
         tdist.barrier()
     if dist.rank != 0:

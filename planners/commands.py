@@ -1,0 +1,192 @@
+"""Command-line front ends of the planner: `insactor plan` and `insactor train planner`.
+
+`register(subparsers)` adds both to the `insactor` parser; `python -m insactor.planners.commands`
+runs them standalone. With --json the last line of stdout is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from insactor.errors import UserError
+
+
+def _waypoint(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres (e.g. 2.5,-1), got {text!r}") from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"waypoint must be finite, got {text!r}")
+    return x, y
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def add_plan(sub: argparse._SubParsersAction) -> None:
+    """Add `plan "TEXT" [--waypoint X,Y ...] [--history FILE] [--seed N] [--out plan.npz] [--json]`."""
+    p = sub.add_parser("plan", help="plan a motion from an instruction with the diffusion planner")
+    p.add_argument("text", help='the instruction, e.g. "a person walks forward"')
+    p.add_argument("--waypoint", type=_waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another)")
+    p.add_argument("--history", type=Path, metavar="FILE", help="executed states to continue from: .npy (frames, dim) or .npz with 'states'")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=_positive_int, help="DDIM steps (default: the model's)")
+    p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's)")
+    p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
+    p.add_argument("--out", type=Path, metavar="plan.npz", help="write states, fps, history_frames, text")
+    p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+    p.set_defaults(func=run_plan)
+
+
+def _read_history(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise UserError(f"{path}: no such file")
+    try:
+        data = np.load(path, allow_pickle=False)
+        states = data["states"] if isinstance(data, np.lib.npyio.NpzFile) else data
+    except (OSError, ValueError, KeyError) as exc:
+        raise UserError(f"{path}: not a .npy states array or .npz with 'states' ({exc})") from None
+    return np.asarray(states, dtype=float)
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    """Plan, print a summary (and JSON), write the plan file."""
+    from insactor.planners.sampler import Planner, PlanRequest
+
+    planner = Planner(args.model)
+    history = _read_history(args.history) if args.history else None
+    plan = planner.plan(
+        PlanRequest(args.text, tuple(args.waypoint), history, seed=args.seed, ddim_steps=args.steps, guidance=args.guidance)
+    )
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(args.out, states=plan.states, fps=plan.fps, history_frames=plan.history_frames, text=plan.text)
+    m = planner.manifest
+    model = f"{(Path(args.model) if args.model else Path('models/planner'))} ({m.corpus_hash[:15]}, {m.training.steps} steps)"
+    x, y = plan.final_root_xy
+    err = max(plan.waypoint_errors_m) if plan.waypoint_errors_m else None
+    if plan.unknown_words:
+        print(f"note: words the training captions never use: {', '.join(plan.unknown_words)}", file=sys.stderr)
+    print(
+        f"{len(plan.states)} frames at {plan.fps:g} Hz ({len(plan.states) / plan.fps:.1f} s), root ends at ({x:.2f}, {y:.2f}) m, "
+        f"{plan.ddim_steps} DDIM steps, {plan.latency_ms:.0f} ms" + (f", written to {args.out}" if args.out else "")
+    )
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "frames": len(plan.states),
+                    "fps": plan.fps,
+                    "final_root_xy": [round(x, 4), round(y, 4)],
+                    "waypoint_error_m": None if err is None else round(err, 4),
+                    "waypoint_errors_m": [round(e, 4) for e in plan.waypoint_errors_m],
+                    "latency_ms": round(plan.latency_ms, 2),
+                    "model": model,
+                    "text": plan.text,
+                    "unknown_words": list(plan.unknown_words),
+                    "history_frames": plan.history_frames,
+                    "ddim_steps": plan.ddim_steps,
+                    "guidance": plan.guidance,
+                    "seed": args.seed,
+                }
+            )
+        )
+    return 0
+
+
+def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
+    """Add `planner` to the subparsers of `insactor train`."""
+    from insactor.planners.config import DenoiserConfig, TrainConfig
+
+    d, m = TrainConfig, DenoiserConfig
+    p = train_sub.add_parser("planner", help="train the diffusion planner (torch; runs under torchrun too)")
+    p.add_argument("--data", choices=("deepmimic", "synthetic"), default="deepmimic", help="training clips (default: %(default)s)")
+    p.add_argument("--out", type=Path, default=Path("models/planner"), help="folder for planner.onnx + planner.json (default: %(default)s)")
+    p.add_argument("--checkpoint-dir", type=Path, default=Path("runs/planner"), help="checkpoint folder (default: %(default)s)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --checkpoint-dir")
+    p.add_argument("--steps", type=_positive_int, default=d.steps)
+    p.add_argument("--max-minutes", type=float, help="stop (and export) after this much training wall time")
+    p.add_argument("--batch-size", type=_positive_int, default=d.batch_size)
+    p.add_argument("--lr", type=float, default=d.lr)
+    p.add_argument("--width", type=_positive_int, default=m.width)
+    p.add_argument("--layers", type=_positive_int, default=m.layers)
+    p.add_argument("--heads", type=_positive_int, default=m.heads)
+    p.add_argument("--plan-frames", type=_positive_int, default=m.plan_frames)
+    p.add_argument("--checkpoint-every", type=_positive_int, default=d.checkpoint_every)
+    p.add_argument("--threads", type=_positive_int, default=1, help="torch threads per process (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=run_train_planner)
+
+
+def run_train_planner(args: argparse.Namespace) -> int:
+    """Build the corpus, train, export; prints where the model went."""
+    try:
+        from insactor.planners.train import TrainConfig, train
+    except ImportError:
+        raise UserError("training needs torch: pip install 'insactor[train]'") from None
+    from insactor.planners.config import DenoiserConfig
+    from insactor.planners.corpus import CorpusConfig
+
+    cfg = TrainConfig(
+        out_dir=args.out,
+        checkpoint_dir=args.checkpoint_dir,
+        data=args.data,
+        steps=args.steps,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        warmup_steps=min(500, max(args.steps // 10, 1)),
+        checkpoint_every=args.checkpoint_every,
+        max_minutes=args.max_minutes,
+        seed=args.seed,
+        threads=args.threads,
+        resume=args.resume,
+        model=DenoiserConfig(plan_frames=args.plan_frames, width=args.width, layers=args.layers, heads=args.heads),
+        corpus=CorpusConfig(plan_frames=args.plan_frames),
+    )
+    manifest = train(cfg, command=getattr(args, "command_line", None) or shlex.join(["insactor", *sys.argv[1:]]))
+    if manifest is not None:
+        print(f"planner written to {manifest.parent} ({manifest.name})")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """Add `plan` and `train planner` to the insactor parser; returns the `train` subparsers for other trainers."""
+    add_plan(subparsers)
+    train = subparsers.add_parser("train", help="train a model")
+    train_sub = train.add_subparsers(dest="trainer", required=True)
+    add_train_planner(train_sub)
+    return train_sub
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Standalone entry point: `python -m insactor.planners.commands plan ...` or `... train planner ...`."""
+    from insactor.errors import UserError as _UserError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="insactor")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    args.command_line = shlex.join(["insactor", *argv])
+    try:
+        return args.func(args)
+    except _UserError as exc:
+        print(f"insactor: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""Configs of the planner's model and training run (torch-free, so the CLI can show defaults without torch)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from insactor.planners.corpus import CorpusConfig
+from insactor.planners.schedule import Schedule
+
+
+@dataclass(frozen=True)
+class DenoiserConfig:
+    """Size of the denoiser."""
+
+    feature_dim: int = 176
+    plan_frames: int = 196
+    patch_frames: int = 4
+    width: int = 192
+    layers: int = 4
+    heads: int = 4
+    text_dim: int = 256
+    train_steps: int = 1000
+
+    @property
+    def tokens(self) -> int:
+        """Number of frame tokens (plan_frames / patch_frames)."""
+        return self.plan_frames // self.patch_frames
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run: data, model size, optimisation, outputs."""
+
+    out_dir: Path
+    checkpoint_dir: Path
+    data: str = "deepmimic"
+    steps: int = 12000
+    batch_size: int = 32
+    lr: float = 3e-4
+    warmup_steps: int = 500
+    weight_decay: float = 0.01
+    cond_drop: float = 0.1
+    ema_decay: float = 0.999
+    checkpoint_every: int = 500
+    max_minutes: float | None = None
+    seed: int = 0
+    threads: int = 1
+    resume: bool = False
+    ddim_steps: int = 10
+    guidance: float = 2.5
+    model: DenoiserConfig = field(default_factory=DenoiserConfig)
+    corpus: CorpusConfig = field(default_factory=CorpusConfig)
+    schedule: Schedule = field(default_factory=Schedule)

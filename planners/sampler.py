@@ -1,0 +1,226 @@
+"""Run-time planning on onnxruntime: instruction (+ waypoints, + executed history) -> a plan of states.
+
+DDIM (eta = 0) over a few of the training steps with an x0-predicting denoiser, classifier-free
+guidance (x0 = x0_uncond + g (x0_cond - x0_uncond), the unconditional input is a zero text
+vector), and inpainting (Diffuser's "Dirac delta" conditioning, as the paper and its code): at
+every step the known entries of x_t are overwritten with the targets noised to that step, and the
+known entries of the predicted x0 with the targets themselves. Known entries:
+
+- start: root x, y at the origin in the first quarter of the frames (when there is no history);
+- goal: root x, y at the waypoint in the last quarter of the frames;
+- history: every feature of the first frames, from the last executed states (at most a quarter).
+
+Plans are made in the canonical frame (first frame's root at the origin, heading 0) and moved to
+the world. Several waypoints are reached by autoregressive replanning: each new segment takes the
+last quarter of the previous one as its history. No torch here: numpy and onnxruntime only.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from insactor.errors import ConfigError, UserError
+from insactor.planners import motion
+from insactor.planners.manifest import PlannerManifest, load_manifest
+from insactor.planners.text_encoder import TextEncoder, unknown_words
+from insactor.sim.state import StateLayout
+
+DEFAULT_MODEL_DIR = Path(__file__).resolve().parent.parent / "models" / "planner"
+MODEL_ENV = "INSACTOR_PLANNER_MODEL"
+MAX_WAYPOINT_STEP_M = 10.0
+ROOT_XY = slice(0, 2)
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """What to plan: the instruction, waypoints (world x, y in m), executed history (H, dim) world states."""
+
+    text: str
+    waypoints_xy: tuple[tuple[float, float], ...] = ()
+    history: np.ndarray | None = None
+    seed: int = 0
+    ddim_steps: int | None = None
+    guidance: float | None = None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A plan in the world frame: `states` (N, dim) at `fps`; the first `history_frames` repeat the history."""
+
+    states: np.ndarray
+    fps: float
+    history_frames: int
+    segment_starts: tuple[int, ...]
+    waypoints_xy: tuple[tuple[float, float], ...]
+    waypoint_errors_m: tuple[float, ...]
+    text: str
+    unknown_words: tuple[str, ...]
+    latency_ms: float
+    ddim_steps: int
+    guidance: float
+
+    @property
+    def final_root_xy(self) -> tuple[float, float]:
+        """Root x, y (m) of the last frame."""
+        return float(self.states[-1, 0]), float(self.states[-1, 1])
+
+
+def default_model_path() -> Path:
+    """The manifest of the default model: $INSACTOR_PLANNER_MODEL (a manifest or its folder) or models/planner/."""
+    path = Path(os.environ.get(MODEL_ENV, DEFAULT_MODEL_DIR))
+    return path / "planner.json" if path.is_dir() else path
+
+
+class Planner:
+    """A loaded, validated planner model; `plan` is safe to call repeatedly (not from several threads at once)."""
+
+    def __init__(self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1):
+        import onnxruntime as ort
+
+        path = Path(manifest_path) if manifest_path is not None else default_model_path()
+        if path.is_dir():
+            path = path / "planner.json"
+        self.manifest: PlannerManifest = load_manifest(path, layout or motion.humanoid_layout())
+        self.layout = self.manifest.layout
+        onnx_path = path.parent / self.manifest.onnx_file
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types for corrupt files
+            raise ConfigError(onnx_path, "file", f"onnxruntime cannot load it ({str(exc).splitlines()[0]})") from None
+        shape = self.session.get_inputs()[0].shape
+        if list(shape[1:]) != [self.manifest.plan_frames, self.manifest.state_dim]:
+            raise ConfigError(path, "plan_frames", f"manifest says ({self.manifest.plan_frames}, {self.manifest.state_dim}), the ONNX model takes {shape[1:]}")
+        self.mean, self.std = self.manifest.mean_std()
+        self.alpha_bar = self.manifest.diffusion.alpha_bar
+        self.encoder = TextEncoder()
+        self.vocabulary = frozenset(self.manifest.vocabulary)
+
+    def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float) -> np.ndarray:
+        """Guided x0 prediction for one normalised plan (L, dim)."""
+        if guidance == 1.0:
+            return self.session.run(None, {"x_t": x_t[None], "t": np.array([t], np.int64), "text": text[None]})[0][0]
+        batch = np.stack([x_t, x_t]).astype(np.float32)
+        texts = np.stack([text, self.encoder.encode_null()])
+        cond, uncond = self.session.run(None, {"x_t": batch, "t": np.array([t, t], np.int64), "text": texts})[0]
+        return uncond + guidance * (cond - uncond)
+
+    def sample(
+        self, text: np.ndarray, known: np.ndarray, target: np.ndarray, rng: np.random.Generator, steps: int, guidance: float
+    ) -> np.ndarray:
+        """DDIM with inpainting in normalised units: entries where `known` is True end equal to `target`."""
+        x = rng.standard_normal(target.shape).astype(np.float32)
+        timesteps = self.manifest.diffusion.ddim_timesteps(steps)
+        for i, t in enumerate(timesteps):
+            ab = self.alpha_bar[t]
+            noised = np.sqrt(ab) * target + np.sqrt(1.0 - ab) * rng.standard_normal(target.shape)
+            x = np.where(known, noised, x).astype(np.float32)
+            x0 = np.where(known, target, self.denoise(x, int(t), text, guidance))
+            if i == len(timesteps) - 1:
+                x = x0
+                break
+            ab_prev = self.alpha_bar[timesteps[i + 1]]
+            eps = (x - np.sqrt(ab) * x0) / np.sqrt(1.0 - ab)
+            x = (np.sqrt(ab_prev) * x0 + np.sqrt(1.0 - ab_prev) * eps).astype(np.float32)
+        return x.astype(np.float64)
+
+    def segment(
+        self, text: np.ndarray, history: np.ndarray | None, goal_xy: np.ndarray | None, rng: np.random.Generator, steps: int, guidance: float
+    ) -> tuple[np.ndarray, int]:
+        """One plan (L, dim) in the world frame, and how many of its first frames are the history."""
+        n, dim = self.manifest.plan_frames, self.manifest.state_dim
+        quarter = n // 4
+        known = np.zeros((n, dim), dtype=bool)
+        target = np.zeros((n, dim))
+        if history is not None:
+            hist = history[-quarter:]
+            yaw, xy = motion.root_frame(hist[0], self.layout)
+            canon = motion.continuous_quats(motion.canonicalise(hist, self.layout), self.layout)
+            target[: len(hist)] = canon
+            known[: len(hist)] = True
+            h = len(hist)
+        else:
+            yaw, xy = 0.0, np.zeros(2)
+            known[:quarter, ROOT_XY] = True
+            h = 0
+        if goal_xy is not None:
+            c, s = np.cos(-yaw), np.sin(-yaw)
+            d = np.asarray(goal_xy, dtype=float) - xy
+            target[n - quarter :, ROOT_XY] = (c * d[0] - s * d[1], s * d[0] + c * d[1])
+            known[n - quarter :, ROOT_XY] = True
+        normed = np.where(known, (target - self.mean) / self.std, 0.0)
+        x = self.sample(text, known, normed, rng, steps, guidance) * self.std + self.mean
+        x[known] = target[known]
+        canon = motion.normalise_quats(x, self.layout)
+        return motion.move_on_floor(canon, self.layout, yaw, xy), h
+
+    def plan(self, request: PlanRequest) -> Plan:
+        """Plan for one request (text encoding included in the latency)."""
+        t0 = time.perf_counter()
+        steps = request.ddim_steps or self.manifest.ddim_steps
+        guidance = self.manifest.guidance if request.guidance is None else float(request.guidance)
+        if not 1 <= steps <= self.manifest.diffusion.train_steps:
+            raise UserError(f"DDIM steps must be in 1..{self.manifest.diffusion.train_steps}, got {steps}")
+        history = self._check_history(request.history)
+        waypoints = [np.asarray(w, dtype=float) for w in request.waypoints_xy]
+        self._check_waypoints(waypoints, history)
+        encoded = self.encoder.encode(request.text)
+        rng = np.random.default_rng(request.seed)
+        quarter = self.manifest.plan_frames // 4
+        pieces, starts, errors = [], [], []
+        seg, h = self.segment(encoded.embedding, history, waypoints[0] if waypoints else None, rng, steps, guidance)
+        pieces.append(seg)
+        starts.append(0)
+        history_frames = h
+        total = len(seg)
+        if waypoints:
+            errors.append(float(np.linalg.norm(seg[-1, ROOT_XY] - waypoints[0])))
+        for wp in waypoints[1:]:
+            seg, h = self.segment(encoded.embedding, seg[-quarter:], wp, rng, steps, guidance)
+            pieces.append(seg[h:])
+            starts.append(total - h)
+            total += len(seg) - h
+            errors.append(float(np.linalg.norm(seg[-1, ROOT_XY] - wp)))
+        return Plan(
+            states=np.concatenate(pieces),
+            fps=self.manifest.fps,
+            history_frames=history_frames,
+            segment_starts=tuple(starts),
+            waypoints_xy=tuple((float(w[0]), float(w[1])) for w in waypoints),
+            waypoint_errors_m=tuple(errors),
+            text=encoded.text,
+            unknown_words=tuple(unknown_words(encoded.text, self.vocabulary)),
+            latency_ms=(time.perf_counter() - t0) * 1e3,
+            ddim_steps=steps,
+            guidance=guidance,
+        )
+
+    def _check_history(self, history: np.ndarray | None) -> np.ndarray | None:
+        if history is None:
+            return None
+        h = np.asarray(history, dtype=float)
+        if h.ndim != 2 or h.shape[1] != self.manifest.state_dim or len(h) < 1:
+            raise UserError(f"history must be (frames, {self.manifest.state_dim}) states, got shape {h.shape}")
+        if not np.all(np.isfinite(h)):
+            raise UserError("history has non-finite numbers")
+        return h
+
+    def _check_waypoints(self, waypoints: list[np.ndarray], history: np.ndarray | None) -> None:
+        here = history[-1, ROOT_XY] if history is not None else np.zeros(2)
+        for k, w in enumerate(waypoints):
+            if w.shape != (2,) or not np.all(np.isfinite(w)):
+                raise UserError(f"waypoint {k + 1} must be two finite numbers x,y, got {w.tolist()}")
+            step = float(np.linalg.norm(w - here))
+            if step > MAX_WAYPOINT_STEP_M:
+                raise UserError(
+                    f"waypoint {k + 1} ({w[0]:g}, {w[1]:g}) is {step:.1f} m from the previous one; one plan covers at most "
+                    f"{MAX_WAYPOINT_STEP_M:g} m, add waypoints in between"
+                )
+            here = w

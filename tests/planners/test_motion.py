@@ -1,0 +1,92 @@
+"""State-sequence operations: canonicalisation, mirroring, looping, speed changes, chaining."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from insactor.planners import motion
+from insactor.planners.synthetic import posed_clip
+from insactor.robot import load_robot
+from insactor.sim.model import build_model, model_index
+from insactor.sim.rotations import heading_angle
+from insactor.sim.state import set_state, state_from_data
+
+L = motion.humanoid_layout()
+
+
+@pytest.fixture(scope="module")
+def turn():
+    return posed_clip("turn", 30, 1.0, 0.6, 0.5).states
+
+
+def test_canonical_first_frame_is_at_origin_with_heading_zero(turn):
+    c = motion.canonicalise(motion.move_on_floor(turn, L, 1.3, np.array([4.0, -2.0])), L)
+    assert np.allclose(c[0, :2], 0.0, atol=1e-12)
+    assert abs(float(heading_angle(c[0, L.root_quat]))) < 1e-12
+
+
+def test_canonicalising_keeps_heading_frame_body_features(turn):
+    c = motion.canonicalise(motion.move_on_floor(turn, L, 1.3, np.array([4.0, -2.0])), L)
+    assert np.array_equal(c[:, L.body_pos.start :], turn[:, L.body_pos.start :])
+
+
+def test_canonicalise_undoes_a_floor_move(turn):
+    moved = motion.move_on_floor(turn, L, -2.0, np.array([1.0, 3.0]))
+    assert np.allclose(motion.canonicalise(moved, L), motion.canonicalise(turn, L), atol=1e-9)
+
+
+def test_mirror_twice_is_identity(turn):
+    assert np.allclose(motion.mirror(motion.mirror(turn, L), L), turn, atol=1e-15)
+
+
+def test_mirror_of_a_left_turn_turns_right(turn):
+    yaw = heading_angle(motion.mirror(turn, L)[:, L.root_quat])
+    assert yaw[-1] < -0.5 and heading_angle(turn[-1, L.root_quat]) > 0.5
+
+
+def test_mirrored_state_is_a_reachable_pose_of_the_humanoid(turn):
+    robot = load_robot()
+    model = build_model(robot)
+    index = model_index(model, robot)
+    data = mujoco.MjData(model)
+    mirrored = motion.mirror(turn[7], L)
+    set_state(model, data, index, mirrored)
+    assert np.allclose(state_from_data(model, data, index), mirrored, atol=1e-6)
+
+
+def test_continuous_quats_never_flip_and_keep_rotations(turn):
+    flipped = turn.copy()
+    flipped[::2, L.body_quat] *= -1
+    c = motion.continuous_quats(flipped, L)
+    q = c[:, L.body_quat].reshape(len(c), -1, 4)
+    assert np.all(np.sum(q[1:] * q[:-1], axis=-1) > 0)
+    assert np.all(q[0, :, 0] >= 0)
+    assert np.allclose(np.abs(np.sum(q * turn[:, L.body_quat].reshape(q.shape), axis=-1)), 1.0)
+
+
+def test_loop_continues_each_cycle_from_the_last_frame():
+    walk = posed_clip("walk", 20, 1.0, 0.0, 0.4).states
+    long = motion.loop_to_length(walk, L, 50)
+    assert long.shape == (50, L.dim)
+    assert np.allclose(long[20:, 0] - long[19:-1, 0], walk[1, 0] - walk[0, 0], atol=1e-9)
+
+
+def test_hold_pads_with_the_last_pose_at_rest(turn):
+    held = motion.hold_to_length(turn, L, 40)
+    assert np.array_equal(held[-1, : L.body_linvel.start], turn[-1, : L.body_linvel.start])
+    assert not held[30:, L.body_linvel.start :].any()
+
+
+def test_speed_change_shortens_and_scales_velocities():
+    walk = posed_clip("walk", 21, 1.0, 0.0, 0.4).states
+    fast = motion.change_speed(walk, L, 2.0)
+    assert len(fast) == 11
+    assert np.allclose(fast[5, L.body_linvel], 2.0 * walk[10, L.body_linvel])
+
+
+def test_append_aligned_starts_where_the_first_ends(turn):
+    joined = motion.append_aligned(turn, turn, L, blend_frames=0)
+    assert len(joined) == 2 * len(turn) - 1
+    assert np.allclose(joined[len(turn) - 1], turn[-1])
+    step = joined[len(turn), :2] - joined[len(turn) - 1, :2]
+    assert abs(float(np.linalg.norm(step)) - float(np.linalg.norm(turn[1, :2] - turn[0, :2]))) < 1e-9
