@@ -4,7 +4,8 @@ The chain answers Ping, Read, Write, Sync Read, Sync Write and Bulk Read with Pr
 packets; a packet with a bad CRC is answered with the CRC error code (never as success) and the
 parser resynchronises on the next header. Each servo keeps an X-series control table: torque
 enable, EEPROM locked while torque is on, goal positions checked against the position limits,
-present position/velocity (equal to the goal while torque is on when no plant is attached),
+present position/velocity (starting at the centre tick and equal to the goal while torque is on
+when no plant is attached),
 hardware error status (any bit sets the alert bit and turns torque off).
 With a MuJoCo plant attached, present values come from the simulated joint and the goal position
 (through the same tick mapping as the backend) becomes the joint's position-actuator target.
@@ -20,7 +21,8 @@ import tty
 from dataclasses import dataclass
 
 from insactor.hal.dynamixel.config import TickMap, dynamixel_buses
-from insactor.hal.dynamixel.control_table import BY_NAME, EEPROM_END, REGISTERS, TABLE_SIZE_BYTES, VELOCITY_UNIT_RAD_S, register_at
+from insactor.hal.dynamixel.control_table import (BY_NAME, EEPROM_END, REGISTERS, TABLE_SIZE_BYTES, TICKS_PER_REV,
+                                                  VELOCITY_UNIT_RAD_S, register_at)
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.robot import RobotConfig
@@ -58,6 +60,8 @@ class EmulatedServo:
             self._set(r.address, r.size, r.default)
         self._set(BY_NAME["model_number"].address, 2, model_number)
         self._set(BY_NAME["id"].address, 1, servo_id)
+        self._set(BY_NAME["present_position"].address, 4, TICKS_PER_REV // 2)
+        self._set(BY_NAME["goal_position"].address, 4, TICKS_PER_REV // 2)
         self.link = link
         self.faults = ServoFaults()
         self.limit_violations = 0

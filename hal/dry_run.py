@@ -1,0 +1,89 @@
+"""Dry run of the whole hardware path against the sim: the runner's clip baseline drives
+SafetyLayer -> DynamixelHal -> dynamixel-sdk -> pty bytes -> emulated servos -> the same MuJoCo world.
+
+`python -m insactor.hal.dry_run --clip humanoid3d_walk --seconds 5 --json` prints the same JSON
+summary as `insactor sim --json`. Per tick: write (Sync Write of goals), read (Sync Read; its
+replies come after the emulator has applied the write, so the tick is deterministic), then the
+physics substeps of one control tick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from insactor.datasets.deepmimic import import_clip
+from insactor.hal.dynamixel.backend import DynamixelHal
+from insactor.hal.emulators.dynamixel_chain import robot_chains
+from insactor.hal.emulators.plant import MujocoPlant
+from insactor.hal.safety import SafetyConfig, SafetyLayer
+from insactor.robot import builtin_robot_path, load_robot
+from insactor.sim.clip_baseline import ClipTrackingBaseline
+from insactor.sim.runner import RunOptions, RunSummary, make_world, run
+from insactor.sim.world import World
+
+DRY_RUN_SAFETY = SafetyConfig(soft_start_s=0.1)
+
+
+class HalPathWorld:
+    """A World whose step goes through the safety layer and the emulated Dynamixel bytes."""
+
+    def __init__(self, world: World, safety: SafetyLayer, plant: MujocoPlant):
+        self.world = world
+        self.safety = safety
+        self.plant = plant
+
+    def step(self, targets_rad: np.ndarray) -> None:
+        """One control tick through the hardware path, then the physics substeps."""
+        self.safety.write(targets_rad)
+        self.safety.read()
+        if self.world.thrower is not None:
+            self.world.thrower.maybe_throw(self.world.data)
+        self.plant.step(self.world.substeps)
+
+    def __getattr__(self, name: str):
+        return getattr(self.world, name)
+
+
+def dry_run(robot_path: str, clip_name: str, options: RunOptions, safety_config: SafetyConfig = DRY_RUN_SAFETY) -> RunSummary:
+    """Run the clip baseline through the emulated Dynamixel path; the summary of `insactor sim`."""
+    robot = load_robot(robot_path)
+    clip = import_clip(clip_name, robot)
+    world = make_world(robot, options)
+    world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
+    plant = MujocoPlant(robot, world.model, world.data)
+    chains = robot_chains(robot, plant)
+    for chain in chains.values():
+        chain.start()
+    hal = DynamixelHal(robot, imu=plant, ports={name: c.port for name, c in chains.items()})
+    safety = SafetyLayer(hal, safety_config)
+    try:
+        safety.connect()
+        safety.arm()
+        source = ClipTrackingBaseline(clip, world.index.qpos_adr)
+        return run(robot, HalPathWorld(world, safety, plant), source, options, log=lambda m: print(m, file=sys.stderr))
+    finally:
+        safety.shutdown("dry run finished")
+        for chain in chains.values():
+            chain.stop()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry: prints the run summary (as JSON with --json)."""
+    p = argparse.ArgumentParser(prog="python -m insactor.hal.dry_run", description=__doc__.splitlines()[0])
+    p.add_argument("--robot", default=str(builtin_robot_path("humanoid_dynamixel")))
+    p.add_argument("--clip", default="humanoid3d_walk")
+    p.add_argument("--seconds", type=float, default=5.0)
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    summary = dry_run(args.robot, args.clip, RunOptions(seconds=args.seconds))
+    result = summary.as_json()
+    print(json.dumps(result) if args.json else f"{summary.ticks} ticks, fell: {summary.fell}, root at {result['final_root_xy']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""MIT-mode codec bit layout, and the CAN backend against emulated motors on virtual buses."""
+
+import numpy as np
+import pytest
+
+from insactor.hal.can.backend import CanHal
+from insactor.hal.can.config import can_buses
+from insactor.hal.can.mit import (MitCommand, MitRanges, MitReply, decode_command, decode_reply, encode_command,
+                                  encode_reply, from_uint, to_uint)
+from insactor.hal.emulators.can_motors import robot_motor_buses
+from insactor.hal.emulators.plant import MujocoPlant
+from insactor.hal.interface import HalState
+
+KATZ = MitRanges()
+
+
+def test_command_bytes_follow_the_bit_layout():
+    c = MitCommand(p_rad=12.5, v_rad_s=-65.0, kp=500.0, kd=0.0, t_nm=18.0)
+    assert encode_command(c, KATZ) == bytes([0xFF, 0xFF, 0x00, 0x0F, 0xFF, 0x00, 0x0F, 0xFF])
+
+
+def test_midpoint_command_encodes_to_half_codes():
+    c = MitCommand(p_rad=0.0, v_rad_s=0.0, kp=250.0, kd=2.5, t_nm=0.0)
+    assert encode_command(c, KATZ) == bytes([0x80, 0x00, 0x80, 0x08, 0x00, 0x80, 0x08, 0x00])
+
+
+def test_reply_bytes_follow_the_bit_layout():
+    assert encode_reply(MitReply(7, 12.5, 65.0, -18.0), KATZ) == bytes([7, 0xFF, 0xFF, 0xFF, 0xF0, 0x00])
+
+
+def test_command_round_trips_within_one_code():
+    c = MitCommand(1.234, -3.21, 42.0, 1.5, -2.0)
+    d = decode_command(encode_command(c, KATZ), KATZ)
+    assert abs(d.p_rad - c.p_rad) <= 25.0 / 65535
+    assert abs(d.v_rad_s - c.v_rad_s) <= 130.0 / 4095
+
+
+def test_reply_round_trips_the_motor_id_and_position():
+    r = decode_reply(encode_reply(MitReply(3, -0.75, 2.0, 1.0), KATZ), KATZ)
+    assert r.motor_id == 3
+    assert abs(r.p_rad + 0.75) <= 25.0 / 65535
+
+
+def test_out_of_range_values_saturate_at_the_range_ends():
+    assert (to_uint(99.0, -12.5, 12.5, 16), to_uint(-99.0, -12.5, 12.5, 16)) == (65535, 0)
+
+
+def test_code_ends_decode_to_the_range_ends():
+    assert (from_uint(0, -12.5, 12.5, 16), from_uint(65535, -12.5, 12.5, 16)) == (-12.5, 12.5)
+
+
+def test_connect_reaches_every_motor_and_arm_enters_motor_mode(can_hal, motors):
+    can_hal.connect()
+    can_hal.arm()
+    assert can_hal.state is HalState.ARMED
+    assert {m.enabled for bus in motors.values() for m in bus.motors.values()} == {True}
+
+
+def test_read_returns_the_commanded_positions_on_both_buses(can_hal):
+    can_hal.connect()
+    can_hal.arm()
+    sent = can_hal.write(np.clip(np.full(28, 0.2), can_hal.lower_rad, can_hal.upper_rad))
+    assert np.abs(can_hal.read().positions_rad - sent).max() <= 25.0 / 65535
+
+
+def test_commands_carry_the_config_gains(can_hal, motors, can_robot):
+    can_hal.connect()
+    can_hal.arm()
+    can_hal.write(can_hal.last_targets_rad)
+    can_hal.read()
+    j = can_robot.joint("left_knee")
+    command = motors[j.bus].motors[j.id].commands_received[-1]
+    m = next(m for b in can_buses(can_robot) for m in b.motors if m.name == "left_knee")
+    assert abs(command.kp - j.kp) <= (m.ranges.kp[1] - m.ranges.kp[0]) / 4095
+    assert abs(command.kd - j.kd) <= (m.ranges.kd[1] - m.ranges.kd[0]) / 4095
+
+
+def test_position_commands_never_decode_outside_the_joint_limits(can_hal, motors, can_robot):
+    can_hal.connect()
+    can_hal.arm()
+    for value in (1e9, -1e9):
+        can_hal.write(np.full(28, value))
+        can_hal.read()
+    for b in can_buses(can_robot):
+        for m in b.motors:
+            lo, hi = sorted(m.motor_rad(q) for q in can_robot.joints[m.joint_index].range_rad)
+            ps = [c.p_rad for c in motors[b.settings.name].motors[m.id].commands_received]
+            assert lo <= min(ps) and max(ps) <= hi
+
+
+def test_damp_sends_zero_stiffness_with_damping(can_hal, motors, can_robot):
+    can_hal.connect()
+    can_hal.arm()
+    can_hal.damp()
+    can_hal.read()
+    j = can_robot.joint("chest_pitch")
+    command = motors[j.bus].motors[j.id].commands_received[-1]
+    assert command.kp == 0.0
+    assert command.kd > 0.0
+
+
+def test_mujoco_driven_motor_moves_the_simulated_joint(can_robot, can_channels):
+    plant = MujocoPlant(can_robot)
+    plant.joints.model.opt.gravity[:] = 0.0
+    plant.joints.data.qpos[2] = 10.0
+    buses = robot_motor_buses(can_robot, plant, can_channels)
+    for b in buses.values():
+        b.start()
+    hal = CanHal(can_robot, channels=can_channels, interface="virtual")
+    try:
+        hal.connect()
+        hal.arm()
+        k = can_robot.joint_names.index("left_elbow")
+        targets = hal.last_targets_rad.copy()
+        targets[k] = 0.5 * (hal.lower_rad[k] + hal.upper_rad[k])
+        for _ in range(30):
+            hal.write(targets)
+            hal.read()
+            plant.step(16)
+        assert abs(hal.read().positions_rad[k] - targets[k]) < 0.02
+    finally:
+        hal.close()
+        for b in buses.values():
+            b.stop()
