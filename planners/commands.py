@@ -120,6 +120,7 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --checkpoint-dir")
     p.add_argument("--steps", type=_positive_int, default=d.steps)
     p.add_argument("--max-minutes", type=float, help="stop (and export) after this much training wall time")
+    p.add_argument("--stop-at-step", type=_positive_int, help="stop (checkpoint and export) at this step; --resume goes on")
     p.add_argument("--batch-size", type=_positive_int, default=d.batch_size)
     p.add_argument("--lr", type=float, default=d.lr)
     p.add_argument("--width", type=_positive_int, default=m.width)
@@ -151,6 +152,7 @@ def run_train_planner(args: argparse.Namespace) -> int:
         warmup_steps=min(500, max(args.steps // 10, 1)),
         checkpoint_every=args.checkpoint_every,
         max_minutes=args.max_minutes,
+        stop_at_step=args.stop_at_step,
         seed=args.seed,
         threads=args.threads,
         resume=args.resume,

@@ -44,6 +44,7 @@ class TrainConfig:
     ema_decay: float = 0.999
     checkpoint_every: int = 500
     max_minutes: float | None = None
+    stop_at_step: int | None = None
     seed: int = 0
     threads: int = 1
     resume: bool = False

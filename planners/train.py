@@ -179,6 +179,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     loss_value = float("nan")
     deadline = None if cfg.max_minutes is None else t0 + 60.0 * cfg.max_minutes
     while step < cfg.steps:
+        if cfg.stop_at_step is not None and step >= cfg.stop_at_step:
+            break
         if deadline is not None and _stop_all(dist, time.monotonic() > deadline):
             break
         rng = np.random.default_rng([cfg.seed, dist.rank, step])

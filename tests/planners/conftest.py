@@ -12,7 +12,7 @@ from insactor.planners.corpus import CorpusConfig
 TINY_FRAMES = 32
 
 
-def tiny_config(tmp: Path, steps: int = 30, resume: bool = False) -> TrainConfig:
+def tiny_config(tmp: Path, steps: int = 30, resume: bool = False, stop_at_step: int | None = None) -> TrainConfig:
     """A 1-layer, width-32 denoiser over 32-frame plans of the synthetic clips."""
     return TrainConfig(
         out_dir=tmp / "model",
@@ -23,9 +23,16 @@ def tiny_config(tmp: Path, steps: int = 30, resume: bool = False) -> TrainConfig
         warmup_steps=5,
         checkpoint_every=10,
         resume=resume,
+        stop_at_step=stop_at_step,
         model=DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=1, heads=2),
         corpus=CorpusConfig(plan_frames=TINY_FRAMES, chain_count=8, speed_factors=(1.0,)),
     )
+
+
+@pytest.fixture(name="tiny_config")
+def tiny_config_fixture():
+    """The tiny training config as a function of (folder, steps, resume)."""
+    return tiny_config
 
 
 @pytest.fixture(scope="session")

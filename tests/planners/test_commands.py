@@ -1,0 +1,54 @@
+"""`insactor plan`: JSON summary, plan file, one-line errors."""
+
+import json
+
+import numpy as np
+
+from insactor.planners.commands import main
+
+
+def test_plan_json_is_the_last_line_with_the_required_keys(tiny_model, capsys, tmp_path):
+    rc = main(["plan", "a person walks forward", "--model", str(tiny_model), "--waypoint", "1.5,-0.5", "--json", "--out", str(tmp_path / "p.npz")])
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rc == 0
+    assert {"frames", "fps", "final_root_xy", "waypoint_error_m", "latency_ms", "model"} <= set(out)
+    assert out["frames"] == 32 and out["final_root_xy"] == [1.5, -0.5] and out["waypoint_error_m"] == 0.0
+
+
+def test_plan_file_holds_the_states(tiny_model, tmp_path, capsys):
+    main(["plan", "run", "--model", str(tiny_model), "--out", str(tmp_path / "p.npz")])
+    with np.load(tmp_path / "p.npz") as data:
+        assert data["states"].shape == (32, 176) and float(data["fps"]) == 30.0 and str(data["text"]) == "run"
+
+
+def test_waypoint_error_is_null_without_waypoint(tiny_model, capsys):
+    main(["plan", "run", "--model", str(tiny_model), "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["waypoint_error_m"] is None
+
+
+def test_history_file_is_continued(tiny_model, tmp_path, capsys):
+    from insactor.planners.synthetic import posed_clip
+
+    history = posed_clip("walk", 3, 1.0, 0.0, 0.4).states
+    np.save(tmp_path / "h.npy", history)
+    main(["plan", "walk", "--model", str(tiny_model), "--history", str(tmp_path / "h.npy"), "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["history_frames"] == 3
+
+
+def test_empty_instruction_is_one_line_exit_2(tiny_model, capsys):
+    assert main(["plan", "  ", "--model", str(tiny_model)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("insactor: error: instruction is empty") and err.count("\n") == 1
+
+
+def test_missing_model_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["plan", "walk", "--model", str(tmp_path / "none.json")]) == 2
+    assert capsys.readouterr().err == f"insactor: error: {tmp_path / 'none.json'}: file: no such file\n"
+
+
+def test_bad_waypoint_is_a_usage_error(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as exc:
+        main(["plan", "walk", "--waypoint", "1;2"])
+    assert exc.value.code == 2 and "expected X,Y in metres" in capsys.readouterr().err

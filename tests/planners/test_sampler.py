@@ -1,0 +1,112 @@
+"""The run-time sampler: inpainting pins what it should, replanning chains waypoints, bad requests are refused."""
+
+import numpy as np
+import pytest
+
+from insactor.errors import ConfigError, UserError
+from insactor.planners.sampler import Planner, PlanRequest
+from insactor.planners.schedule import Schedule
+from insactor.planners.synthetic import posed_clip
+
+N = 32
+Q = N // 4
+
+
+@pytest.fixture(scope="module")
+def planner(tiny_model):
+    return Planner(tiny_model)
+
+
+def test_ddim_visits_evenly_spaced_steps_from_noisiest_to_zero():
+    assert Schedule().ddim_timesteps(4).tolist() == [999, 666, 333, 0]
+
+
+def test_plan_without_waypoint_is_one_plan_long(planner):
+    plan = planner.plan(PlanRequest("a person walks forward"))
+    assert plan.states.shape == (N, 176) and plan.fps == 30.0 and plan.waypoint_errors_m == ()
+
+
+def test_start_position_is_pinned_in_the_first_quarter(planner):
+    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),)))
+    assert np.abs(plan.states[:Q, :2]).max() < 1e-5
+
+
+def test_goal_position_is_pinned_in_the_last_quarter(planner):
+    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),)))
+    assert np.abs(plan.states[-Q:, :2] - [2.0, 1.0]).max() < 1e-5
+    assert plan.waypoint_errors_m[0] < 1e-5
+
+
+def test_history_frames_are_kept_exactly(planner):
+    history = posed_clip("walk", 5, 1.0, 0.3, 0.4).states
+    history[:, :2] += [3.0, -1.0]
+    plan = planner.plan(PlanRequest("a person walks forward", history=history))
+    assert plan.history_frames == 5
+    assert np.allclose(plan.states[:5], history, atol=1e-5)
+
+
+def test_only_the_last_quarter_of_a_long_history_is_used(planner):
+    history = posed_clip("walk", 20, 1.0, 0.0, 0.4).states
+    plan = planner.plan(PlanRequest("a person walks forward", history=history))
+    assert plan.history_frames == Q
+    assert np.allclose(plan.states[:Q], history[-Q:], atol=1e-5)
+
+
+def test_several_waypoints_are_reached_one_after_another(planner):
+    wps = ((1.0, 0.0), (1.0, 2.0), (-1.0, 2.0))
+    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=wps))
+    assert len(plan.states) == N + 2 * (N - Q)
+    assert plan.segment_starts == (0, N - Q, 2 * (N - Q))
+    for start, wp in zip(plan.segment_starts, wps):
+        assert np.abs(plan.states[start + N - Q : start + N, :2] - wp).max() < 1e-5
+    assert plan.final_root_xy == pytest.approx(wps[-1], abs=1e-5)
+
+
+def test_plan_quaternions_are_unit(planner):
+    plan = planner.plan(PlanRequest("a person runs forward"))
+    layout = planner.layout
+    q = plan.states[:, layout.body_quat].reshape(N, -1, 4)
+    assert np.allclose(np.linalg.norm(q, axis=-1), 1.0)
+
+
+def test_same_seed_same_plan_other_seed_other_plan(planner):
+    a = planner.plan(PlanRequest("a person walks forward", seed=3)).states
+    b = planner.plan(PlanRequest("a person walks forward", seed=3)).states
+    c = planner.plan(PlanRequest("a person walks forward", seed=4)).states
+    assert np.array_equal(a, b) and not np.allclose(a, c)
+
+
+def test_guidance_changes_the_plan(planner):
+    a = planner.plan(PlanRequest("a person walks forward", guidance=1.0)).states
+    b = planner.plan(PlanRequest("a person walks forward", guidance=3.0)).states
+    assert not np.allclose(a, b)
+
+
+def test_unknown_words_are_reported(planner):
+    assert planner.plan(PlanRequest("a person walks like a zombie")).unknown_words == ("like", "zombie")
+
+
+def test_far_waypoint_is_refused(planner):
+    with pytest.raises(UserError, match="waypoint 1 \\(30, 0\\) is 30.0 m from the previous one"):
+        planner.plan(PlanRequest("walk", waypoints_xy=((30.0, 0.0),)))
+
+
+def test_history_of_the_wrong_width_is_refused(planner):
+    with pytest.raises(UserError, match="history must be \\(frames, 176\\) states, got shape \\(4, 10\\)"):
+        planner.plan(PlanRequest("walk", history=np.zeros((4, 10))))
+
+
+def test_corrupt_onnx_file_is_refused(tiny_model, tmp_path):
+    import json
+    import shutil
+
+    from insactor.planners.manifest import file_sha256
+
+    for f in tiny_model.parent.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    (tmp_path / "planner.onnx").write_bytes(b"not an onnx model")
+    raw = json.loads((tmp_path / "planner.json").read_text())
+    raw["onnx_sha256"] = file_sha256(tmp_path / "planner.onnx")
+    (tmp_path / "planner.json").write_text(json.dumps(raw))
+    with pytest.raises(ConfigError, match="planner.onnx: file: onnxruntime cannot load it"):
+        Planner(tmp_path)

@@ -1,0 +1,60 @@
+"""Training: ONNX export equals torch, resume continues exactly, torchrun with two gloo processes."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from insactor.planners.config import DenoiserConfig  # noqa: E402
+from insactor.planners.denoiser import Denoiser, export_onnx  # noqa: E402
+
+
+torch.set_num_threads(1)
+TINY_FRAMES = 32
+
+
+def test_onnx_export_matches_torch(tmp_path):
+    import onnxruntime as ort
+
+    torch.manual_seed(0)
+    model = Denoiser(DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=2, heads=2)).eval()
+    export_onnx(model, str(tmp_path / "m.onnx"))
+    x = torch.randn(3, TINY_FRAMES, 176)
+    t = torch.tensor([0, 500, 999])
+    text = torch.randn(3, 256)
+    with torch.no_grad():
+        want = model(x, t, text).numpy()
+    session = ort.InferenceSession(str(tmp_path / "m.onnx"), providers=["CPUExecutionProvider"])
+    got = session.run(None, {"x_t": x.numpy(), "t": t.numpy(), "text": text.numpy()})[0]
+    assert np.abs(got - want).max() < 1e-4
+
+
+def test_resumed_run_equals_an_uninterrupted_one(tmp_path, tiny_config):
+    from insactor.planners.train import CHECKPOINT_NAME, train
+
+    train(tiny_config(tmp_path / "a", steps=40, stop_at_step=20), "a")
+    train(tiny_config(tmp_path / "a", steps=40, resume=True), "a")
+    train(tiny_config(tmp_path / "b", steps=40), "b")
+    a = torch.load(tmp_path / "a" / "ckpt" / CHECKPOINT_NAME, weights_only=False)
+    b = torch.load(tmp_path / "b" / "ckpt" / CHECKPOINT_NAME, weights_only=False)
+    assert a["step"] == b["step"] == 40
+    assert all(torch.equal(a["model"][k], b["model"][k]) for k in b["model"])
+
+
+def test_two_process_torchrun_trains_and_exports(tmp_path):
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    cmd = [
+        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
+        "-m", "insactor.planners.commands", "train", "planner", "--data", "synthetic", "--steps", "12",
+        "--plan-frames", str(TINY_FRAMES), "--width", "32", "--layers", "1", "--heads", "2", "--batch-size", "4",
+        "--out", str(tmp_path / "model"), "--checkpoint-dir", str(tmp_path / "ckpt"),
+    ]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    manifest = json.loads((tmp_path / "model" / "planner.json").read_text())
+    assert (manifest["training"]["world_size"], manifest["training"]["steps"]) == (2, 12)
