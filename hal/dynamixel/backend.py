@@ -5,7 +5,7 @@ Per cycle and bus: one Sync Read of Present Velocity + Present Position (128..13
 checked; on an alert the servo's Hardware Error Status (70) names the cause and the HAL faults.
 A servo whose reply is missing, corrupt or from the wrong id is retried with a unicast Read while
 the cycle's retry budget lasts; its last good value is held, and after `fault_after_cycles`
-cycles in a row without a good reply the HAL faults, naming bus, id and cause.
+cycles in a row without a good reply the HAL faults, naming bus, id and the most specific cause seen in those cycles.
 Connect pings every id and checks its model number (read only); arm sets position mode and the
 position limits (EEPROM, torque off), writes the hold pose as goal, then enables torque.
 """
@@ -30,6 +30,7 @@ PRESENT_BLOCK_ADDRESS = BY_NAME["present_velocity"].address
 PRESENT_BLOCK_BYTES = 8
 UNICAST_TRIES = 3
 STATUS_DATA_START = 9
+TIMEOUT_CAUSE = "no status packet (timeout)"
 
 
 class LowLatencyPortHandler(PortHandler):
@@ -64,6 +65,12 @@ class _Bus:
         self.velocity_units = np.zeros(n, dtype=np.int64)
         self.misses = np.zeros(n, dtype=np.int64)
         self.sync_read_param = [m.id for m in bus.joints]
+        self.causes: dict[int, str] = {}
+
+    def note(self, servo_id: int, cause: str) -> None:
+        """Remember why a servo's reply failed; any specific cause replaces a bare timeout."""
+        if self.causes.get(servo_id, TIMEOUT_CAUSE) == TIMEOUT_CAUSE:
+            self.causes[servo_id] = cause
 
     def fault(self, servo_id: int | None, cause: str) -> HalFault:
         return HalFault(Fault(self.settings.name, servo_id, cause))
@@ -131,11 +138,12 @@ class DynamixelHal(Hal):
         return JointState(positions, velocities, self.now_s())
 
     def _read_bus(self, bus: _Bus, budget_end_s: float) -> None:
-        causes: dict[int, str] = {}
-        good = self._sync_read(bus, causes)
+        good = self._sync_read(bus)
         for k, m in enumerate(bus.joints):
+            if m.id not in good:
+                bus.note(m.id, TIMEOUT_CAUSE)
             while m.id not in good and time.monotonic() < budget_end_s:
-                self._unicast_read(bus, m.id, good, causes)
+                self._unicast_read(bus, m.id, good)
             if m.id in good:
                 error, data = good[m.id]
                 if error & ALERT_BIT:
@@ -143,12 +151,13 @@ class DynamixelHal(Hal):
                 bus.velocity_units[k] = int.from_bytes(data[0:4], "little", signed=True)
                 bus.ticks[k] = int.from_bytes(data[4:8], "little", signed=True)
                 bus.misses[k] = 0
+                bus.causes.pop(m.id, None)
             else:
                 bus.misses[k] += 1
                 if bus.misses[k] >= bus.settings.fault_after_cycles:
-                    raise bus.fault(m.id, f"{causes.get(m.id, 'no status packet')} ({bus.misses[k]} cycles in a row)")
+                    raise bus.fault(m.id, f"{bus.causes[m.id]} ({bus.misses[k]} cycles in a row)")
 
-    def _sync_read(self, bus: _Bus, causes: dict[int, str]) -> dict[int, tuple[int, bytes]]:
+    def _sync_read(self, bus: _Bus) -> dict[int, tuple[int, bytes]]:
         """One Sync Read; returns {id: (error byte, 8 data bytes)} of the good replies."""
         expected = set(bus.sync_read_param)
         result = bus.ph.syncReadTx(bus.port, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES,
@@ -163,38 +172,37 @@ class DynamixelHal(Hal):
                 break
             rx_id = rx[4]
             if result != COMM_SUCCESS:
-                causes[rx_id] = "corrupt status packet (bad CRC or truncated)"
+                bus.note(rx_id, "corrupt status packet (bad CRC or truncated)")
             elif rx_id not in expected or rx_id in doubled:
                 continue
             elif rx_id in good:
                 del good[rx_id]
                 doubled.add(rx_id)
-                causes[rx_id] = f"two replies with id {rx_id} (a servo answers with the wrong id)"
+                bus.note(rx_id, f"two replies with id {rx_id} (a servo answers with the wrong id)")
             else:
-                self._accept(rx, rx_id, good, causes)
+                self._accept(bus, rx, rx_id, good)
         return good
 
-    def _unicast_read(self, bus: _Bus, servo_id: int, good: dict, causes: dict[int, str]) -> None:
+    def _unicast_read(self, bus: _Bus, servo_id: int, good: dict) -> None:
         result = bus.ph.readTx(bus.port, servo_id, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES)
         if result != COMM_SUCCESS:
             raise bus.fault(servo_id, f"read not sent: {bus.ph.getTxRxResult(result)}")
         rx, result = bus.ph.rxPacket(bus.port, False)
         if result != COMM_SUCCESS:
-            causes[servo_id] = ("no status packet (timeout)" if len(rx) == 0
-                                else "corrupt status packet (bad CRC or truncated)")
+            bus.note(servo_id, TIMEOUT_CAUSE if len(rx) == 0 else "corrupt status packet (bad CRC or truncated)")
         elif rx[4] != servo_id:
-            causes[servo_id] = f"reply from wrong id {rx[4]}"
+            bus.note(servo_id, f"reply from wrong id {rx[4]}")
         else:
-            self._accept(rx, servo_id, good, causes)
+            self._accept(bus, rx, servo_id, good)
 
     @staticmethod
-    def _accept(rx: list[int], servo_id: int, good: dict, causes: dict[int, str]) -> None:
+    def _accept(bus: _Bus, rx: list[int], servo_id: int, good: dict) -> None:
         error = rx[8]
         data = bytes(rx[STATUS_DATA_START:STATUS_DATA_START + PRESENT_BLOCK_BYTES])
         if error & ~ALERT_BIT:
-            causes[servo_id] = f"status error {bus_error_name(error)}"
+            bus.note(servo_id, f"status error {bus_error_name(error)}")
         elif len(data) != PRESENT_BLOCK_BYTES:
-            causes[servo_id] = f"status packet with {len(data)} data bytes, expected {PRESENT_BLOCK_BYTES}"
+            bus.note(servo_id, f"status packet with {len(data)} data bytes, expected {PRESENT_BLOCK_BYTES}")
         else:
             good[servo_id] = (error, data)
 
@@ -221,11 +229,13 @@ class DynamixelHal(Hal):
 
     def _damp(self) -> None:
         for bus in self.buses:
-            self._broadcast(bus, "position_p_gain", 0)
+            if bus.port.is_open:
+                self._broadcast(bus, "position_p_gain", 0)
 
     def _torque_off(self) -> None:
         for bus in self.buses:
-            self._broadcast(bus, "torque_enable", 0)
+            if bus.port.is_open:
+                self._broadcast(bus, "torque_enable", 0)
 
     def _close(self) -> None:
         for bus in self.buses:

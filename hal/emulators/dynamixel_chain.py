@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import select
 import threading
+import time
 import tty
 from dataclasses import dataclass
 
@@ -36,6 +37,7 @@ class ServoFaults:
     """Injected faults of one servo; counters count down per status packet."""
 
     silent: bool = False
+    missing_replies: int = 0
     bad_crc_replies: int = 0
     truncated_replies: int = 0
     reply_as_id: int | None = None
@@ -186,12 +188,22 @@ class DynamixelChain:
         with self._lock:
             del self.servos[servo_id]
 
+    def settle(self, timeout_s: float = 5.0) -> None:
+        """Return once every byte sent so far has been handled (for tests after broadcast writes)."""
+        end_s = time.monotonic() + timeout_s
+        while time.monotonic() < end_s:
+            with self._lock:
+                if not select.select([self._master], [], [], 0)[0]:
+                    return
+            time.sleep(0.001)
+        raise TimeoutError(f"chain on {self.port} still busy after {timeout_s} s")
+
     def _serve(self) -> None:
         while not self._stop.is_set():
             ready, _, _ = select.select([self._master], [], [], POLL_S)
             if ready:
-                self._buffer += os.read(self._master, 4096)
                 with self._lock:
+                    self._buffer += os.read(self._master, 4096)
                     self._drain()
 
     def _drain(self) -> None:
@@ -274,6 +286,9 @@ class DynamixelChain:
     def _status(self, servo: EmulatedServo, error: int, params: bytes = b"") -> bytes:
         f = servo.faults
         if f.silent:
+            return b""
+        if f.missing_replies > 0:
+            f.missing_replies -= 1
             return b""
         pkt = w.status_packet(servo.id if f.reply_as_id is None else f.reply_as_id, servo.error_byte(error), params)
         if f.bad_crc_replies > 0:

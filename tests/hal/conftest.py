@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+import sys
 
 import pytest
 
@@ -14,10 +16,21 @@ from insactor.robot import builtin_robot_path, load_robot
 
 _channel_numbers = itertools.count()
 
+# The emulators answer from threads of this interpreter; real servos have their own CPU. A short
+# GIL switch interval lets an emulator thread answer within the SDK's few-millisecond reply timeout.
+sys.setswitchinterval(0.0005)
+
+
+# This shared 2-core VM stalls for milliseconds at times, and the emulator shares the interpreter:
+# the tests give each reply 10 ms (a 4 ms latency timer) and a 25 ms retry budget, still one period.
+TEST_DXL_BUS_SETTINGS = {"latency_timer_ms": 4.0, "retry_budget_ms": 25.0}
+
 
 @pytest.fixture(scope="session")
 def dxl_robot():
-    return load_robot(builtin_robot_path("humanoid_dynamixel"))
+    robot = load_robot(builtin_robot_path("humanoid_dynamixel"))
+    buses = {name: dataclasses.replace(b, settings={**b.settings, **TEST_DXL_BUS_SETTINGS}) for name, b in robot.buses.items()}
+    return dataclasses.replace(robot, buses=buses)
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,178 @@
+"""Fault scenarios against the emulators, each with its documented response (docs/hal.md)."""
+
+import re
+import time
+
+import numpy as np
+import pytest
+
+from insactor.hal.interface import HalFault, HalState
+
+PERSISTENT = 10**6
+
+
+def running(hal):
+    hal.connect()
+    hal.arm()
+    hal.write(hal.last_targets_rad)
+    return hal.last_targets_rad.copy()
+
+
+def knee(chains, robot):
+    j = robot.joint("right_knee")
+    return robot.joint_names.index("right_knee"), chains[j.bus].servos[j.id]
+
+
+def fault_of(hal, cycles=5):
+    """The fault message after up to `cycles` control cycles (write, then read)."""
+    with pytest.raises(HalFault) as info:
+        for _ in range(cycles):
+            hal.write(hal.last_targets_rad)
+            hal.read()
+    return str(info.value)
+
+
+def eventually(condition, timeout_s=5.0):
+    """True once `condition()` holds (the emulator thread applies frames asynchronously)."""
+    end_s = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > end_s:
+            return False
+        time.sleep(0.001)
+    return True
+
+
+# Dynamixel
+
+
+def test_servo_not_answering_at_connect_faults_naming_it(dxl_hal, chains, dxl_robot):
+    _, servo = knee(chains, dxl_robot)
+    servo.faults.silent = True
+    with pytest.raises(HalFault) as info:
+        dxl_hal.connect()
+    assert str(info.value) == "bus 'lower' id 4: no answer to ping ([TxRxResult] There is no status packet!, 3 tries)"
+
+
+def test_one_missing_reply_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot):
+    held = running(dxl_hal)
+    k, servo = knee(chains, dxl_robot)
+    servo.faults.missing_replies = 1
+    assert np.abs(dxl_hal.read().positions_rad[k] - held[k]) <= np.pi / 4096
+
+
+def test_servo_not_answering_mid_run_faults_after_three_cycles(dxl_hal, chains, dxl_robot):
+    running(dxl_hal)
+    _, servo = knee(chains, dxl_robot)
+    servo.faults.silent = True
+    assert fault_of(dxl_hal) == "bus 'lower' id 4: no status packet (timeout) (3 cycles in a row)"
+
+
+def test_one_crc_error_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot):
+    held = running(dxl_hal)
+    k, servo = knee(chains, dxl_robot)
+    servo.faults.bad_crc_replies = 1
+    assert np.abs(dxl_hal.read().positions_rad[k] - held[k]) <= np.pi / 4096
+
+
+def test_persistent_crc_errors_fault_and_damp_the_others(dxl_hal, chains, dxl_robot):
+    running(dxl_hal)
+    _, servo = knee(chains, dxl_robot)
+    servo.faults.bad_crc_replies = PERSISTENT
+    assert fault_of(dxl_hal) == "bus 'lower' id 4: corrupt status packet (bad CRC or truncated) (3 cycles in a row)"
+    assert dxl_hal.state is HalState.FAULT
+    for c in chains.values():
+        c.settle()
+    assert {s.value("position_p_gain") for c in chains.values() for s in c.servos.values()} == {0}
+
+
+def test_one_truncated_reply_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot):
+    held = running(dxl_hal)
+    k, servo = knee(chains, dxl_robot)
+    servo.faults.truncated_replies = 1
+    state = dxl_hal.read()
+    assert np.abs(state.positions_rad - held).max() <= np.pi / 4096
+
+
+def test_persistent_truncated_replies_fault(dxl_hal, chains, dxl_robot):
+    running(dxl_hal)
+    _, servo = knee(chains, dxl_robot)
+    servo.faults.truncated_replies = PERSISTENT
+    assert fault_of(dxl_hal) == "bus 'lower' id 4: corrupt status packet (bad CRC or truncated) (3 cycles in a row)"
+
+
+def test_hardware_error_bit_faults_at_once_with_the_named_error(dxl_hal, chains, dxl_robot):
+    running(dxl_hal)
+    _, servo = knee(chains, dxl_robot)
+    servo.set_value("hardware_error_status", (1 << 5) | (1 << 2))
+    assert fault_of(dxl_hal, cycles=1) == "bus 'lower' id 4: hardware error: overheating error, overload error"
+
+
+def test_servo_vanishing_mid_run_faults_and_the_rest_are_damped(dxl_hal, chains, dxl_robot):
+    running(dxl_hal)
+    dxl_hal.read()
+    chains["lower"].remove(4)
+    assert fault_of(dxl_hal) == "bus 'lower' id 4: no status packet (timeout) (3 cycles in a row)"
+    chains["lower"].settle()
+    assert {s.value("position_p_gain") for s in chains["lower"].servos.values()} == {0}
+
+
+def test_reply_from_the_wrong_id_is_never_taken_as_that_ids_data(dxl_hal, chains, dxl_robot):
+    held = running(dxl_hal)
+    _, servo = knee(chains, dxl_robot)
+    servo.faults.reply_as_id = 5
+    k5 = next(i for i, j in enumerate(dxl_robot.joints) if j.bus == "lower" and j.id == 5)
+    assert dxl_hal.read().positions_rad[k5] == pytest.approx(held[k5], abs=np.pi / 4096)
+
+
+def test_persistent_reply_from_the_wrong_id_faults_naming_both_ids(dxl_hal, chains, dxl_robot):
+    running(dxl_hal)
+    _, servo = knee(chains, dxl_robot)
+    servo.faults.reply_as_id = 5
+    assert fault_of(dxl_hal) == "bus 'lower' id 4: reply from wrong id 5 (3 cycles in a row)"
+
+
+# CAN
+
+
+def can_motor(motors, robot, name="right_knee"):
+    j = robot.joint(name)
+    return robot.joint_names.index(name), motors[j.bus].motors[j.id]
+
+
+def test_one_lost_can_reply_is_recovered_by_resending(can_hal, motors, can_robot):
+    held = running(can_hal)
+    k, motor = can_motor(motors, can_robot)
+    motor.faults.drop_replies = 1
+    assert abs(can_hal.read().positions_rad[k] - held[k]) <= 25.0 / 65535
+
+
+def test_persistent_can_frame_loss_faults_and_damps_the_others(can_hal, motors, can_robot):
+    running(can_hal)
+    _, motor = can_motor(motors, can_robot)
+    motor.faults.mute = True
+    assert fault_of(can_hal) == "bus 'can_lower' id 4: no reply to the command (frame loss, 3 cycles in a row)"
+    _, other = can_motor(motors, can_robot, "chest_pitch")
+    assert eventually(lambda: other.commands_received[-1].kp == 0.0)
+
+
+def test_emulated_motor_goes_limp_after_its_command_timeout(can_hal, motors, can_robot):
+    running(can_hal)
+    _, motor = can_motor(motors, can_robot)
+    time.sleep(2.0 * motor.timeout_s)
+    assert motor.limp
+
+
+def test_command_gap_beyond_the_motor_timeout_faults_instead_of_resuming(can_hal, motors, can_robot):
+    held = running(can_hal)
+    _, motor = can_motor(motors, can_robot)
+    time.sleep(2.0 * motor.timeout_s)
+    with pytest.raises(HalFault) as info:
+        can_hal.write(held)
+    assert re.fullmatch(r"bus 'can_upper': no command for \d+ ms > motor timeout 100 ms: "
+                        r"the motors went limp; re-arm to resume", str(info.value))
+
+
+def test_can_bus_error_frames_fault_the_bus(can_hal, motors):
+    running(can_hal)
+    motors["can_upper"].send_error_frames(PERSISTENT)
+    assert fault_of(can_hal) == "bus 'can_upper': CAN bus error: error frames in 3 reads in a row"
