@@ -48,8 +48,31 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's)")
     p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
     p.add_argument("--out", type=Path, metavar="plan.npz", help="write states, fps, history_frames, text")
+    p.add_argument("--render", type=Path, metavar="plan.mp4", help="write a video of the plan played back kinematically")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.set_defaults(func=run_plan)
+
+
+def render_plan(states: np.ndarray, fps: float, path: Path) -> None:
+    """Play the plan back kinematically on the humanoid (each frame set as the MuJoCo state) into an MP4."""
+    import mujoco
+
+    from insactor.robot import load_robot
+    from insactor.sim.model import build_model, model_index
+    from insactor.sim.render import VideoWriter
+    from insactor.sim.state import set_state
+
+    robot = load_robot()
+    model = build_model(robot)
+    index = model_index(model, robot)
+    data = mujoco.MjData(model)
+    video = VideoWriter(model, path, fps)
+    try:
+        for state in states:
+            set_state(model, data, index, state)
+            video.capture(data)
+    finally:
+        video.close()
 
 
 def _read_history(path: Path) -> np.ndarray:
@@ -75,6 +98,8 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         np.savez(args.out, states=plan.states, fps=plan.fps, history_frames=plan.history_frames, text=plan.text)
+    if args.render:
+        render_plan(plan.states, plan.fps, args.render)
     m = planner.manifest
     model = f"{(Path(args.model) if args.model else Path('models/planner'))} ({m.corpus_hash[:15]}, {m.training.steps} steps)"
     x, y = plan.final_root_xy
@@ -84,6 +109,7 @@ def run_plan(args: argparse.Namespace) -> int:
     print(
         f"{len(plan.states)} frames at {plan.fps:g} Hz ({len(plan.states) / plan.fps:.1f} s), root ends at ({x:.2f}, {y:.2f}) m, "
         f"{plan.ddim_steps} DDIM steps, {plan.latency_ms:.0f} ms" + (f", written to {args.out}" if args.out else "")
+        + (f", rendered to {args.render}" if args.render else "")
     )
     if args.json:
         print(

@@ -1,0 +1,77 @@
+"""Kinematic quality of waypoint plans against the real clips (issue 4, item 8b).
+
+Goals are drawn uniformly in a 6 x 6 m square around the start, as in the paper's waypoint test;
+the instruction is a walking one. Inpainting pins the goal, so the question is whether the plan
+gets there plausibly: root speed p99 against the corpus's range, foot skating and floor
+penetration against the real clips'. Prints one JSON object.
+Usage: python benchmarks/planner_quality.py [--model models/planner] [--goals 200] [--steps 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from insactor.planners.corpus import deepmimic_clips
+from insactor.planners.kinematics import kinematic_stats
+from insactor.planners.sampler import Planner, PlanRequest
+
+WALK_CLIPS = ("humanoid3d_walk", "walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1")
+SQUARE_HALF_M = 3.0
+
+
+def summary(stats: list) -> dict:
+    """Mean of skating and penetration, and p99 root speed taken as the max of per-sequence p99s."""
+    return {
+        "root_speed_p99_m_s": round(max(s.root_speed_p99_m_s for s in stats), 4),
+        "foot_skate_m_s": round(float(np.mean([s.foot_skate_m_s for s in stats])), 4),
+        "penetration_mean_m": round(float(np.mean([s.penetration_mean_m for s in stats])), 5),
+        "penetration_max_m": round(max(s.penetration_max_m for s in stats), 4),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--model", type=Path, default=None)
+    parser.add_argument("--goals", type=int, default=200)
+    parser.add_argument("--steps", type=int, default=None, help="DDIM steps (default: the model's)")
+    parser.add_argument("--text", default="a person walks forward")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    planner = Planner(args.model)
+    layout, fps = planner.layout, planner.manifest.fps
+    rng = np.random.default_rng(args.seed)
+    goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.goals, 2))
+    plans = [planner.plan(PlanRequest(args.text, waypoints_xy=(tuple(g),), seed=k, ddim_steps=args.steps)) for k, g in enumerate(goals)]
+    plan_stats = [kinematic_stats(p.states, layout, fps) for p in plans]
+    clips = deepmimic_clips()
+    all_stats = [kinematic_stats(c.states, layout, fps) for c in clips.values()]
+    walk_stats = [kinematic_stats(clips[n].states, layout, fps) for n in WALK_CLIPS]
+    ours, walks = summary(plan_stats), summary(walk_stats)
+    print(
+        json.dumps(
+            {
+                "benchmark": "planner_quality",
+                "goals": args.goals,
+                "square_m": 2 * SQUARE_HALF_M,
+                "text": args.text,
+                "ddim_steps": plans[0].ddim_steps,
+                "guidance": plans[0].guidance,
+                "waypoint_error_m_max": round(max(max(p.waypoint_errors_m) for p in plans), 6),
+                "plans": ours,
+                "real_walk_clips": walks,
+                "real_all_clips": summary(all_stats),
+                "ratio_to_walk_clips": {
+                    k: (round(ours[k] / walks[k], 3) if walks[k] > 0 else None) for k in ("foot_skate_m_s", "penetration_mean_m")
+                },
+                "model_corpus_hash": planner.manifest.corpus_hash,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

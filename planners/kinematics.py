@@ -1,0 +1,74 @@
+"""Kinematic plausibility of state sequences: root speed, foot skating, floor penetration.
+
+Computed from the states alone (no simulation), the same way for plans and for the real clips,
+so the two can be compared. Feet are the humanoid's foot boxes (MJCF: centre (0.045, 0, -0.0225)
+in the foot frame, half-sizes (0.0885, 0.045, 0.0275)); a foot is in contact while its lowest
+corner is below CONTACT_HEIGHT_M.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from itertools import product
+
+import numpy as np
+
+from insactor.sim.rotations import heading_angle, quat_to_mat, rotate, yaw_quat
+from insactor.sim.state import StateLayout
+
+FOOT_BODIES = ("right_foot", "left_foot")
+FOOT_BOX_CENTRE_M = np.array([0.045, 0.0, -0.0225])
+FOOT_BOX_HALF_M = np.array([0.0885, 0.045, 0.0275])
+CONTACT_HEIGHT_M = 0.02
+
+
+@dataclass(frozen=True)
+class KinematicStats:
+    """Per-sequence figures: root speed p99 (m/s), mean foot speed in contact (m/s), mean and max penetration (m)."""
+
+    root_speed_p99_m_s: float
+    foot_skate_m_s: float
+    penetration_mean_m: float
+    penetration_max_m: float
+
+    def as_dict(self) -> dict[str, float]:
+        """Rounded for JSON."""
+        return {k: round(v, 4) for k, v in asdict(self).items()}
+
+
+def foot_corners(states: np.ndarray, layout: StateLayout) -> np.ndarray:
+    """World positions (T, 2, 8, 3) of the 8 corners of each foot box."""
+    parts = layout.split(states)
+    ids = [layout.body_names.index(n) for n in FOOT_BODIES]
+    pos = parts["body_pos"][:, ids]
+    rot = quat_to_mat(parts["body_quat"][:, ids])
+    corners = np.array([FOOT_BOX_CENTRE_M + FOOT_BOX_HALF_M * np.array(s) for s in product((-1, 1), repeat=3)])
+    local = pos[:, :, None, :] + np.einsum("tfij,cj->tfci", rot, corners)
+    yaw = yaw_quat(heading_angle(parts["root_quat"]))[:, None, None, :].repeat(len(ids), axis=1).repeat(len(corners), axis=2)
+    world = rotate(yaw, local)
+    world[..., :2] += parts["root_pos"][:, None, None, :2]
+    return world
+
+
+def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> KinematicStats:
+    """The figures of one (T, dim) sequence at `fps`.
+
+    Skating is the horizontal speed of each foot's lowest corner (the point it stands or pivots
+    on) over frame pairs where that corner is below CONTACT_HEIGHT_M in both frames.
+    """
+    states = np.asarray(states, dtype=float)
+    root_speed = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=-1) * fps
+    corners = foot_corners(states, layout)
+    low_idx = np.argmin(corners[..., 2], axis=-1)
+    low = np.take_along_axis(corners[..., 2], low_idx[..., None], axis=-1)[..., 0]
+    now = np.take_along_axis(corners[:-1], low_idx[:-1, :, None, None], axis=2)[:, :, 0]
+    nxt = np.take_along_axis(corners[1:], low_idx[:-1, :, None, None], axis=2)[:, :, 0]
+    speed = np.linalg.norm((nxt - now)[..., :2], axis=-1) * fps
+    contact = (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
+    pen = np.maximum(-low, 0.0)
+    return KinematicStats(
+        root_speed_p99_m_s=float(np.percentile(root_speed, 99)) if len(root_speed) else 0.0,
+        foot_skate_m_s=float(speed[contact].mean()) if contact.any() else 0.0,
+        penetration_mean_m=float(pen.mean()),
+        penetration_max_m=float(pen.max()),
+    )
