@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -118,12 +119,24 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_sim(sub)
     _add_clips(sub)
+    from insactor.controller import commands as controller_commands
+    from insactor.hal import commands as hal_commands
+    from insactor.planners import commands as planner_commands
+
+    hal_commands.register(sub)
+    train_sub = planner_commands.register(sub)
+    controller_commands.add_train_skills(train_sub)
+    eval_parser = sub.add_parser("eval", help="evaluate models")
+    eval_sub = eval_parser.add_subparsers(dest="evaluation", required=True)
+    controller_commands.add_eval_tracking(eval_sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `insactor` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.command_line = shlex.join(["insactor", *argv])
     try:
         return args.func(args)
     except UserError as exc:

@@ -54,11 +54,14 @@ class World:
         self.data.time = 0.0
 
     def step(self, targets_rad: np.ndarray) -> None:
-        """Run one control tick: PD position targets (config joint order, clipped to limits), substeps."""
+        """Run one control tick: PD position targets (config joint order, clipped to limits), substeps.
+
+        Kinematics and sensors are recomputed at the end, so body poses match the new joint state."""
         self.data.ctrl[self.index.actuator_ids] = np.clip(targets_rad, self._lo, self._hi)
         if self.thrower is not None:
             self.thrower.maybe_throw(self.data)
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        mujoco.mj_forward(self.model, self.data)
 
     def joint_positions(self) -> np.ndarray:
         """Hinge angles in config order (rad)."""

@@ -1,0 +1,107 @@
+"""Command-line parts of the skill controller: `insactor train skills` and `insactor eval tracking`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+from insactor.errors import UserError
+
+VARIANTS = ("full", "no-latent")
+
+
+def default_skill_folder(variant: str) -> Path:
+    """The committed default skill model of a variant (models/skills/<variant>)."""
+    return Path(str(resources.files("insactor.models") / "skills" / variant))
+
+
+def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
+    """Add `insactor train skills`."""
+    from insactor.controller.training.config import SkillTrainConfig
+
+    d = SkillTrainConfig()
+    p = train_sub.add_parser("skills", help="train the skill CVAE through a learned world model of MuJoCo (torch)")
+    p.add_argument("--variant", choices=VARIANTS, default="full", help="full: latent skills; no-latent: DReCon-like")
+    p.add_argument("--kl-weight", type=float, default=d.kl_weight, help="lambda, the KL weight (default: %(default)s)")
+    p.add_argument("--rounds", type=int, default=d.rounds, help="collect/fit/train rounds (default: %(default)s)")
+    p.add_argument("--worlds", type=int, default=d.worlds, help="MuJoCo worlds stepped in lockstep")
+    p.add_argument("--ticks-per-round", type=int, default=d.ticks_per_round, help="ticks per world per round")
+    p.add_argument("--wm-steps", type=int, default=d.wm_steps, help="world-model updates per round")
+    p.add_argument("--policy-steps", type=int, default=d.policy_steps, help="skill updates per round")
+    p.add_argument("--clips", nargs="+", default=list(d.clips), help="reference clips (default: the upright ones)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, replay buffer, log")
+    p.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
+    p.add_argument("--export", type=Path, help="write skill.onnx + manifest.json here when training ends")
+    p.set_defaults(func=run_train_skills)
+
+
+def run_train_skills(args: argparse.Namespace) -> int:
+    try:
+        from insactor.controller.training.export import export
+        from insactor.controller.training.config import SkillTrainConfig
+        from insactor.controller.training.train_skills import train
+    except ImportError as exc:
+        raise UserError(f"training needs torch: pip install 'insactor[train]' ({exc})") from None
+    for name, value in (("--rounds", args.rounds), ("--worlds", args.worlds), ("--ticks-per-round", args.ticks_per_round)):
+        if value < 1:
+            raise UserError(f"{name} must be >= 1, got {value}")
+    if args.kl_weight < 0:
+        raise UserError(f"--kl-weight must be >= 0, got {args.kl_weight}")
+    config = SkillTrainConfig(
+        clips=tuple(args.clips), variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
+        rounds=args.rounds, worlds=args.worlds, ticks_per_round=args.ticks_per_round, wm_steps=args.wm_steps,
+        policy_steps=args.policy_steps, seed=args.seed,
+    )
+    trainer = train(config, args.out, resume=args.resume, log=lambda m: print(m, flush=True))
+    if args.export:
+        export(trainer, args.export, command=getattr(args, "command_line", None))
+        print(f"skill model written to {args.export}", flush=True)
+    return 0
+
+
+def add_eval_tracking(eval_sub: argparse._SubParsersAction) -> None:
+    """Add `insactor eval tracking`."""
+    p = eval_sub.add_parser("tracking", help="run the skill controller in MuJoCo on reference windows and score it")
+    p.add_argument("--source", choices=("clips", "plans"), default="clips")
+    p.add_argument("--episodes", type=int, default=26)
+    p.add_argument("--perturb", action="store_true", help="throw the paper's 2 kg box every second")
+    p.add_argument("--variant", choices=VARIANTS, default="full")
+    p.add_argument("--model", type=Path, help="skill model folder (default: the committed one of --variant)")
+    p.add_argument("--robot", type=Path)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episode-ticks", type=int, default=196, help="ticks per episode (default: a 6.5 s plan)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run_eval_tracking)
+
+
+def run_eval_tracking(args: argparse.Namespace) -> int:
+    from insactor.controller.eval_tracking import evaluate, make_world, summarize
+    from insactor.controller.reference import reference_from_clip
+    from insactor.controller.skill_model import SkillModel
+    from insactor.datasets.deepmimic import import_clip
+    from insactor.robot import load_robot
+
+    if args.episodes < 1:
+        raise UserError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.source == "plans":
+        raise UserError("--source plans needs the planner's default model wired into tracking; not available yet")
+    robot = load_robot(args.robot)
+    folder = args.model or default_skill_folder(args.variant)
+    model = SkillModel(folder, robot)
+    world = make_world(robot, args.perturb, args.seed)
+    refs = [reference_from_clip(import_clip(c, robot), robot, model=world.model) for c in model.manifest.clips]
+    started = time.perf_counter()
+    results = evaluate(world, model, refs, args.episodes, args.seed, args.episode_ticks)
+    summary = summarize(results, variant=model.manifest.variant, source=args.source, perturb=args.perturb,
+                        seed=args.seed, model=str(folder), wall_seconds=time.perf_counter() - started)
+    print(f"{summary['episodes']} episodes: success {summary['success_rate']:.2f}, falls {summary['fall_rate']:.2f}, "
+          f"MPJPE {summary['mpjpe_mm']:.1f} mm, root error {summary['root_error_m']:.2f} m, "
+          f"heading error {summary['heading_error_deg']:.1f} deg", file=sys.stderr if args.json else sys.stdout)
+    if args.json:
+        print(json.dumps(summary))
+    return 0

@@ -1,0 +1,99 @@
+"""`insactor eval tracking`: run a skill model in MuJoCo on reference windows and score it.
+
+An episode resets the sim onto a reference frame and lets the skill controller follow the next
+`ticks` frames. Scores: fall (pelvis or torso past the robot's fall thresholds), success (no fall
+and mean world body-position error < 0.5 m at every tick), MPJPE (body positions relative to the
+root, each in its own heading frame, mean over bodies and ticks), and at the end of the episode the
+root's world position error and heading error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from insactor.controller.reference import ReferenceMotion, TargetParts
+from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.skill_model import SkillModel
+from insactor.sim.perturb import PerturbConfig
+from insactor.sim.rotations import heading_angle
+from insactor.sim.world import World
+
+SUCCESS_ERROR_M = 0.5
+EPISODE_TICKS = 196
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """Scores of one tracking episode."""
+
+    reference: str
+    start_frame: int
+    ticks: int
+    fell: bool
+    success: bool
+    mpjpe_mm: float
+    max_mean_error_m: float
+    root_error_m: float
+    heading_error_deg: float
+
+
+def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetParts, start: int, ticks: int) -> EpisodeResult:
+    """Follow `ref` from frame `start` for `ticks` control ticks with the skill model."""
+    world.reset_to_qpos(ref.qpos[start], ref.qvel[start])
+    fell = False
+    local_errors, mean_errors = [], []
+    for k in range(ticks):
+        frame = start + k + 1
+        qpos, qvel = world.data.qpos[:35], world.data.qvel[:34]
+        cur = current_features(qpos, qvel, body_pos_heading(world))
+        tgt = parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
+        world.step(model.act(cur[None], tgt[None])[0])
+        fell = fell or world.fall_status().fallen
+        local = body_pos_heading(world)
+        local_errors.append(np.linalg.norm((local - local[0]) - (parts.body_pos[frame] - parts.body_pos[frame][0]), axis=-1).mean())
+        mean_errors.append(np.linalg.norm(world.data.xpos[world.index.body_ids] - ref.world_body_pos[frame], axis=-1).mean())
+    end = start + ticks
+    yaw_error = heading_angle(world.data.qpos[3:7]) - parts.yaw[end]
+    return EpisodeResult(
+        reference=ref.name, start_frame=start, ticks=ticks, fell=bool(fell),
+        success=bool(not fell and max(mean_errors) < SUCCESS_ERROR_M),
+        mpjpe_mm=float(np.mean(local_errors) * 1000.0), max_mean_error_m=float(max(mean_errors)),
+        root_error_m=float(np.linalg.norm(world.data.qpos[:2] - parts.xy[end])),
+        heading_error_deg=float(np.degrees(abs((yaw_error + np.pi) % (2 * np.pi) - np.pi))),
+    )
+
+
+def evaluate(world: World, model: SkillModel, refs: list[ReferenceMotion], episodes: int, seed: int,
+             episode_ticks: int = EPISODE_TICKS) -> list[EpisodeResult]:
+    """`episodes` episodes, cycling through `refs`, each from a seeded random start frame."""
+    rng = np.random.default_rng(seed)
+    parts = [TargetParts.of(r, world.layout) for r in refs]
+    results = []
+    for e in range(episodes):
+        i = e % len(refs)
+        ref = refs[i]
+        ticks = min(episode_ticks, ref.frames - 1)
+        start = int(rng.integers(0, ref.frames - 1 - ticks + 1))
+        results.append(track(world, model, ref, parts[i], start, ticks))
+    return results
+
+
+def summarize(results: list[EpisodeResult], **context) -> dict:
+    """The JSON summary of a set of episodes."""
+    return {
+        "episodes": len(results),
+        "success_rate": float(np.mean([r.success for r in results])),
+        "fall_rate": float(np.mean([r.fell for r in results])),
+        "mpjpe_mm": float(np.mean([r.mpjpe_mm for r in results])),
+        "root_error_m": float(np.mean([r.root_error_m for r in results])),
+        "heading_error_deg": float(np.mean([r.heading_error_deg for r in results])),
+        **context,
+        "per_episode": [asdict(r) for r in results],
+    }
+
+
+def make_world(robot, perturb: bool, seed: int) -> World:
+    """The evaluation world, with the paper's thrown boxes when `perturb`."""
+    return World(robot, PerturbConfig() if perturb else None, seed=seed)

@@ -1,0 +1,119 @@
+"""Reference motions for the skill controller: clips (looping ones extended), as arrays per frame.
+
+A `ReferenceMotion` holds, for every frame, the joint coordinates to reset the sim to, the state
+in the sim/state.py layout, the world body positions used to score tracking, and the parts the
+skill encoder's target features need.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from insactor.datasets.deepmimic import Clip
+from insactor.robot import RobotConfig
+from insactor.sim.model import build_model, model_index
+from insactor.controller.skill_features import target_features
+from insactor.sim.rotations import heading_angle, quat_conj, quat_mul, quat_normalize, rotate, yaw_quat
+from insactor.sim.state import state_from_data
+
+
+@dataclass(frozen=True)
+class ReferenceMotion:
+    """One reference trajectory at the control rate (T frames)."""
+
+    name: str
+    qpos: np.ndarray
+    qvel: np.ndarray
+    states: np.ndarray
+    world_body_pos: np.ndarray
+
+    @property
+    def frames(self) -> int:
+        return len(self.qpos)
+
+
+def extend_loop(clip: Clip, min_seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """qpos/qvel of a looping clip repeated until it lasts `min_seconds`, each cycle continuing from
+    where the last one ended (root position and heading carried over)."""
+    period = clip.frames - 1
+    cycles = max(1, int(np.ceil(min_seconds * clip.fps / period)))
+    first, last = clip.qpos[0], clip.qpos[period]
+    turn = quat_normalize(quat_mul(yaw_quat(heading_angle(last[3:7])), quat_conj(yaw_quat(heading_angle(first[3:7])))))
+    qpos_parts, qvel_parts = [], []
+    shift = np.zeros(3)
+    rot = np.array([1.0, 0.0, 0.0, 0.0])
+    for k in range(cycles):
+        q = clip.qpos[:period].copy()
+        v = clip.qvel[:period].copy()
+        rel = q[:, 0:3] - first[0:3] * np.array([1.0, 1.0, 0.0])
+        q[:, 0:3] = rotate(np.broadcast_to(rot, (period, 4)), rel) + shift
+        q[:, 3:7] = quat_normalize(quat_mul(np.broadcast_to(rot, (period, 4)), q[:, 3:7]))
+        v[:, 0:3] = rotate(np.broadcast_to(rot, (period, 4)), v[:, 0:3])
+        qpos_parts.append(q)
+        qvel_parts.append(v)
+        step = rotate(rot, (last[0:3] - first[0:3]) * np.array([1.0, 1.0, 0.0]))
+        shift = shift + step
+        rot = quat_normalize(quat_mul(turn, rot))
+    return np.concatenate(qpos_parts), np.concatenate(qvel_parts)
+
+
+def reference_from_qpos(name: str, qpos: np.ndarray, qvel: np.ndarray, robot: RobotConfig,
+                        model: mujoco.MjModel | None = None) -> ReferenceMotion:
+    """Kinematic playback of joint trajectories into states and world body positions."""
+    model = model if model is not None else build_model(robot)
+    index = model_index(model, robot)
+    data = mujoco.MjData(model)
+    states, world = [], []
+    for q, v in zip(qpos, qvel):
+        data.qpos[: len(q)] = q
+        data.qvel[: len(v)] = v
+        mujoco.mj_forward(model, data)
+        states.append(state_from_data(model, data, index))
+        world.append(data.xpos[index.body_ids].copy())
+    return ReferenceMotion(name=name, qpos=qpos.copy(), qvel=qvel.copy(), states=np.asarray(states),
+                           world_body_pos=np.asarray(world))
+
+
+def reference_from_clip(clip: Clip, robot: RobotConfig, min_loop_seconds: float = 10.0,
+                        model: mujoco.MjModel | None = None) -> ReferenceMotion:
+    """The clip as a reference; looping clips are extended to at least `min_loop_seconds`."""
+    if clip.loop:
+        qpos, qvel = extend_loop(clip, min_loop_seconds)
+    else:
+        qpos, qvel = clip.qpos, clip.qvel
+    return reference_from_qpos(clip.name, qpos, qvel, robot, model)
+
+
+@dataclass
+class TargetParts:
+    """Per-frame pieces of a reference (clip or plan) that the skill target features are made of."""
+
+    xy: np.ndarray
+    yaw: np.ndarray
+    body_pos: np.ndarray
+    body_quat: np.ndarray
+    root_linvel: np.ndarray
+    root_angvel: np.ndarray
+    hinges: np.ndarray
+
+    @classmethod
+    def of(cls, ref: ReferenceMotion, layout) -> "TargetParts":
+        parts = layout.split(ref.states)
+        return cls(
+            xy=parts["root_pos"][:, :2].copy(),
+            yaw=heading_angle(parts["root_quat"]),
+            body_pos=parts["body_pos"].copy(),
+            body_quat=parts["body_quat"].copy(),
+            root_linvel=parts["body_linvel"][:, 0].copy(),
+            root_angvel=parts["body_angvel"][:, 0].copy(),
+            hinges=ref.qpos[:, 7:35].copy(),
+        )
+
+    def features(self, frame: int, current_xy: np.ndarray, current_yaw: float) -> np.ndarray:
+        return target_features(
+            current_xy, np.asarray(current_yaw), self.xy[frame], self.yaw[frame], self.body_pos[frame],
+            self.body_quat[frame], self.root_linvel[frame], self.root_angvel[frame], self.hinges[frame],
+        )

@@ -1,0 +1,118 @@
+"""The trained skill controller at run time: an ONNX graph plus a manifest that is validated on load.
+
+A skill model folder holds `skill.onnx` (inputs `current` (N, 106) and `target` (N, 151), outputs
+`targets_rad` (N, 28) and `z` (N, latent)) and `manifest.json` describing what it was trained
+for: robot and joint order, state layout, control rate, feature sizes, variant, lambda, training
+data hash and the command that trained it. Nothing here imports torch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
+from insactor.errors import UserError
+from insactor.robot import RobotConfig
+
+MANIFEST_FORMAT = "insactor-skill/1"
+ONNX_NAME = "skill.onnx"
+MANIFEST_NAME = "manifest.json"
+
+
+@dataclass(frozen=True)
+class SkillManifest:
+    """What a skill model was trained for; checked against the robot before use."""
+
+    format: str
+    robot: str
+    joint_names: list[str]
+    body_names: list[str]
+    state_dim: int
+    control_hz: float
+    physics_substeps: int
+    current_dim: int
+    target_dim: int
+    latent_dim: int
+    variant: str
+    kl_weight: float
+    onnx_sha256: str
+    training_data_hash: str
+    training_command: str
+    training_time_s: float
+    clips: list[str]
+
+    @staticmethod
+    def read(path: Path) -> "SkillManifest":
+        try:
+            raw = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise UserError(f"{path}: cannot read the skill manifest ({exc})") from None
+        if not isinstance(raw, dict):
+            raise UserError(f"{path}: expected a JSON object")
+        fields = SkillManifest.__dataclass_fields__
+        missing = [f for f in fields if f not in raw]
+        if missing:
+            raise UserError(f"{path}: {missing[0]}: missing")
+        return SkillManifest(**{f: raw[f] for f in fields})
+
+
+def sha256_of(path: Path) -> str:
+    """Hex SHA-256 of a file."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+class SkillModel:
+    """The encoder + decoder graph on onnxruntime (one intra-op thread): features in, PD targets out."""
+
+    def __init__(self, folder: str | Path, robot: RobotConfig, threads: int = 1):
+        import onnxruntime as ort
+
+        folder = Path(folder)
+        manifest_path = folder / MANIFEST_NAME
+        onnx_path = folder / ONNX_NAME
+        if not manifest_path.is_file():
+            raise UserError(f"{folder}: not a skill model folder (no {MANIFEST_NAME})")
+        manifest = SkillManifest.read(manifest_path)
+        self._validate(manifest, manifest_path, onnx_path, robot)
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types for bad graphs
+            raise UserError(f"{onnx_path}: onnxruntime cannot load it ({exc})") from None
+        self.manifest = manifest
+        self.folder = folder
+
+    @staticmethod
+    def _validate(m: SkillManifest, manifest_path: Path, onnx_path: Path, robot: RobotConfig) -> None:
+        def bad(field: str, problem: str) -> UserError:
+            return UserError(f"{manifest_path}: {field}: {problem}")
+
+        if m.format != MANIFEST_FORMAT:
+            raise bad("format", f"expected {MANIFEST_FORMAT!r}, got {m.format!r}")
+        if m.joint_names != list(robot.joint_names):
+            raise bad("joint_names", f"the model was trained for other joints than {robot.path.name}'s")
+        if m.control_hz != robot.control_hz:
+            raise bad("control_hz", f"the model runs at {m.control_hz} Hz, the robot config at {robot.control_hz} Hz")
+        if (m.current_dim, m.target_dim) != (CURRENT_DIM, TARGET_DIM):
+            raise bad("current_dim", f"feature sizes {m.current_dim}/{m.target_dim}, this insactor uses {CURRENT_DIM}/{TARGET_DIM}")
+        if not onnx_path.is_file():
+            raise UserError(f"{onnx_path}: missing")
+        if sha256_of(onnx_path) != m.onnx_sha256:
+            raise UserError(f"{onnx_path}: corrupt or replaced (its SHA-256 is not the manifest's onnx_sha256)")
+
+    def act(self, current: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """PD targets (N, 28) in rad for features (N, 106) and (N, 151)."""
+        out = self.session.run(["targets_rad"], {"current": current.astype(np.float32), "target": target.astype(np.float32)})
+        return out[0]
+
+    @property
+    def name(self) -> str:
+        """Controller name for summaries: the variant and the model folder."""
+        return f"skill-cvae:{self.manifest.variant}:{self.folder.name}"

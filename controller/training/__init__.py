@@ -1,0 +1,1 @@
+"""Skill-controller training (torch; an optional extra, never imported at run time)."""

@@ -1,0 +1,38 @@
+"""The settings of a skill training run (torch-free, so the command line can show its defaults)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+UPRIGHT_CLIPS = (
+    "humanoid3d_walk", "humanoid3d_run", "humanoid3d_jump", "humanoid3d_kick", "humanoid3d_punch",
+    "humanoid3d_spin", "humanoid3d_dance_a", "humanoid3d_dance_b", "walker_0walk_forward",
+    "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1",
+)
+"""Clips whose character stays on its feet: the default training set (no flips, rolls, get-ups)."""
+
+
+@dataclass(frozen=True)
+class SkillTrainConfig:
+    """Everything that defines a skill training run."""
+
+    clips: tuple[str, ...] = UPRIGHT_CLIPS
+    variant: str = "full"
+    kl_weight: float = 0.01
+    latent_dim: int = 32
+    rounds: int = 12
+    worlds: int = 16
+    ticks_per_round: int = 600
+    replay_size: int = 300_000
+    wm_steps: int = 800
+    wm_batch: int = 512
+    wm_horizon: int = 8
+    policy_steps: int = 300
+    policy_batch: int = 256
+    policy_horizon: int = 16
+    lr: float = 3e-4
+    noise_rad: float = 0.1
+    reset_error_m: float = 0.4
+    seed: int = 0
+    threads: int = 1
+    loss_weights: dict = field(default_factory=lambda: {"pos": 1.0, "rot": 0.25, "hinge": 0.1, "vel": 0.01})

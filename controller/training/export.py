@@ -1,0 +1,56 @@
+"""Export of a trained skill CVAE to ONNX with its manifest."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shlex
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import torch
+
+from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
+from insactor.controller.skill_model import MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest, sha256_of
+from insactor.controller.training.nets import ExportedPolicy
+from insactor.controller.training.train_skills import SkillTrainer
+
+
+def training_data_hash(trainer: SkillTrainer) -> str:
+    """SHA-256 over the reference motions' joint trajectories (what the skills were trained to track)."""
+    digest = hashlib.sha256()
+    for ref in trainer.refs:
+        digest.update(ref.name.encode())
+        digest.update(ref.qpos.astype("<f8").tobytes())
+    return digest.hexdigest()
+
+
+def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> Path:
+    """Write skill.onnx and manifest.json for the trainer's current skill model into `folder`."""
+    folder.mkdir(parents=True, exist_ok=True)
+    onnx_path = folder / ONNX_NAME
+    graph = ExportedPolicy(trainer.skill).eval()
+    example = (torch.zeros(1, CURRENT_DIM), torch.zeros(1, TARGET_DIM))
+    torch.onnx.export(
+        graph, example, str(onnx_path), input_names=["current", "target"], output_names=["targets_rad", "z"],
+        dynamic_axes={"current": {0: "n"}, "target": {0: "n"}, "targets_rad": {0: "n"}, "z": {0: "n"}},
+        opset_version=17, dynamo=False,
+    )
+    robot = trainer.robot
+    c = trainer.config
+    manifest = SkillManifest(
+        format=MANIFEST_FORMAT, robot=robot.name, joint_names=list(robot.joint_names),
+        body_names=list(trainer.index.body_names), state_dim=7 + 13 * len(trainer.index.body_names),
+        control_hz=robot.control_hz, physics_substeps=robot.physics_substeps, current_dim=CURRENT_DIM,
+        target_dim=TARGET_DIM, latent_dim=c.latent_dim if c.variant == "full" else 0, variant=c.variant,
+        kl_weight=c.kl_weight if c.variant == "full" else 0.0, onnx_sha256=sha256_of(onnx_path),
+        training_data_hash=training_data_hash(trainer),
+        training_command=command or " ".join(shlex.quote(a) for a in sys.argv),
+        training_time_s=round(trainer.elapsed_s(), 1), clips=list(c.clips),
+    )
+    record = asdict(manifest)
+    record["training_config"] = asdict(c)
+    record["training_curve"] = trainer.history
+    (folder / MANIFEST_NAME).write_text(json.dumps(record, indent=1) + "\n")
+    return onnx_path

@@ -1,0 +1,145 @@
+"""Networks of the skill route: a learned world model of MuJoCo and the paper's skill CVAE."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from insactor.controller.skill_features import CURRENT_DIM, N_HINGES, QSTATE_DIM, TARGET_DIM
+from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies
+
+WM_OUT_DIM = QSTATE_DIM + 3
+
+
+def mlp(sizes: list[int]) -> nn.Sequential:
+    """Fully connected layers with ELU between them."""
+    layers: list[nn.Module] = []
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        layers += [nn.Linear(a, b), nn.ELU()]
+    return nn.Sequential(*layers[:-1])
+
+
+class Normalizer(nn.Module):
+    """Fixed feature scaling (mean, std) fitted on data; saved with the model."""
+
+    def __init__(self, dim: int):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("std", torch.ones(dim))
+
+    def fit(self, x: torch.Tensor) -> None:
+        self.mean.copy_(x.mean(0))
+        self.std.copy_(x.std(0).clamp_min(1e-3))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / self.std
+
+    def inverse(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.std + self.mean
+
+
+class WorldModel(nn.Module):
+    """Predicts the next qstate and the root's planar motion (dx, dy in the heading frame, dyaw)
+    after one control tick with PD targets, from the qstate, body positions and target offsets."""
+
+    def __init__(self, fk: HumanoidFK, hidden: int = 512, layers: int = 3):
+        super().__init__()
+        self.fk = fk
+        in_dim = QSTATE_DIM + 39 + N_HINGES
+        self.inp = Normalizer(in_dim)
+        self.out = Normalizer(WM_OUT_DIM)
+        self.net = mlp([in_dim] + [hidden] * layers + [WM_OUT_DIM])
+
+    def inputs(self, qstate: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        body_pos, _ = heading_frame_bodies(self.fk, qstate)
+        hinges = qstate[..., 11 : 11 + N_HINGES]
+        return torch.cat([qstate, body_pos.flatten(-2), targets - hinges], -1)
+
+    def forward(self, qstate: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """Normalised prediction of (delta qstate, dx, dy, dyaw)."""
+        return self.net(self.inp(self.inputs(qstate, targets)))
+
+    def step(self, qstate: torch.Tensor, xy: torch.Tensor, yaw: torch.Tensor, targets: torch.Tensor):
+        """One predicted tick: (qstate, root xy, yaw) -> the same after applying `targets`."""
+        delta = self.out.inverse(self.forward(qstate, targets))
+        nxt = qstate + delta[..., :QSTATE_DIM]
+        tilt = nxt[..., 0:4] / nxt[..., 0:4].norm(dim=-1, keepdim=True)
+        nxt = torch.cat([tilt, nxt[..., 4:]], -1)
+        dx, dy, dyaw = delta[..., QSTATE_DIM], delta[..., QSTATE_DIM + 1], delta[..., QSTATE_DIM + 2]
+        c, s = torch.cos(yaw), torch.sin(yaw)
+        xy = xy + torch.stack([c * dx - s * dy, s * dx + c * dy], -1)
+        return nxt, xy, yaw + dyaw
+
+
+@dataclass(frozen=True)
+class SkillNetConfig:
+    """Sizes of the skill CVAE and its variant (`full`: latent skills; `no-latent`: DReCon-like)."""
+
+    latent_dim: int = 32
+    encoder_hidden: int = 256
+    decoder_hidden: int = 256
+    decoder_layers: int = 3
+    variant: str = "full"
+
+
+class SkillCVAE(nn.Module):
+    """Encoder q(z | measured state, next planned state) and decoder p(a | measured state, z).
+
+    The decoder's output is added to the measured hinge angles to give PD targets (rad). The
+    `no-latent` variant feeds the target features straight to the decoder (lambda = 0)."""
+
+    def __init__(self, config: SkillNetConfig):
+        super().__init__()
+        self.config = config
+        self.cur_norm = Normalizer(CURRENT_DIM)
+        self.tgt_norm = Normalizer(TARGET_DIM)
+        h = config.encoder_hidden
+        if config.variant == "full":
+            self.encoder = mlp([CURRENT_DIM + TARGET_DIM, h, h, 2 * config.latent_dim])
+            dec_in = CURRENT_DIM + config.latent_dim
+        elif config.variant == "no-latent":
+            self.encoder = None
+            dec_in = CURRENT_DIM + TARGET_DIM
+        else:
+            raise ValueError(f"unknown variant {config.variant!r}")
+        self.decoder = mlp([dec_in] + [config.decoder_hidden] * config.decoder_layers + [N_HINGES])
+        last = self.decoder[-1]
+        nn.init.zeros_(last.bias)
+        last.weight.data.mul_(0.1)
+
+    def encode(self, cur: torch.Tensor, tgt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and log-variance of the latent skill."""
+        out = self.encoder(torch.cat([self.cur_norm(cur), self.tgt_norm(tgt)], -1))
+        mu, logvar = out.chunk(2, -1)
+        return mu, logvar.clamp(-10.0, 4.0)
+
+    def forward(self, cur: torch.Tensor, tgt: torch.Tensor, sample: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+        """PD targets (rad) and the KL divergence of q(z | s, s') from N(0, I) (0 for no-latent)."""
+        hinges = cur[..., 11 : 11 + N_HINGES]
+        if self.encoder is None:
+            delta = self.decoder(torch.cat([self.cur_norm(cur), self.tgt_norm(tgt)], -1))
+            return hinges + delta, torch.zeros(cur.shape[:-1])
+        mu, logvar = self.encode(cur, tgt)
+        z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu
+        kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1)
+        delta = self.decoder(torch.cat([self.cur_norm(cur), z], -1))
+        return hinges + delta, kl
+
+
+class ExportedPolicy(nn.Module):
+    """The run-time graph: (current features, target features) -> (PD targets rad, latent mean)."""
+
+    def __init__(self, skill: SkillCVAE):
+        super().__init__()
+        self.skill = skill
+
+    def forward(self, cur: torch.Tensor, tgt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        hinges = cur[..., 11 : 11 + N_HINGES]
+        if self.skill.encoder is None:
+            delta = self.skill.decoder(torch.cat([self.skill.cur_norm(cur), self.skill.tgt_norm(tgt)], -1))
+            return hinges + delta, torch.zeros(cur.shape[:-1] + (1,))
+        mu, _ = self.skill.encode(cur, tgt)
+        delta = self.skill.decoder(torch.cat([self.skill.cur_norm(cur), mu], -1))
+        return hinges + delta, mu

@@ -1,0 +1,1 @@
+"""Committed default models (ONNX + manifests), shipped as package data."""

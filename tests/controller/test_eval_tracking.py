@@ -1,0 +1,36 @@
+"""Tracking evaluation: episodes in MuJoCo and their summary."""
+
+import json
+import subprocess
+import sys
+
+from insactor.controller.eval_tracking import evaluate, make_world, summarize
+from insactor.controller.reference import reference_from_clip
+from insactor.controller.skill_model import SkillModel
+from insactor.datasets.deepmimic import import_clip
+from insactor.robot import load_robot
+
+
+def test_episodes_have_the_requested_length_and_scores(tiny_skill):
+    _, folder = tiny_skill
+    robot = load_robot()
+    world = make_world(robot, perturb=False, seed=0)
+    ref = reference_from_clip(import_clip("humanoid3d_walk", robot), robot, model=world.model)
+    results = evaluate(world, SkillModel(folder, robot), [ref], episodes=2, seed=0, episode_ticks=20)
+    assert [r.ticks for r in results] == [20, 20]
+    summary = summarize(results, variant="full")
+    assert summary["episodes"] == 2
+    assert 0.0 <= summary["fall_rate"] <= 1.0
+    assert summary["mpjpe_mm"] > 0.0
+
+
+def test_eval_tracking_command_prints_json_last(tiny_skill):
+    _, folder = tiny_skill
+    result = subprocess.run(
+        [sys.executable, "-m", "insactor.cli", "eval", "tracking", "--model", str(folder), "--episodes", "1",
+         "--episode-ticks", "10", "--json"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert {"episodes", "success_rate", "fall_rate", "mpjpe_mm", "root_error_m", "heading_error_deg", "variant",
+            "source", "perturb"} <= set(summary)
+    assert (summary["episodes"], summary["source"], summary["perturb"]) == (1, "clips", False)

@@ -1,0 +1,71 @@
+"""Skill model export and run time: ONNX + manifest, validated before use, same outputs as torch."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
+from insactor.controller.skill_model import SkillModel
+from insactor.errors import UserError
+from insactor.robot import load_robot
+
+
+def test_exported_model_gives_torchs_targets(tiny_skill):
+    import torch
+
+    trainer, folder = tiny_skill
+    model = SkillModel(folder, load_robot())
+    rng = np.random.default_rng(0)
+    cur = rng.normal(size=(3, CURRENT_DIM)).astype(np.float32)
+    tgt = rng.normal(size=(3, TARGET_DIM)).astype(np.float32)
+    with torch.no_grad():
+        expected, _ = trainer.skill(torch.tensor(cur), torch.tensor(tgt), sample=False)
+    np.testing.assert_allclose(model.act(cur, tgt), expected.numpy(), atol=1e-4)
+
+
+def test_manifest_records_the_training(tiny_skill):
+    _, folder = tiny_skill
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["variant"] == "full"
+    assert manifest["kl_weight"] == 0.01
+    assert manifest["clips"] == ["humanoid3d_walk"]
+    assert manifest["training_command"] == "insactor train skills --test"
+    assert len(manifest["training_data_hash"]) == 64
+    assert len(manifest["training_curve"]) == 1
+
+
+def test_corrupt_onnx_is_refused(tiny_skill, tmp_path):
+    _, folder = tiny_skill
+    copy = tmp_path / "model"
+    shutil.copytree(folder, copy)
+    (copy / "skill.onnx").write_bytes(b"not a graph")
+    with pytest.raises(UserError, match=r"skill\.onnx: corrupt or replaced"):
+        SkillModel(copy, load_robot())
+
+
+def test_control_rate_mismatch_is_refused(tiny_skill, tmp_path):
+    _, folder = tiny_skill
+    copy = tmp_path / "model"
+    shutil.copytree(folder, copy)
+    manifest = json.loads((copy / "manifest.json").read_text())
+    manifest["control_hz"] = 60.0
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(UserError, match=r"manifest\.json: control_hz: the model runs at 60\.0 Hz"):
+        SkillModel(copy, load_robot())
+
+
+def test_folder_without_manifest_is_refused(tmp_path):
+    with pytest.raises(UserError, match="not a skill model folder"):
+        SkillModel(tmp_path, load_robot())
+
+
+def test_training_resumes_from_its_checkpoint(tiny_skill):
+    from insactor.controller.training.train_skills import train
+
+    trainer, _ = tiny_skill
+    config = trainer.config.__class__(**{**trainer.config.__dict__, "rounds": 2})
+    resumed = train(config, trainer.out_dir, resume=True, log=lambda m: None)
+    assert resumed.round == 2
+    assert [h["round"] for h in resumed.history] == [0, 1]
