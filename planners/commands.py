@@ -191,13 +191,51 @@ def run_train_planner(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: argparse._SubParsersAction) -> argparse._SubParsersAction:
-    """Add `plan` and `train planner` to the insactor parser; returns the `train` subparsers for other trainers."""
+def add_eval_plans(eval_sub: argparse._SubParsersAction) -> None:
+    """Add `plans` to the subparsers of `insactor eval`."""
+    p = eval_sub.add_parser("plans", help="instruction fidelity of the planner on held-out paraphrases (needs torch)")
+    p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
+    p.add_argument("--steps", type=_positive_int, nargs="+", default=[10, 20, 50], help="DDIM step counts (default: 10 20 50)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
+    p.set_defaults(func=run_eval_plans)
+
+
+def run_eval_plans(args: argparse.Namespace) -> int:
+    """Train the retrieval evaluator on the corpus, plan every held-out paraphrase, print the figures."""
+    try:
+        import torch
+
+        from insactor.planners.evaluator import evaluate_plans
+    except ImportError:
+        raise UserError("evaluation needs torch: pip install 'insactor[train]'") from None
+    from insactor.planners.corpus import CorpusConfig, build_corpus, deepmimic_clips, heldout_captions
+    from insactor.planners.sampler import Planner
+
+    torch.set_num_threads(1)
+    planner = Planner(args.model)
+    corpus = build_corpus(deepmimic_clips(), planner.layout, CorpusConfig(plan_frames=planner.manifest.plan_frames))
+    if corpus.hash != planner.manifest.corpus_hash:
+        print(f"note: the model was trained on corpus {planner.manifest.corpus_hash[:15]}, evaluating on {corpus.hash[:15]}", file=sys.stderr)
+    result = evaluate_plans(planner, corpus, heldout_captions(), tuple(args.steps), seed=args.seed)
+    result["corpus_hash"] = corpus.hash
+    for name, row in result.items():
+        if isinstance(row, dict):
+            print(f"{name:8s} " + "  ".join(f"{k} {v}" for k, v in row.items()))
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> dict[str, argparse._SubParsersAction]:
+    """Add `plan`, `train planner` and `eval plans`; returns the `train` and `eval` subparsers for other commands."""
     add_plan(subparsers)
-    train = subparsers.add_parser("train", help="train a model")
-    train_sub = train.add_subparsers(dest="trainer", required=True)
-    add_train_planner(train_sub)
-    return train_sub
+    groups = {}
+    for name, help_text, add in (("train", "train a model", add_train_planner), ("eval", "evaluate a model", add_eval_plans)):
+        parser = subparsers.add_parser(name, help=help_text)
+        groups[name] = parser.add_subparsers(dest=name + "_target", required=True)
+        add(groups[name])
+    return groups
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,44 @@
+"""Fidelity metrics and kinematic figures on inputs with known answers."""
+
+import numpy as np
+import pytest
+
+from insactor.planners import motion
+from insactor.planners.kinematics import kinematic_stats
+from insactor.planners.synthetic import posed_clip
+
+L = motion.humanoid_layout()
+
+
+def test_frechet_distance_is_zero_for_the_same_set_and_the_mean_gap_for_a_shift():
+    pytest.importorskip("torch")
+    from insactor.planners.evaluator import frechet_distance
+
+    a = np.random.default_rng(0).standard_normal((400, 4))
+    assert abs(frechet_distance(a, a)) < 1e-9
+    assert abs(frechet_distance(a, a + [3.0, 0, 0, 0]) - 9.0) < 1e-9
+
+
+def test_perfect_embeddings_have_r_precision_one_and_zero_distance():
+    pytest.importorskip("torch")
+    from insactor.planners.evaluator import fidelity
+
+    emb = np.eye(40)
+    result = fidelity(emb, emb, [f"clip{i}" for i in range(40)], emb, np.random.default_rng(0))
+    assert (result["r_precision_top1"], result["multimodal_distance"], result["fid"]) == (1.0, 0.0, 0.0)
+
+
+def test_root_speed_p99_of_a_steady_walk_is_its_speed():
+    walk = posed_clip("walk", 30, 1.2, 0.0, 0.3).states
+    assert kinematic_stats(walk, L, 30.0).root_speed_p99_m_s == pytest.approx(1.2, abs=1e-9)
+
+
+def test_lowering_a_sequence_shows_as_penetration():
+    from insactor.planners.kinematics import foot_corners
+
+    walk = posed_clip("walk", 30, 1.0, 0.0, 0.3).states
+    lowest = float(foot_corners(walk, L)[..., 2].min())
+    sunk = walk.copy()
+    sunk[:, 2] -= 0.5
+    sunk[:, L.body_pos] -= np.tile([0.0, 0.0, 0.5], L.n_bodies)
+    assert kinematic_stats(sunk, L, 30.0).penetration_max_m == pytest.approx(0.5 - lowest, abs=1e-9)
