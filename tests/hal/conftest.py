@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import sys
+import time
 
 import pytest
 
@@ -24,18 +25,37 @@ sys.setswitchinterval(0.0005)
 # This shared 2-core VM stalls for milliseconds at times, and the emulator shares the interpreter:
 # the tests give each reply 10 ms (a 4 ms latency timer) and a 25 ms retry budget, still one period.
 TEST_DXL_BUS_SETTINGS = {"latency_timer_ms": 4.0, "retry_budget_ms": 25.0}
+TEST_CAN_BUS_SETTINGS = {"reply_timeout_ms": 5.0, "retry_budget_ms": 25.0}
 
 
-@pytest.fixture(scope="session")
-def dxl_robot():
-    robot = load_robot(builtin_robot_path("humanoid_dynamixel"))
-    buses = {name: dataclasses.replace(b, settings={**b.settings, **TEST_DXL_BUS_SETTINGS}) for name, b in robot.buses.items()}
+def with_bus_settings(robot, settings):
+    buses = {name: dataclasses.replace(b, settings={**b.settings, **settings}) for name, b in robot.buses.items()}
     return dataclasses.replace(robot, buses=buses)
 
 
 @pytest.fixture(scope="session")
+def dxl_robot():
+    return with_bus_settings(load_robot(builtin_robot_path("humanoid_dynamixel")), TEST_DXL_BUS_SETTINGS)
+
+
+@pytest.fixture(scope="session")
 def can_robot():
-    return load_robot(builtin_robot_path("humanoid_can"))
+    return with_bus_settings(load_robot(builtin_robot_path("humanoid_can")), TEST_CAN_BUS_SETTINGS)
+
+
+def _eventually(condition, timeout_s=5.0):
+    end_s = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > end_s:
+            return False
+        time.sleep(0.001)
+    return True
+
+
+@pytest.fixture
+def eventually():
+    """eventually(condition) is True once condition() holds (emulator threads apply frames asynchronously)."""
+    return _eventually
 
 
 @pytest.fixture

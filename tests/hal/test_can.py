@@ -56,31 +56,31 @@ def test_connect_reaches_every_motor_and_arm_enters_motor_mode(can_hal, motors):
     assert {m.enabled for bus in motors.values() for m in bus.motors.values()} == {True}
 
 
-def test_read_returns_the_commanded_positions_on_both_buses(can_hal):
+def test_read_returns_the_commanded_positions_on_both_buses(can_hal, eventually):
     can_hal.connect()
     can_hal.arm()
     sent = can_hal.write(np.clip(np.full(28, 0.2), can_hal.lower_rad, can_hal.upper_rad))
-    assert np.abs(can_hal.read().positions_rad - sent).max() <= 25.0 / 65535
+    assert eventually(lambda: np.abs(can_hal.read().positions_rad - sent).max() <= 25.0 / 65535)
 
 
-def test_commands_carry_the_config_gains(can_hal, motors, can_robot):
+def test_commands_carry_the_config_gains(can_hal, motors, can_robot, eventually):
     can_hal.connect()
     can_hal.arm()
     can_hal.write(can_hal.last_targets_rad)
-    can_hal.read()
     j = can_robot.joint("left_knee")
+    assert eventually(lambda: len(motors[j.bus].motors[j.id].commands_received) == 2)
     command = motors[j.bus].motors[j.id].commands_received[-1]
     m = next(m for b in can_buses(can_robot) for m in b.motors if m.name == "left_knee")
     assert abs(command.kp - j.kp) <= (m.ranges.kp[1] - m.ranges.kp[0]) / 4095
     assert abs(command.kd - j.kd) <= (m.ranges.kd[1] - m.ranges.kd[0]) / 4095
 
 
-def test_position_commands_never_decode_outside_the_joint_limits(can_hal, motors, can_robot):
+def test_position_commands_never_decode_outside_the_joint_limits(can_hal, motors, can_robot, eventually):
     can_hal.connect()
     can_hal.arm()
     for value in (1e9, -1e9):
         can_hal.write(np.full(28, value))
-        can_hal.read()
+    assert eventually(lambda: min(len(m.commands_received) for b in motors.values() for m in b.motors.values()) >= 3)
     for b in can_buses(can_robot):
         for m in b.motors:
             lo, hi = sorted(m.motor_rad(q) for q in can_robot.joints[m.joint_index].range_rad)
@@ -88,15 +88,14 @@ def test_position_commands_never_decode_outside_the_joint_limits(can_hal, motors
             assert lo <= min(ps) and max(ps) <= hi
 
 
-def test_damp_sends_zero_stiffness_with_damping(can_hal, motors, can_robot):
+def test_damp_sends_zero_stiffness_with_damping(can_hal, motors, can_robot, eventually):
     can_hal.connect()
     can_hal.arm()
     can_hal.damp()
-    can_hal.read()
     j = can_robot.joint("chest_pitch")
-    command = motors[j.bus].motors[j.id].commands_received[-1]
-    assert command.kp == 0.0
-    assert command.kd > 0.0
+    motor = motors[j.bus].motors[j.id]
+    assert eventually(lambda: bool(motor.commands_received) and motor.commands_received[-1].kp == 0.0)
+    assert motor.commands_received[-1].kd > 0.0
 
 
 def test_mujoco_driven_motor_moves_the_simulated_joint(can_robot, can_channels):

@@ -28,17 +28,18 @@ def test_wrong_model_number_faults_naming_bus_id_and_both_models(dxl_hal, chains
     servo.set_value("model_number", 1020)
     with pytest.raises(HalFault) as info:
         dxl_hal.connect()
-    assert str(info.value) == "bus 'lower' id 4: model number 1020 (XM430-W350) but the config says XM540-W270 (1120)"
+    j = dxl_robot.joint("right_knee")
+    assert str(info.value) == f"bus {j.bus!r} id {j.id}: model number 1020 (XM430-W350) but the config says XM540-W270 (1120)"
 
 
 def test_arm_writes_limits_and_enables_torque_holding_the_measured_pose(dxl_hal, chains, dxl_robot):
     dxl_hal.connect()
     dxl_hal.arm()
-    maps = {m.id: m for b in dynamixel_buses(dxl_robot) if b.settings.name == "lower" for m in b.joints}
-    servo = chains["lower"].servos[4]
+    m = next(m for b in dynamixel_buses(dxl_robot) for m in b.joints if m.name == "right_knee")
+    servo = servo_of(chains, dxl_robot, "right_knee")
     assert (servo.value("torque_enable"), servo.value("min_position_limit"), servo.value("max_position_limit")) == (
-        1, maps[4].min_ticks, maps[4].max_ticks)
-    assert servo.value("goal_position") == maps[4].ticks(dxl_hal.last_targets_rad[maps[4].joint_index])
+        1, m.min_ticks, m.max_ticks)
+    assert servo.value("goal_position") == m.ticks(dxl_hal.last_targets_rad[m.joint_index])
 
 
 def test_write_maps_radians_to_ticks_with_direction_and_offset(dxl_robot, chains):
@@ -52,6 +53,7 @@ def test_write_maps_radians_to_ticks_with_direction_and_offset(dxl_robot, chains
     targets = hal.last_targets_rad.copy()
     targets[k] = 0.2
     hal.write(targets)
+    chains["lower"].settle()
     expected = 2048 + round((-1 * 0.2 + 0.1) * 4096 / (2 * np.pi))
     assert chains["lower"].servos[robot.joints[k].id].value("goal_position") == expected
     hal.close()
@@ -70,6 +72,8 @@ def test_goals_never_leave_the_tick_limits(dxl_hal, chains):
     dxl_hal.arm()
     for value in (1e9, -1e9, np.inf, -np.inf):
         dxl_hal.write(np.full(28, value))
+    for c in chains.values():
+        c.settle()
     assert [s.limit_violations for c in chains.values() for s in c.servos.values()] == [0] * 28
 
 
@@ -87,6 +91,7 @@ def test_close_turns_torque_off(dxl_hal, chains):
     dxl_hal.arm()
     dxl_hal.close()
     chain = chains["upper"]
+    chain.settle()
     assert [s.value("torque_enable") for s in chain.servos.values()] == [0] * 14
 
 

@@ -18,6 +18,12 @@ def running(hal):
     return hal.last_targets_rad.copy()
 
 
+def where(robot, name="right_knee"):
+    """How a fault message names the joint's servo: "bus 'B' id N"."""
+    j = robot.joint(name)
+    return f"bus {j.bus!r} id {j.id}"
+
+
 def knee(chains, robot):
     j = robot.joint("right_knee")
     return robot.joint_names.index("right_knee"), chains[j.bus].servos[j.id]
@@ -32,16 +38,6 @@ def fault_of(hal, cycles=5):
     return str(info.value)
 
 
-def eventually(condition, timeout_s=5.0):
-    """True once `condition()` holds (the emulator thread applies frames asynchronously)."""
-    end_s = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > end_s:
-            return False
-        time.sleep(0.001)
-    return True
-
-
 # Dynamixel
 
 
@@ -50,7 +46,7 @@ def test_servo_not_answering_at_connect_faults_naming_it(dxl_hal, chains, dxl_ro
     servo.faults.silent = True
     with pytest.raises(HalFault) as info:
         dxl_hal.connect()
-    assert str(info.value) == "bus 'lower' id 4: no answer to ping ([TxRxResult] There is no status packet!, 3 tries)"
+    assert str(info.value) == f"{where(dxl_robot)}: no answer to ping ([TxRxResult] There is no status packet!, 3 tries)"
 
 
 def test_one_missing_reply_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot):
@@ -64,7 +60,7 @@ def test_servo_not_answering_mid_run_faults_after_three_cycles(dxl_hal, chains, 
     running(dxl_hal)
     _, servo = knee(chains, dxl_robot)
     servo.faults.silent = True
-    assert fault_of(dxl_hal) == "bus 'lower' id 4: no status packet (timeout) (3 cycles in a row)"
+    assert fault_of(dxl_hal) == f"{where(dxl_robot)}: no status packet (timeout) (3 cycles in a row)"
 
 
 def test_one_crc_error_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot):
@@ -78,7 +74,7 @@ def test_persistent_crc_errors_fault_and_damp_the_others(dxl_hal, chains, dxl_ro
     running(dxl_hal)
     _, servo = knee(chains, dxl_robot)
     servo.faults.bad_crc_replies = PERSISTENT
-    assert fault_of(dxl_hal) == "bus 'lower' id 4: corrupt status packet (bad CRC or truncated) (3 cycles in a row)"
+    assert fault_of(dxl_hal) == f"{where(dxl_robot)}: corrupt status packet (bad CRC or truncated) (3 cycles in a row)"
     assert dxl_hal.state is HalState.FAULT
     for c in chains.values():
         c.settle()
@@ -97,21 +93,21 @@ def test_persistent_truncated_replies_fault(dxl_hal, chains, dxl_robot):
     running(dxl_hal)
     _, servo = knee(chains, dxl_robot)
     servo.faults.truncated_replies = PERSISTENT
-    assert fault_of(dxl_hal) == "bus 'lower' id 4: corrupt status packet (bad CRC or truncated) (3 cycles in a row)"
+    assert fault_of(dxl_hal) == f"{where(dxl_robot)}: corrupt status packet (bad CRC or truncated) (3 cycles in a row)"
 
 
 def test_hardware_error_bit_faults_at_once_with_the_named_error(dxl_hal, chains, dxl_robot):
     running(dxl_hal)
     _, servo = knee(chains, dxl_robot)
     servo.set_value("hardware_error_status", (1 << 5) | (1 << 2))
-    assert fault_of(dxl_hal, cycles=1) == "bus 'lower' id 4: hardware error: overheating error, overload error"
+    assert fault_of(dxl_hal, cycles=1) == f"{where(dxl_robot)}: hardware error: overheating error, overload error"
 
 
 def test_servo_vanishing_mid_run_faults_and_the_rest_are_damped(dxl_hal, chains, dxl_robot):
     running(dxl_hal)
     dxl_hal.read()
-    chains["lower"].remove(4)
-    assert fault_of(dxl_hal) == "bus 'lower' id 4: no status packet (timeout) (3 cycles in a row)"
+    chains["lower"].remove(dxl_robot.joint("right_knee").id)
+    assert fault_of(dxl_hal) == f"{where(dxl_robot)}: no status packet (timeout) (3 cycles in a row)"
     chains["lower"].settle()
     assert {s.value("position_p_gain") for s in chains["lower"].servos.values()} == {0}
 
@@ -119,16 +115,17 @@ def test_servo_vanishing_mid_run_faults_and_the_rest_are_damped(dxl_hal, chains,
 def test_reply_from_the_wrong_id_is_never_taken_as_that_ids_data(dxl_hal, chains, dxl_robot):
     held = running(dxl_hal)
     _, servo = knee(chains, dxl_robot)
-    servo.faults.reply_as_id = 5
-    k5 = next(i for i, j in enumerate(dxl_robot.joints) if j.bus == "lower" and j.id == 5)
-    assert dxl_hal.read().positions_rad[k5] == pytest.approx(held[k5], abs=np.pi / 4096)
+    j = dxl_robot.joint("right_knee")
+    servo.faults.reply_as_id = j.id + 1
+    other = next(i for i, o in enumerate(dxl_robot.joints) if o.bus == j.bus and o.id == j.id + 1)
+    assert dxl_hal.read().positions_rad[other] == pytest.approx(held[other], abs=np.pi / 4096)
 
 
 def test_persistent_reply_from_the_wrong_id_faults_naming_both_ids(dxl_hal, chains, dxl_robot):
     running(dxl_hal)
     _, servo = knee(chains, dxl_robot)
-    servo.faults.reply_as_id = 5
-    assert fault_of(dxl_hal) == "bus 'lower' id 4: reply from wrong id 5 (3 cycles in a row)"
+    servo.faults.reply_as_id = dxl_robot.joint("right_knee").id + 1
+    assert fault_of(dxl_hal) == f"{where(dxl_robot)}: reply from wrong id {dxl_robot.joint('right_knee').id + 1} (3 cycles in a row)"
 
 
 # CAN
@@ -146,11 +143,11 @@ def test_one_lost_can_reply_is_recovered_by_resending(can_hal, motors, can_robot
     assert abs(can_hal.read().positions_rad[k] - held[k]) <= 25.0 / 65535
 
 
-def test_persistent_can_frame_loss_faults_and_damps_the_others(can_hal, motors, can_robot):
+def test_persistent_can_frame_loss_faults_and_damps_the_others(can_hal, motors, can_robot, eventually):
     running(can_hal)
     _, motor = can_motor(motors, can_robot)
     motor.faults.mute = True
-    assert fault_of(can_hal) == "bus 'can_lower' id 4: no reply to the command (frame loss, 3 cycles in a row)"
+    assert fault_of(can_hal) == f"{where(can_robot)}: no reply to the command (frame loss, 3 cycles in a row)"
     _, other = can_motor(motors, can_robot, "chest_pitch")
     assert eventually(lambda: other.commands_received[-1].kp == 0.0)
 

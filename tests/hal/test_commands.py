@@ -1,0 +1,40 @@
+"""`emulate dynamixel` as a process, and the dry run of the hardware path against the sim."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+from insactor.hal.dry_run import dry_run
+from insactor.hal.dynamixel.backend import DynamixelHal
+from insactor.hal.interface import HalState
+from insactor.robot import builtin_robot_path
+from insactor.sim.runner import RunOptions
+
+
+def test_emulate_prints_the_port_first_serves_the_robot_and_exits_on_sigterm(dxl_robot):
+    proc = subprocess.Popen([sys.executable, "-m", "insactor.hal.commands", "emulate", "dynamixel"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        first = proc.stdout.readline().strip()
+        second = proc.stdout.readline().strip()
+        mapping = proc.stdout.readline().strip()
+        assert first.startswith("port: /dev/pts/") and second.startswith("port: /dev/pts/")
+        ports = dict(item.split("=") for item in mapping.removeprefix("ports: ").split())
+        assert ports == {"upper": first.removeprefix("port: "), "lower": second.removeprefix("port: ")}
+        hal = DynamixelHal(dxl_robot, ports=ports)
+        hal.connect()
+        hal.arm()
+        assert hal.state is HalState.ARMED
+        hal.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 0
+
+
+def test_dry_run_through_the_emulated_bytes_gives_the_sim_summary():
+    summary = dry_run(str(builtin_robot_path("humanoid_dynamixel")), "humanoid3d_walk", RunOptions(seconds=1.0))
+    result = summary.as_json()
+    assert (result["controller"], result["ticks"], result["physics_substeps"]) == ("baseline:open-loop-pd:humanoid3d_walk", 30, 16)
+    assert json.loads(json.dumps(result)) == result

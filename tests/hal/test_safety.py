@@ -1,0 +1,161 @@
+"""The safety layer on the MuJoCo backend with a hand-driven clock."""
+
+import os
+import signal
+
+import mujoco
+import numpy as np
+import pytest
+
+from insactor.hal.interface import HalState
+from insactor.hal.mujoco_backend import MujocoHal
+from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState, tilt_rad
+from insactor.robot import load_robot
+from insactor.sim.model import build_model
+
+
+class Clock:
+    def __init__(self):
+        self.now_s = 100.0
+
+    def __call__(self):
+        return self.now_s
+
+
+@pytest.fixture
+def rig():
+    robot = load_robot()
+    model = build_model(robot)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    hal = MujocoHal(robot, model, data)
+    clock = Clock()
+    safety = SafetyLayer(hal, SafetyConfig(soft_start_s=1.0, watchdog_hold_s=0.1, watchdog_damp_s=0.5), clock)
+    safety.connect()
+    return robot, data, hal, safety, clock
+
+
+def armed(rig):
+    robot, data, hal, safety, clock = rig
+    safety.arm()
+    return hal.last_targets_rad.copy()
+
+
+def test_nothing_passes_before_arming(rig):
+    robot, data, hal, safety, clock = rig
+    assert safety.write(np.zeros(hal.n_joints)) is None
+    assert hal.state is HalState.CONNECTED
+
+
+def test_soft_start_interpolates_from_the_measured_pose(rig):
+    robot, data, hal, safety, clock = rig
+    start = armed(rig)
+    goal = np.clip(start + 0.2, hal.lower_rad, hal.upper_rad)
+    safety.write(goal)
+    clock.now_s += 0.5
+    sent = safety.write(goal)
+    assert np.allclose(sent, start + 0.5 * (goal - start), atol=1e-12)
+
+
+def test_soft_start_ends_at_the_target(rig):
+    robot, data, hal, safety, clock = rig
+    start = armed(rig)
+    goal = np.clip(start + 0.2, hal.lower_rad, hal.upper_rad)
+    safety.write(goal)
+    for _ in range(40):
+        clock.now_s += robot.control_dt_s
+        sent = safety.write(goal)
+    assert np.array_equal(sent, goal)
+    assert safety.state is SafetyState.RUNNING
+
+
+def test_rate_limit_caps_each_step_at_max_velocity_times_period(rig):
+    robot, data, hal, safety, clock = rig
+    start = armed(rig)
+    clock.now_s += 10.0
+    safety.write(start)
+    clock.now_s += 10.0
+    sent = safety.write(hal.upper_rad)
+    step = np.array([j.max_velocity_rad_s for j in robot.joints]) * robot.control_dt_s
+    assert np.allclose(sent, np.minimum(start + step, hal.upper_rad), atol=1e-12)
+
+
+def test_targets_are_clipped_to_the_joint_limits(rig):
+    robot, data, hal, safety, clock = rig
+    armed(rig)
+    safety.write(hal.lower_rad)
+    for _ in range(400):
+        clock.now_s += robot.control_dt_s
+        sent = safety.write(np.full(hal.n_joints, -1e6))
+    assert np.array_equal(sent, hal.lower_rad)
+
+
+def test_nan_targets_hold_the_last_command(rig):
+    robot, data, hal, safety, clock = rig
+    start = armed(rig)
+    sent = safety.write(np.full(hal.n_joints, np.nan))
+    assert np.array_equal(sent, start)
+
+
+def test_watchdog_holds_the_last_command_after_the_hold_time(rig):
+    robot, data, hal, safety, clock = rig
+    armed(rig)
+    clock.now_s += 0.2
+    safety.read()
+    assert safety.state is SafetyState.HOLDING
+
+
+def test_watchdog_damps_after_the_damp_time(rig):
+    robot, data, hal, safety, clock = rig
+    armed(rig)
+    clock.now_s += 0.6
+    safety.read()
+    assert (safety.state, hal.state) == (SafetyState.DAMPING, HalState.DAMPING)
+    assert safety.reason == "watchdog: no fresh target for 0.600 s > 0.500 s"
+
+
+def test_fresh_target_after_a_hold_resumes(rig):
+    robot, data, hal, safety, clock = rig
+    start = armed(rig)
+    clock.now_s += 0.2
+    safety.read()
+    safety.write(start)
+    assert safety.state is SafetyState.SOFT_START
+
+
+def test_tilt_beyond_the_limit_damps(rig):
+    robot, data, hal, safety, clock = rig
+    armed(rig)
+    data.qpos[3:7] = [np.cos(0.6), np.sin(0.6), 0.0, 0.0]
+    mujoco.mj_forward(hal.joints.model, data)
+    safety.read()
+    assert safety.state is SafetyState.DAMPING
+    assert safety.reason == "tilt 1.20 rad > limit 1.00 rad"
+
+
+def test_nothing_passes_while_damping(rig):
+    robot, data, hal, safety, clock = rig
+    armed(rig)
+    safety.damp("test")
+    assert safety.write(np.zeros(hal.n_joints)) is None
+
+
+def test_tilt_of_an_upright_quaternion_is_zero():
+    assert tilt_rad(np.array([1.0, 0.0, 0.0, 0.0])) == 0.0
+
+
+def test_sigterm_leads_to_damping_and_a_clean_close(rig):
+    robot, data, hal, safety, clock = rig
+    armed(rig)
+    with safety.signal_guard():
+        os.kill(os.getpid(), signal.SIGTERM)
+        safety.read()
+    assert (safety.state, hal.state, safety.reason) == (SafetyState.CLOSED, HalState.DISCONNECTED, "stop requested by signal")
+
+
+def test_sigint_is_caught_inside_the_guard_and_restored_after(rig):
+    robot, data, hal, safety, clock = rig
+    with safety.signal_guard():
+        os.kill(os.getpid(), signal.SIGINT)
+    assert safety.stop_requested
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
