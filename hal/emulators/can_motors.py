@@ -131,11 +131,14 @@ class MitMotorBus:
         self._error_frames_to_send += count
 
     def _serve(self) -> None:
+        next_check_s = 0.0
         while not self._stop.is_set():
             msg = self._bus.recv(timeout=POLL_S)
             now_s = time.monotonic()
-            for motor in self.motors.values():
-                motor.check_timeout(now_s)
+            if now_s >= next_check_s:
+                for motor in self.motors.values():
+                    motor.check_timeout(now_s)
+                next_check_s = now_s + POLL_S
             if msg is None or msg.is_error_frame or msg.arbitration_id not in self.motors:
                 continue
             self.frames_received += 1
