@@ -6,6 +6,10 @@ diffusion step (sinusoidal + MLP) and the text embedding (linear) is prepended; 
 clean plan x0 (x0-prediction). Attention is written out with matmul/softmax so that the legacy
 ONNX exporter (dynamo=False) handles it. A zero text vector is the unconditional input
 (classifier-free guidance; training drops the text for `cond_drop` of the samples).
+
+The output is still the clean plan, with a skip connection for the schedule's signal level
+(data normalised to unit variance): x0 = sqrt(alpha_bar_t) x_t + sqrt(1 - alpha_bar_t) F(x_t, t, text),
+the best linear estimate plus a learnt correction, so that low-noise steps start near right.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import torch
 from torch import nn
 
 from insactor.planners.config import DenoiserConfig
+from insactor.planners.schedule import Schedule
 
 
 class _Block(nn.Module):
@@ -42,7 +47,7 @@ class _Block(nn.Module):
 class Denoiser(nn.Module):
     """x0 = f(x_t, t, text): (B, L, F) noisy plan, (B,) step, (B, text_dim) embedding -> (B, L, F)."""
 
-    def __init__(self, cfg: DenoiserConfig):
+    def __init__(self, cfg: DenoiserConfig, schedule: Schedule = Schedule()):
         super().__init__()
         if cfg.plan_frames % cfg.patch_frames:
             raise ValueError(f"plan_frames {cfg.plan_frames} is not a multiple of patch_frames {cfg.patch_frames}")
@@ -57,6 +62,9 @@ class Denoiser(nn.Module):
         self.out = nn.Linear(cfg.width, patch)
         half = cfg.width // 2
         self.register_buffer("freqs", torch.exp(-math.log(10000.0) * torch.arange(half) / half), persistent=False)
+        alpha_bar = torch.tensor(schedule.alpha_bar, dtype=torch.float32)
+        self.register_buffer("skip", alpha_bar.sqrt(), persistent=False)
+        self.register_buffer("out_scale", (1.0 - alpha_bar).sqrt(), persistent=False)
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
         b = x_t.shape[0]
@@ -67,7 +75,8 @@ class Denoiser(nn.Module):
         h = torch.cat([cond[:, None, :], tokens], dim=1) + self.pos
         for block in self.blocks:
             h = block(h)
-        return self.out(self.norm(h[:, 1:])).reshape(b, cfg.plan_frames, cfg.feature_dim)
+        correction = self.out(self.norm(h[:, 1:])).reshape(b, cfg.plan_frames, cfg.feature_dim)
+        return self.skip[t][:, None, None] * x_t + self.out_scale[t][:, None, None] * correction
 
 
 def export_onnx(model: Denoiser, path: str) -> None:

@@ -6,7 +6,8 @@ vector), and inpainting (Diffuser's "Dirac delta" conditioning, as the paper and
 every step the known entries of x_t are overwritten with the targets noised to that step, and the
 known entries of the predicted x0 with the targets themselves. Known entries:
 
-- start: root x, y at the origin in the first quarter of the frames (when there is no history);
+- start: root x, y at the origin in the first quarter of the frames when there is a goal and
+  no history (the paper's waypoint scheme), in the first frame only when there is neither;
 - goal: root x, y at the waypoint in the last quarter of the frames;
 - history: every feature of the first frames, from the last executed states (at most a quarter).
 
@@ -148,7 +149,7 @@ class Planner:
             h = len(hist)
         else:
             yaw, xy = 0.0, np.zeros(2)
-            known[:quarter, ROOT_XY] = True
+            known[: quarter if goal_xy is not None else 1, ROOT_XY] = True
             h = 0
         if goal_xy is not None:
             c, s = np.cos(-yaw), np.sin(-yaw)

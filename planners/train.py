@@ -155,7 +155,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     alpha_bar = torch.tensor(cfg.schedule.alpha_bar, dtype=torch.float32)
 
     torch.manual_seed(cfg.seed)
-    model = Denoiser(cfg.model).to(dist.device)
+    model = Denoiser(cfg.model, cfg.schedule).to(dist.device)
     ema = copy.deepcopy(model).requires_grad_(False)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     ckpt_path = cfg.checkpoint_dir / CHECKPOINT_NAME

@@ -31,6 +31,12 @@ def test_start_position_is_pinned_in_the_first_quarter(planner):
     assert np.abs(plan.states[:Q, :2]).max() < 1e-5
 
 
+def test_without_waypoint_only_the_first_frame_is_pinned_to_the_origin(planner):
+    plan = planner.plan(PlanRequest("a person runs forward"))
+    assert np.abs(plan.states[0, :2]).max() < 1e-6
+    assert np.abs(plan.states[1:Q, :2]).max() > 1e-3
+
+
 def test_goal_position_is_pinned_in_the_last_quarter(planner):
     plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),)))
     assert np.abs(plan.states[-Q:, :2] - [2.0, 1.0]).max() < 1e-5
