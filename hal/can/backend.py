@@ -19,9 +19,9 @@ import numpy as np
 
 from insactor.errors import ConfigError
 from insactor.hal.can.config import CanBus, can_buses
-from insactor.hal.can.mit import (EXIT_MOTOR_MODE, ENTER_MOTOR_MODE, KD_BITS, KP_BITS, P_BITS, T_BITS, V_BITS,
+from insactor.hal.can.mit import (ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, KD_BITS, KP_BITS, P_BITS, SET_ZERO, T_BITS, V_BITS,
                                   decode_reply, pack_command, to_uint)
-from insactor.hal.interface import Fault, Hal, HalFault, ImuSource, JointState
+from insactor.hal.interface import Fault, Hal, HalFault, HalState, ImuSource, JointState
 from insactor.robot import RobotConfig
 
 SEND_TRIES = 2
@@ -81,6 +81,14 @@ class CanHal(Hal):
             for k in range(len(bus.motors)):
                 self._send(bus, k, EXIT_MOTOR_MODE)
         self._collect(time.monotonic(), "no reply to exit motor mode")
+
+    def zero_motors(self) -> None:
+        """Calibration, torque off (CONNECTED only): each motor's present angle becomes its zero."""
+        self._require(HalState.CONNECTED)
+        for bus in self.buses:
+            for k in range(len(bus.motors)):
+                self._send(bus, k, SET_ZERO)
+        self._guard(lambda: self._collect(time.monotonic(), "no reply to set zero"))
 
     def _arm(self, hold_rad: np.ndarray) -> None:
         for bus in self.buses:

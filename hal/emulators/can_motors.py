@@ -56,7 +56,7 @@ class EmulatedMitMotor:
             self.enabled = False
             self._go_limp()
         elif data == SET_ZERO:
-            self.zero_rad += self._raw_state()[0] - self.zero_rad
+            self.zero_rad = self._raw_state()[0]
         elif len(data) == 8:
             command = decode_command(data, self.map.ranges)
             self.commands_received.append(command)

@@ -1,7 +1,6 @@
 """MIT-mode codec bit layout, and the CAN backend against emulated motors on virtual buses."""
 
 import numpy as np
-import pytest
 
 from insactor.hal.can.backend import CanHal
 from insactor.hal.can.config import can_buses
@@ -117,6 +116,25 @@ def test_mujoco_driven_motor_moves_the_simulated_joint(can_robot, can_channels):
             hal.read()
             plant.step(16)
         assert abs(hal.read().positions_rad[k] - targets[k]) < 0.02
+    finally:
+        hal.close()
+        for b in buses.values():
+            b.stop()
+
+
+def test_zero_motors_makes_the_present_angle_the_motor_zero(can_robot, can_channels):
+    plant = MujocoPlant(can_robot)
+    k = can_robot.joint_names.index("left_knee")
+    plant.joints.data.qpos[plant.joints.index.qpos_adr[k]] = 0.3
+    buses = robot_motor_buses(can_robot, plant, can_channels)
+    for b in buses.values():
+        b.start()
+    hal = CanHal(can_robot, channels=can_channels, interface="virtual")
+    try:
+        hal.connect()
+        assert abs(hal.read().positions_rad[k] - 0.3) <= 25.0 / 65535
+        hal.zero_motors()
+        assert abs(hal.read().positions_rad[k]) <= 25.0 / 65535
     finally:
         hal.close()
         for b in buses.values():

@@ -1,7 +1,6 @@
 """`emulate dynamixel` as a process, and the dry run of the hardware path against the sim."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
