@@ -73,10 +73,32 @@ def add_eval_tracking(eval_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--variant", choices=VARIANTS, default="full")
     p.add_argument("--model", type=Path, help="skill model folder (default: the committed one of --variant)")
     p.add_argument("--robot", type=Path)
+    p.add_argument("--planner", type=Path, help="planner manifest for --source plans (default: the committed one)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episode-ticks", type=int, default=196, help="ticks per episode (default: a 6.5 s plan)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_eval_tracking)
+
+
+def plan_references(robot, world, clips: list[str], count: int, seed: int, planner_path: Path | None) -> list:
+    """`count` diffused plans, alternating a training caption and a held-out paraphrase of each of
+    `clips` in turn, as references for tracking."""
+    from insactor.controller.reference import reference_from_states
+    from insactor.planners.corpus import load_captions
+    from insactor.planners.sampler import Planner, PlanRequest
+
+    planner = Planner(planner_path)
+    captions, _ = load_captions()
+    texts = []
+    for k in range(count):
+        clip = clips[(k // 2) % len(clips)]
+        pool = captions[clip].train if k % 2 == 0 else captions[clip].heldout
+        texts.append(pool[(k // (2 * len(clips))) % len(pool)])
+    refs = []
+    for k, text in enumerate(texts):
+        plan = planner.plan(PlanRequest(text=text, seed=seed + k))
+        refs.append(reference_from_states(f"plan:{text}", plan.states, robot, model=world.model))
+    return refs
 
 
 def run_eval_tracking(args: argparse.Namespace) -> int:
@@ -88,13 +110,14 @@ def run_eval_tracking(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise UserError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.source == "plans":
-        raise UserError("--source plans needs the planner's default model wired into tracking; not available yet")
     robot = load_robot(args.robot)
     folder = args.model or default_skill_folder(args.variant)
     model = SkillModel(folder, robot)
     world = make_world(robot, args.perturb, args.seed)
-    refs = [reference_from_clip(import_clip(c, robot), robot, model=world.model) for c in model.manifest.clips]
+    if args.source == "plans":
+        refs = plan_references(robot, world, model.manifest.clips, args.episodes, args.seed, args.planner)
+    else:
+        refs = [reference_from_clip(import_clip(c, robot), robot, model=world.model) for c in model.manifest.clips]
     started = time.perf_counter()
     results = evaluate(world, model, refs, args.episodes, args.seed, args.episode_ticks)
     summary = summarize(results, variant=model.manifest.variant, source=args.source, perturb=args.perturb,

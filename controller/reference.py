@@ -17,7 +17,7 @@ from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
 from insactor.controller.skill_features import target_features
 from insactor.sim.rotations import heading_angle, quat_conj, quat_mul, quat_normalize, rotate, yaw_quat
-from insactor.sim.state import state_from_data
+from insactor.sim.state import StateLayout, heading_to_world, state_from_data, state_to_qpos_qvel
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,24 @@ def reference_from_qpos(name: str, qpos: np.ndarray, qvel: np.ndarray, robot: Ro
         world.append(data.xpos[index.body_ids].copy())
     return ReferenceMotion(name=name, qpos=qpos.copy(), qvel=qvel.copy(), states=np.asarray(states),
                            world_body_pos=np.asarray(world))
+
+
+def reference_from_states(name: str, states: np.ndarray, robot: RobotConfig,
+                          model: mujoco.MjModel | None = None) -> ReferenceMotion:
+    """A reference from character states that need not be physically consistent (a diffused plan).
+
+    Joint coordinates are the nearest configuration of each frame (sim/state.py); world body
+    positions are the plan's own, not those of the joint configuration."""
+    model = model if model is not None else build_model(robot)
+    index = model_index(model, robot)
+    layout = StateLayout(index.body_names)
+    joints = [state_to_qpos_qvel(model, index, s) for s in states]
+    parts = layout.split(states)
+    world_pos, _, _, _ = heading_to_world(parts["root_pos"], parts["root_quat"], parts["body_pos"], parts["body_quat"],
+                                          parts["body_linvel"], parts["body_angvel"])
+    return ReferenceMotion(name=name, qpos=np.asarray([j[0][:35] for j in joints]),
+                           qvel=np.asarray([j[1][:34] for j in joints]), states=np.asarray(states, dtype=float),
+                           world_body_pos=world_pos)
 
 
 def reference_from_clip(clip: Clip, robot: RobotConfig, min_loop_seconds: float = 10.0,

@@ -34,7 +34,10 @@ def _positive_int(text: str) -> int:
 def _add_sim(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sim", help="run the humanoid in MuJoCo at the control rate")
     p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
-    p.add_argument("--clip", default="humanoid3d_walk", help="clip for the open-loop PD baseline (default: %(default)s)")
+    p.add_argument("--clip", default="humanoid3d_walk", help="reference clip to follow (default: %(default)s)")
+    p.add_argument("--controller", choices=("skills", "baseline"), default="baseline",
+                   help="skills: the trained skill CVAE follows the clip; baseline: open-loop PD (default: %(default)s)")
+    p.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
     p.add_argument("--seconds", type=_positive_float, default=10.0, help="simulated seconds (default: %(default)s)")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--headless", action="store_true", help="as fast as possible (the default)")
@@ -71,8 +74,19 @@ def _run_sim(args: argparse.Namespace) -> int:
     clip = import_clip(args.clip, robot)
     world = make_world(robot, options)
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
-    source = ClipTrackingBaseline(clip, world.index.qpos_adr)
-    print(f"controller: {source.name} (a named baseline: open-loop PD tracking of the clip, no feedback)", flush=True)
+    if args.controller == "skills":
+        from insactor.controller.commands import default_skill_folder
+        from insactor.controller.reference import reference_from_clip
+        from insactor.controller.skill_model import SkillModel
+        from insactor.controller.skill_tracker import SkillTracker
+
+        model = SkillModel(args.skills or default_skill_folder("full"), robot)
+        ref = reference_from_clip(clip, robot, min_loop_seconds=args.seconds + 1.0, model=world.model)
+        source = SkillTracker(world, model, ref)
+        print(f"controller: {source.name}", flush=True)
+    else:
+        source = ClipTrackingBaseline(clip, world.index.qpos_adr)
+        print(f"controller: {source.name} (a named baseline: open-loop PD tracking of the clip, no feedback)", flush=True)
     summary = run(robot, world, source, options, log=lambda m: print(m, file=sys.stderr, flush=True))
     result = summary.as_json()
     status = f"fell at {summary.fell_at_s:.2f} s" if summary.fell else "did not fall"
@@ -124,11 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
     from insactor.planners import commands as planner_commands
 
     hal_commands.register(sub)
-    train_sub = planner_commands.register(sub)
-    controller_commands.add_train_skills(train_sub)
-    eval_parser = sub.add_parser("eval", help="evaluate models")
-    eval_sub = eval_parser.add_subparsers(dest="evaluation", required=True)
-    controller_commands.add_eval_tracking(eval_sub)
+    groups = planner_commands.register(sub)
+    controller_commands.add_train_skills(groups["train"])
+    controller_commands.add_eval_tracking(groups["eval"])
     return parser
 
 

@@ -34,3 +34,14 @@ def test_eval_tracking_command_prints_json_last(tiny_skill):
     assert {"episodes", "success_rate", "fall_rate", "mpjpe_mm", "root_error_m", "heading_error_deg", "variant",
             "source", "perturb"} <= set(summary)
     assert (summary["episodes"], summary["source"], summary["perturb"]) == (1, "clips", False)
+
+
+def test_sim_runs_the_skill_controller_on_a_clip(tiny_skill):
+    _, folder = tiny_skill
+    result = subprocess.run(
+        [sys.executable, "-m", "insactor.cli", "sim", "--controller", "skills", "--skills", str(folder), "--clip",
+         "humanoid3d_walk", "--seconds", "1", "--json"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["controller"] == f"skill-cvae:full:{folder.name} tracking humanoid3d_walk"
+    assert summary["ticks"] == 30

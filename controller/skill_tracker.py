@@ -1,0 +1,31 @@
+"""The skill controller following a fixed reference (a clip or a plan) in a MuJoCo world."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from insactor.controller.reference import ReferenceMotion, TargetParts
+from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.skill_model import SkillModel
+from insactor.sim.rotations import heading_angle
+from insactor.sim.world import World
+
+
+class SkillTracker:
+    """Gives PD targets each tick: the skill model's answer to (measured state, next reference frame).
+
+    After the reference ends, the last frame stays the target."""
+
+    def __init__(self, world: World, model: SkillModel, ref: ReferenceMotion):
+        self.world = world
+        self.model = model
+        self.ref = ref
+        self.parts = TargetParts.of(ref, world.layout)
+        self.name = f"{model.name} tracking {ref.name}"
+
+    def targets(self, tick: int) -> np.ndarray:
+        frame = min(tick + 1, self.ref.frames - 1)
+        qpos, qvel = self.world.data.qpos[:35], self.world.data.qvel[:34]
+        cur = current_features(qpos, qvel, body_pos_heading(self.world))
+        tgt = self.parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
+        return self.model.act(cur[None], tgt[None])[0]
