@@ -5,11 +5,13 @@ import signal
 import subprocess
 import sys
 
+from insactor.datasets.deepmimic import import_clip
 from insactor.hal.dry_run import dry_run
 from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.interface import HalState
-from insactor.robot import builtin_robot_path
-from insactor.sim.runner import RunOptions
+from insactor.robot import builtin_robot_path, load_robot
+from insactor.sim.clip_baseline import ClipTrackingBaseline
+from insactor.sim.runner import RunOptions, make_world, run
 
 
 def test_emulate_prints_the_port_first_serves_the_robot_and_exits_on_sigterm(dxl_robot):
@@ -32,8 +34,19 @@ def test_emulate_prints_the_port_first_serves_the_robot_and_exits_on_sigterm(dxl
         assert proc.wait(timeout=20) == 0
 
 
+def direct_sim_summary(seconds):
+    robot = load_robot(builtin_robot_path("humanoid"))
+    clip = import_clip("humanoid3d_walk", robot)
+    options = RunOptions(seconds=seconds)
+    world = make_world(robot, options)
+    world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
+    return run(robot, world, ClipTrackingBaseline(clip, world.index.qpos_adr), options).as_json()
+
+
 def test_dry_run_through_the_emulated_bytes_gives_the_sim_summary():
-    summary = dry_run(str(builtin_robot_path("humanoid_dynamixel")), "humanoid3d_walk", RunOptions(seconds=1.0))
-    result = summary.as_json()
-    assert (result["controller"], result["ticks"], result["physics_substeps"]) == ("baseline:open-loop-pd:humanoid3d_walk", 30, 16)
+    result = dry_run(str(builtin_robot_path("humanoid_dynamixel")), "humanoid3d_walk", RunOptions(seconds=1.0)).as_json()
+    direct = direct_sim_summary(1.0)
+    assert set(result) == set(direct)
+    assert {k: result[k] for k in ("controller", "ticks", "control_hz", "physics_substeps")} == {
+        k: direct[k] for k in ("controller", "ticks", "control_hz", "physics_substeps")}
     assert json.loads(json.dumps(result)) == result

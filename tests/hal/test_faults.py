@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from insactor.hal.interface import HalFault, HalState
+from insactor.hal.safety import SafetyLayer, SafetyState
 
 PERSISTENT = 10**6
 
@@ -126,6 +127,19 @@ def test_persistent_reply_from_the_wrong_id_faults_naming_both_ids(dxl_hal, chai
     _, servo = knee(chains, dxl_robot)
     servo.faults.reply_as_id = dxl_robot.joint("right_knee").id + 1
     assert fault_of(dxl_hal) == f"{where(dxl_robot)}: reply from wrong id {dxl_robot.joint('right_knee').id + 1} (3 cycles in a row)"
+
+
+def test_persistent_fault_reaches_the_safety_layer_as_its_reason(dxl_hal, chains, dxl_robot):
+    safety = SafetyLayer(dxl_hal)
+    safety.connect()
+    safety.arm()
+    _, servo = knee(chains, dxl_robot)
+    servo.faults.silent = True
+    with pytest.raises(HalFault):
+        for _ in range(5):
+            safety.read()
+            safety.write(dxl_hal.last_targets_rad)
+    assert (safety.state, safety.reason) == (SafetyState.FAULT, f"{where(dxl_robot)}: no status packet (timeout) (3 cycles in a row)")
 
 
 # CAN
