@@ -140,7 +140,7 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
 
     d, m = TrainConfig, DenoiserConfig
     p = train_sub.add_parser("planner", help="train the diffusion planner (torch; runs under torchrun too)")
-    p.add_argument("--data", choices=("deepmimic", "synthetic"), default="deepmimic", help="training clips (default: %(default)s)")
+    p.add_argument("--data", default="deepmimic", help="deepmimic, synthetic, humanml3d:FOLDER or kit:FOLDER (default: %(default)s)")
     p.add_argument("--out", type=Path, default=Path("models/planner"), help="folder for planner.onnx + planner.json (default: %(default)s)")
     p.add_argument("--checkpoint-dir", type=Path, default=Path("runs/planner"), help="checkpoint folder (default: %(default)s)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --checkpoint-dir")

@@ -208,12 +208,21 @@ def _chain_windows(
 
 
 def build_corpus(
-    clips: dict[str, ClipStates], layout: StateLayout, cfg: CorpusConfig = CorpusConfig(), captions_path: Path = CAPTIONS_PATH
+    clips: dict[str, ClipStates],
+    layout: StateLayout,
+    cfg: CorpusConfig = CorpusConfig(),
+    captions_path: Path = CAPTIONS_PATH,
+    captions: dict[str, CaptionSet] | None = None,
 ) -> Corpus:
-    """All captioned windows of the clips that have captions, plus their augmentations, and the corpus hash."""
+    """All captioned windows of the clips that have captions, plus their augmentations, and the corpus hash.
+
+    Captions come from `captions_path`, or from `captions` (e.g. an imported dataset's texts).
+    """
     caps, chains = load_captions(captions_path)
+    if captions is not None:
+        caps = captions
     windows: list[np.ndarray] = []
-    captions: list[tuple[str, ...]] = []
+    captions = []
     sources: list[str] = []
     for name in sorted(clips):
         if name not in caps:

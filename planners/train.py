@@ -58,15 +58,22 @@ def setup_distributed() -> Dist:
     return Dist(rank, world, torch.device(f"cuda:{local}") if cuda else torch.device("cpu"))
 
 
-def load_clips(data: str) -> dict[str, corpus_mod.ClipStates]:
-    """Clips of a named data source: "deepmimic" (the 20 DeepMimic clips) or "synthetic" (posed stand-ins)."""
+def load_clips(data: str) -> tuple[dict[str, corpus_mod.ClipStates], dict[str, corpus_mod.CaptionSet] | None]:
+    """Clips and captions of a data source: "deepmimic" (the 20 DeepMimic clips, captions.toml),
+    "synthetic" (posed stand-ins), or "humanml3d:FOLDER" / "kit:FOLDER" (retargeted, their own texts)."""
     if data == "deepmimic":
-        return corpus_mod.deepmimic_clips()
+        return corpus_mod.deepmimic_clips(), None
     if data == "synthetic":
         from insactor.planners.synthetic import synthetic_clips
 
-        return synthetic_clips()
-    raise UserError(f"--data must be deepmimic or synthetic, got {data!r}")
+        return synthetic_clips(), None
+    kind, _, folder = data.partition(":")
+    if kind in ("humanml3d", "kit") and folder:
+        from insactor.planners.humanml3d import caption_sets, import_dataset
+
+        imported = import_dataset(Path(folder), kind)
+        return {n: c.clip for n, c in imported.items()}, caption_sets(imported)
+    raise UserError(f"--data must be deepmimic, synthetic, humanml3d:FOLDER or kit:FOLDER, got {data!r}")
 
 
 class _Progress:
@@ -140,7 +147,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     torch.set_num_threads(cfg.threads)
     dist = setup_distributed()
     layout = humanoid_layout()
-    corpus = corpus_mod.build_corpus(load_clips(cfg.data), layout, cfg.corpus)
+    clips, captions = load_clips(cfg.data)
+    corpus = corpus_mod.build_corpus(clips, layout, cfg.corpus, captions=captions)
     if cfg.model.plan_frames != cfg.corpus.plan_frames or cfg.model.feature_dim != layout.dim:
         raise UserError("model plan_frames/feature_dim must match the corpus")
     windows = corpus.windows.astype(np.float64)
