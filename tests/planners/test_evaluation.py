@@ -42,3 +42,17 @@ def test_lowering_a_sequence_shows_as_penetration():
     sunk[:, 2] -= 0.5
     sunk[:, L.body_pos] -= np.tile([0.0, 0.0, 0.5], L.n_bodies)
     assert kinematic_stats(sunk, L, 30.0).penetration_max_m == pytest.approx(0.5 - lowest, abs=1e-9)
+
+
+def test_evaluate_plans_reports_every_step_count_next_to_the_real_clips(tiny_model):
+    pytest.importorskip("torch")
+    from insactor.planners.corpus import CorpusConfig, build_corpus, heldout_captions
+    from insactor.planners.evaluator import EvaluatorConfig, evaluate_plans
+    from insactor.planners.sampler import Planner
+    from insactor.planners.synthetic import synthetic_clips
+
+    corpus = build_corpus(synthetic_clips(), L, CorpusConfig(plan_frames=32, chain_count=4, speed_factors=(1.0,)))
+    held = {k: v for k, v in heldout_captions().items() if k in synthetic_clips()}
+    result = evaluate_plans(Planner(tiny_model), corpus, held, (2, 3), EvaluatorConfig(steps=3))
+    assert result["texts"] == 9 and set(result) == {"texts", "candidates", "real", "ddim_2", "ddim_3"}
+    assert set(result["ddim_2"]) == {"r_precision_top1", "r_precision_top2", "r_precision_top3", "multimodal_distance", "fid", "diversity", "latency_p50_ms"}
