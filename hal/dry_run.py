@@ -20,7 +20,7 @@ from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.hal.safety import SafetyConfig, SafetyLayer
-from insactor.robot import builtin_robot_path, load_robot
+from insactor.robot import RobotConfig, builtin_robot_path, load_robot
 from insactor.sim.clip_baseline import ClipTrackingBaseline
 from insactor.sim.runner import RunOptions, RunSummary, make_world, run
 from insactor.sim.world import World
@@ -48,9 +48,8 @@ class HalPathWorld:
         return getattr(self.world, name)
 
 
-def dry_run(robot_path: str, clip_name: str, options: RunOptions, safety_config: SafetyConfig = DRY_RUN_SAFETY) -> RunSummary:
+def dry_run(robot: RobotConfig, clip_name: str, options: RunOptions, safety_config: SafetyConfig = DRY_RUN_SAFETY) -> RunSummary:
     """Run the clip baseline through the emulated Dynamixel path; the summary of `insactor sim`."""
-    robot = load_robot(robot_path)
     clip = import_clip(clip_name, robot)
     world = make_world(robot, options)
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
@@ -79,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    summary = dry_run(args.robot, args.clip, RunOptions(seconds=args.seconds))
+    summary = dry_run(load_robot(args.robot), args.clip, RunOptions(seconds=args.seconds))
     result = summary.as_json()
     print(json.dumps(result) if args.json else f"{summary.ticks} ticks, fell: {summary.fell}, root at {result['final_root_xy']}")
     return 0

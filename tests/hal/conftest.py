@@ -22,15 +22,18 @@ _channel_numbers = itertools.count()
 sys.setswitchinterval(0.0005)
 
 
-# This shared 2-core VM stalls for milliseconds at times, and the emulator shares the interpreter:
-# the tests give each reply 10 ms (a 4 ms latency timer) and a 25 ms retry budget, still one period.
-TEST_DXL_BUS_SETTINGS = {"latency_timer_ms": 4.0, "retry_budget_ms": 25.0}
-TEST_CAN_BUS_SETTINGS = {"reply_timeout_ms": 5.0, "retry_budget_ms": 25.0}
+# This shared 2-core VM stalls for milliseconds at times (tens under load), and the emulators share
+# the interpreter. The test robots run at 10 Hz so that reply timeouts can be long (16 ms latency
+# timer: ~34 ms per Dynamixel reply, 20 ms per CAN reply) while retries still fit the period.
+TEST_CONTROL_HZ = 10.0
+TEST_DXL_BUS_SETTINGS = {"latency_timer_ms": 16.0, "retry_budget_ms": 80.0}
+TEST_CAN_BUS_SETTINGS = {"reply_timeout_ms": 20.0, "retry_budget_ms": 80.0, "motor_timeout_ms": 300.0}
 
 
 def with_bus_settings(robot, settings):
+    """The robot at the test control rate with `settings` added to every bus."""
     buses = {name: dataclasses.replace(b, settings={**b.settings, **settings}) for name, b in robot.buses.items()}
-    return dataclasses.replace(robot, buses=buses)
+    return dataclasses.replace(robot, buses=buses, control_hz=TEST_CONTROL_HZ)
 
 
 @pytest.fixture(scope="session")

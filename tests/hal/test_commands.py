@@ -1,5 +1,6 @@
 """`emulate dynamixel` as a process, and the dry run of the hardware path against the sim."""
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -44,7 +45,11 @@ def direct_sim_summary(seconds):
 
 
 def test_dry_run_through_the_emulated_bytes_gives_the_sim_summary():
-    result = dry_run(str(builtin_robot_path("humanoid_dynamixel")), "humanoid3d_walk", RunOptions(seconds=1.0)).as_json()
+    robot = load_robot(builtin_robot_path("humanoid_dynamixel"))
+    slow_replies = {"latency_timer_ms": 16.0, "retry_budget_ms": 25.0}
+    robot = dataclasses.replace(robot, buses={n: dataclasses.replace(b, settings={**b.settings, **slow_replies})
+                                              for n, b in robot.buses.items()})
+    result = dry_run(robot, "humanoid3d_walk", RunOptions(seconds=1.0)).as_json()
     direct = direct_sim_summary(1.0)
     assert set(result) == set(direct)
     assert {k: result[k] for k in ("controller", "ticks", "control_hz", "physics_substeps")} == {

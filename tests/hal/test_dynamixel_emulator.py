@@ -1,20 +1,21 @@
 """The emulated X-series chain, spoken to by the real dynamixel-sdk over a pseudo-terminal."""
 
 import pytest
-from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupSyncRead, GroupSyncWrite, PacketHandler,
-                           PortHandler)
+from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupSyncRead, GroupSyncWrite, PacketHandler
 
+from insactor.hal.dynamixel.backend import LowLatencyPortHandler
 from insactor.hal.dynamixel.control_table import BY_NAME, MODEL_NUMBERS
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
 
 XM430 = MODEL_NUMBERS["XM430-W350"]
+SLOW_REPLY_LATENCY_MS = 50.0  # a ~100 ms reply timeout: the emulator thread may be starved on this shared VM
 
 
 @pytest.fixture
 def bus():
     chain = DynamixelChain([EmulatedServo(1, XM430), EmulatedServo(2, XM430), EmulatedServo(3, XM430)]).start()
-    port = PortHandler(chain.port)
+    port = LowLatencyPortHandler(chain.port, SLOW_REPLY_LATENCY_MS)
     assert port.openPort() and port.setBaudRate(1_000_000)
     yield chain, port, PacketHandler(2.0)
     port.closePort()

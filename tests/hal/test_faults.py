@@ -179,7 +179,7 @@ def test_command_gap_beyond_the_motor_timeout_faults_instead_of_resuming(can_hal
     time.sleep(2.0 * motor.timeout_s)
     with pytest.raises(HalFault) as info:
         can_hal.write(held)
-    assert re.fullmatch(r"bus 'can_upper': no command for \d+ ms > motor timeout 100 ms: "
+    assert re.fullmatch(r"bus 'can_upper': no command for \d+ ms > motor timeout 300 ms: "
                         r"the motors went limp; re-arm to resume", str(info.value))
 
 
