@@ -18,7 +18,7 @@ import can
 import numpy as np
 
 from insactor.errors import ConfigError
-from insactor.hal.can.config import CanBus, can_buses
+from insactor.hal.can.config import CanBus, MotorMap, can_buses
 from insactor.hal.can.mit import (ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, KD_BITS, KP_BITS, P_BITS, SET_ZERO, T_BITS, V_BITS,
                                   decode_reply, pack_command, to_uint)
 from insactor.hal.interface import Fault, Hal, HalFault, HalState, ImuSource, JointState
@@ -165,7 +165,7 @@ class CanHal(Hal):
             bus.last_command_s = now_s
 
     @staticmethod
-    def _position_code(m, joint_rad: float) -> int:
+    def _position_code(m: MotorMap, joint_rad: float) -> int:
         """The p code of a joint target, clipped to the codes that decode inside the joint's range."""
         lo, hi = m.ranges.p_rad
         code = round((m.motor_rad(joint_rad) - lo) * ((1 << P_BITS) - 1) / (hi - lo))

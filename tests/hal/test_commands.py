@@ -6,6 +6,8 @@ import signal
 import subprocess
 import sys
 
+import pytest
+
 from insactor.datasets.deepmimic import import_clip
 from insactor.hal.dry_run import dry_run
 from insactor.hal.dynamixel.backend import DynamixelHal
@@ -15,8 +17,10 @@ from insactor.sim.clip_baseline import ClipTrackingBaseline
 from insactor.sim.runner import RunOptions, make_world, run
 
 
-def test_emulate_prints_the_port_first_serves_the_robot_and_exits_on_sigterm(dxl_robot):
-    proc = subprocess.Popen([sys.executable, "-m", "insactor.hal.commands", "emulate", "dynamixel"],
+@pytest.mark.parametrize("stop_signal", [signal.SIGTERM, signal.SIGINT])
+def test_emulate_prints_the_port_first_serves_the_robot_and_exits_on_signal(dxl_robot, stop_signal):
+    robot_file = str(builtin_robot_path("humanoid_dynamixel"))
+    proc = subprocess.Popen([sys.executable, "-m", "insactor.cli", "emulate", "dynamixel", "--robot", robot_file],
                             stdout=subprocess.PIPE, text=True)
     try:
         first = proc.stdout.readline().strip()
@@ -31,7 +35,7 @@ def test_emulate_prints_the_port_first_serves_the_robot_and_exits_on_sigterm(dxl
         assert hal.state is HalState.ARMED
         hal.close()
     finally:
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(stop_signal)
         assert proc.wait(timeout=20) == 0
 
 

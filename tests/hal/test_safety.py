@@ -1,5 +1,6 @@
 """The safety layer on the MuJoCo backend with a hand-driven clock."""
 
+import dataclasses
 import os
 import signal
 
@@ -159,3 +160,31 @@ def test_sigint_is_caught_inside_the_guard_and_restored_after(rig):
         os.kill(os.getpid(), signal.SIGINT)
     assert safety.stop_requested
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def safety_commands(hal, targets):
+    clock = Clock()
+    safety = SafetyLayer(hal, SafetyConfig(soft_start_s=0.3), clock)
+    safety.connect()
+    safety.arm()
+    sent = []
+    for t in targets:
+        clock.now_s += hal.robot.control_dt_s
+        safety.read()
+        sent.append(safety.write(t))
+    safety.shutdown()
+    return np.array(sent)
+
+
+def test_the_same_safety_layer_sends_the_same_commands_on_every_backend(dxl_hal, can_hal, dxl_robot):
+    """Identical on Dynamixel (the start pose 0 is a whole tick); within one code on MIT (it is not)."""
+    rng = np.random.default_rng(0)
+    targets = rng.uniform(-2.0, 2.0, size=(12, len(dxl_robot.joints)))
+    sim_robot = dataclasses.replace(load_robot(), control_hz=dxl_robot.control_hz)
+    model = build_model(sim_robot)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    on_sim = safety_commands(MujocoHal(sim_robot, model, data), targets)
+    assert np.array_equal(safety_commands(dxl_hal, targets), on_sim)
+    mit_position_code_rad = 25.0 / 65535
+    assert np.abs(safety_commands(can_hal, targets) - on_sim).max() <= mit_position_code_rad
