@@ -65,10 +65,6 @@ class TickMap:
         """Joint angle of a present position in ticks."""
         return self.direction * ((ticks - self.zero_ticks) / self.ticks_per_rad - self.offset_rad)
 
-    def joint_rad_s(self, velocity_units: int) -> float:
-        """Joint velocity of a present velocity in 0.229 rpm units."""
-        return self.direction * velocity_units * VELOCITY_UNIT_RAD_S
-
 
 @dataclass(frozen=True)
 class DxlBus:

@@ -11,6 +11,7 @@ no command for `timeout_ms` in motor mode zeroes the command (limp) until the ne
 from __future__ import annotations
 
 import threading
+from collections import deque
 import time
 from dataclasses import dataclass
 
@@ -23,6 +24,7 @@ from insactor.hal.emulators.plant import MujocoPlant
 from insactor.robot import RobotConfig
 
 POLL_S = 0.005
+HISTORY_LEN = 4096
 
 
 @dataclass
@@ -43,7 +45,7 @@ class EmulatedMitMotor:
         self.enabled = False
         self.limp = True
         self.command: MitCommand | None = None
-        self.commands_received: list[MitCommand] = []
+        self.commands_received: deque[MitCommand] = deque(maxlen=HISTORY_LEN)
         self.last_command_s = 0.0
         self.zero_rad = 0.0
         self.faults = MotorFaults()
@@ -103,7 +105,6 @@ class MitMotorBus:
         self.channel = channel
         self.motors = {m.map.id: m for m in motors}
         self.master_id = master_id
-        self.frames_received = 0
         self._error_frames_to_send = 0
         self._bus = can.Bus(interface="virtual", channel=channel)
         self._stop = threading.Event()
@@ -141,7 +142,6 @@ class MitMotorBus:
                 next_check_s = now_s + POLL_S
             if msg is None or msg.is_error_frame or msg.arbitration_id not in self.motors:
                 continue
-            self.frames_received += 1
             if self._error_frames_to_send > 0:
                 self._error_frames_to_send -= 1
                 self._bus.send(can.Message(is_error_frame=True, arbitration_id=0, data=b""))

@@ -15,6 +15,7 @@ Faults for tests are set per servo in `EmulatedServo.faults`.
 from __future__ import annotations
 
 import os
+from collections import deque
 import select
 import threading
 import time
@@ -22,13 +23,14 @@ import tty
 from dataclasses import dataclass
 
 from insactor.hal.dynamixel.config import TickMap, dynamixel_buses
-from insactor.hal.dynamixel.control_table import (BY_NAME, EEPROM_END, REGISTERS, TABLE_SIZE_BYTES, TICKS_PER_REV,
+from insactor.hal.dynamixel.control_table import (BY_NAME, REGISTERS, TABLE_SIZE_BYTES, TICKS_PER_REV,
                                                   VELOCITY_UNIT_RAD_S, register_at)
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.robot import RobotConfig
 
 POLL_S = 0.05
+HISTORY_LEN = 4096
 DEFAULT_P_GAIN = BY_NAME["position_p_gain"].default
 
 
@@ -67,7 +69,7 @@ class EmulatedServo:
         self.link = link
         self.faults = ServoFaults()
         self.limit_violations = 0
-        self.goals_received: list[int] = []
+        self.goals_received: deque[int] = deque(maxlen=HISTORY_LEN)
 
     @property
     def id(self) -> int:
@@ -102,7 +104,7 @@ class EmulatedServo:
         torque_on = self.value("torque_enable") == 1
         touched = {register_at(a) for a in range(address, address + len(data))} - {None}
         for r in touched:
-            if not r.writable or (r.address < EEPROM_END and torque_on) or r.address < address or r.address + r.size > address + len(data):
+            if not r.writable or (r.eeprom and torque_on) or r.address < address or r.address + r.size > address + len(data):
                 return w.ERR_ACCESS
         new = bytearray(self.table)
         new[address:address + len(data)] = data
@@ -156,7 +158,6 @@ class DynamixelChain:
     def __init__(self, servos: list[EmulatedServo]):
         self.servos = {s.id: s for s in servos}
         self.crc_errors = 0
-        self.packets = 0
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
         self.port = os.ttyname(self._slave)
@@ -229,7 +230,6 @@ class DynamixelChain:
                 del buf[0]
                 continue
             del buf[:7 + length]
-            self.packets += 1
             self._handle(pkt[4], w.unstuff(pkt[7:-2]))
 
     def _handle(self, servo_id: int, body: bytes) -> None:

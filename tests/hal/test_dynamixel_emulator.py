@@ -86,8 +86,7 @@ def test_bad_crc_is_answered_with_the_crc_error_code(bus):
     chain, port, ph = bus
     good = w.packet(1, bytes([w.PING]))
     rx, result = raw_exchange(port, ph, good[:-1] + bytes([good[-1] ^ 0x01]))
-    assert result == COMM_SUCCESS
-    assert rx[8] == w.ERR_CRC
+    assert (result, rx[8], chain.crc_errors) == (COMM_SUCCESS, w.ERR_CRC, 1)
 
 
 def test_chain_resynchronises_after_a_truncated_packet(bus):
