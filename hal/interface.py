@@ -86,6 +86,10 @@ class HalStateError(RuntimeError):
     """A lifecycle call in a state that does not allow it (e.g. write before arm)."""
 
 
+class ArmRefused(RuntimeError):
+    """arm() refused: a measured joint lies outside its range (wrong offset, or moved by hand)."""
+
+
 class ImuSource(Protocol):
     """Anything that yields IMU readings (a real IMU driver, the emulated IMU of a plant)."""
 
@@ -94,6 +98,7 @@ class ImuSource(Protocol):
 
 
 _TORQUE_STATES = (HalState.ARMED, HalState.RUNNING, HalState.DAMPING)
+ARM_TOLERANCE_RAD = 0.05
 
 
 class Hal(ABC):
@@ -120,9 +125,17 @@ class Hal(ABC):
         self.state = HalState.CONNECTED
 
     def arm(self) -> None:
-        """Torque on, holding the measured pose (clipped to the limits) as the first target."""
+        """Torque on, holding the measured pose as the first target; ArmRefused when a joint is
+        more than ARM_TOLERANCE_RAD outside its range (holding would jump it to the limit)."""
         self._require(HalState.CONNECTED, HalState.DAMPING, HalState.TORQUE_OFF)
-        hold = self.limit(self.read().positions_rad)
+        measured = self.read().positions_rad
+        outside = (measured < self.lower_rad - ARM_TOLERANCE_RAD) | (measured > self.upper_rad + ARM_TOLERANCE_RAD)
+        if outside.any():
+            k = int(np.argmax(outside))
+            j = self.robot.joints[k]
+            raise ArmRefused(f"joint {j.name!r} (bus {j.bus!r} id {j.id}) measured at {measured[k]:.3f} rad, outside "
+                             f"{list(j.range_rad)}: check direction/offset_rad, or move it into range before arming")
+        hold = self.limit(measured)
         self.last_targets_rad = hold
         self._guard(lambda: self._arm(hold))
         self.state = HalState.ARMED

@@ -9,7 +9,7 @@ from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.dynamixel.config import dynamixel_buses
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
-from insactor.hal.interface import HalFault, HalState
+from insactor.hal.interface import ArmRefused, HalFault, HalState
 
 
 def servo_of(chains, dxl_robot, joint_name):
@@ -117,3 +117,14 @@ def test_mujoco_driven_chain_moves_the_simulated_joint_to_the_goal(dxl_robot):
         hal.close()
         for c in chains.values():
             c.stop()
+
+
+def test_arm_is_refused_when_a_joint_reads_outside_its_range(dxl_hal, chains, dxl_robot):
+    dxl_hal.connect()
+    servo = servo_of(chains, dxl_robot, "right_knee")
+    j = dxl_robot.joint("right_knee")
+    servo.set_value("present_position", 2048 + round(j.direction * (j.range_rad[1] + 0.2) * 4096 / (2 * np.pi)))
+    with pytest.raises(ArmRefused) as info:
+        dxl_hal.arm()
+    assert str(info.value).startswith(f"joint 'right_knee' (bus {j.bus!r} id {j.id}) measured at {j.range_rad[1] + 0.2:.3f} rad")
+    assert servo.value("torque_enable") == 0
