@@ -59,3 +59,13 @@ def test_dry_run_through_the_emulated_bytes_gives_the_sim_summary():
     assert {k: result[k] for k in ("controller", "ticks", "control_hz", "physics_substeps")} == {
         k: direct[k] for k in ("controller", "ticks", "control_hz", "physics_substeps")}
     assert json.loads(json.dumps(result)) == result
+
+
+def test_dry_run_through_emulated_can_motors_gives_the_sim_summary():
+    robot = load_robot(builtin_robot_path("humanoid_can"))
+    slow_replies = {"reply_timeout_ms": 20.0, "retry_budget_ms": 30.0, "motor_timeout_ms": 300.0}
+    robot = dataclasses.replace(robot, buses={n: dataclasses.replace(b, settings={**b.settings, **slow_replies})
+                                              for n, b in robot.buses.items()})
+    result = dry_run(robot, "humanoid3d_walk", RunOptions(seconds=1.0)).as_json()
+    assert set(result) == set(direct_sim_summary(1.0))
+    assert result["ticks"] == 30
