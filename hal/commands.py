@@ -1,7 +1,7 @@
 """`insactor emulate dynamixel --robot FILE`: serve a robot's Dynamixel chains on pseudo-terminals.
 
 Each Dynamixel bus of the robot becomes one pty, driven by a MuJoCo simulation of the robot that
-steps in real time. stdout: one `port: /dev/pts/N` line per bus in config order (the first line is
+steps in real time from the first torque-on (until then the robot is held, as on a stand). stdout: one `port: /dev/pts/N` line per bus in config order (the first line is
 the first bus), then `ports: NAME=/dev/pts/N ...`, flushed; then it serves until SIGINT or SIGTERM.
 """
 

@@ -127,11 +127,11 @@ class DynamixelHal(Hal):
                 self._write_register(bus, m.id, "torque_enable", 1)
 
     def _read(self) -> JointState:
-        deadline_s = time.monotonic()
+        start_s = time.monotonic()
         positions = np.zeros(self.n_joints)
         velocities = np.zeros(self.n_joints)
         for bus in self.buses:
-            budget_end_s = deadline_s + bus.settings.retry_budget_ms / 1000.0
+            budget_end_s = start_s + bus.settings.retry_budget_ms / 1000.0
             self._serial(bus, lambda: self._read_bus(bus, budget_end_s))
             positions[bus.arrays.joint_index] = bus.arrays.joint_rad(bus.ticks)
             velocities[bus.arrays.joint_index] = bus.arrays.joint_rad_s(bus.velocity_units)
@@ -171,10 +171,10 @@ class DynamixelHal(Hal):
             if result != COMM_SUCCESS and len(rx) < 5:
                 break
             rx_id = rx[4]
+            if rx_id not in expected or rx_id in doubled:
+                continue
             if result != COMM_SUCCESS:
                 bus.note(rx_id, "corrupt status packet (bad CRC or truncated)")
-            elif rx_id not in expected or rx_id in doubled:
-                continue
             elif rx_id in good:
                 del good[rx_id]
                 doubled.add(rx_id)

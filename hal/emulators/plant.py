@@ -27,6 +27,7 @@ class MujocoPlant:
         data = data if data is not None else mujoco.MjData(model)
         self.joints = MujocoJoints(robot, model, data)
         self.lock = threading.Lock()
+        self.powered = threading.Event()
         self.joints.set_gains(0.0, 0.0)
         mujoco.mj_forward(model, data)
 
@@ -43,6 +44,8 @@ class MujocoPlant:
 
     def command(self, joint: int, target_rad: float, kp: float, kd: float, bias_nm: float = 0.0) -> None:
         """PD command of one joint: kp (target - q) - kd qdot + bias; kp = kd = 0 is limp."""
+        if kp > 0.0:
+            self.powered.set()
         with self.lock:
             self.joints.set_targets(np.array([target_rad]), np.array([joint]))
             self.joints.set_gains(np.array([kp]), np.array([kd]), np.array([joint]))
@@ -60,7 +63,13 @@ class MujocoPlant:
                 mujoco.mj_step(self.joints.model, self.joints.data)
 
     def run_realtime(self, stop: threading.Event) -> None:
-        """Step in wall-clock time (one control tick of substeps per tick) until `stop` is set."""
+        """Step in wall-clock time (one control tick of substeps per tick) until `stop` is set.
+
+        Time starts at the first stiff command: until then the robot is held, as on a stand,
+        instead of collapsing limp before anyone has connected."""
+        while not self.powered.wait(0.05):
+            if stop.is_set():
+                return
         robot = self.joints.robot
         tick_s = robot.control_dt_s
         deadline_s = time.monotonic()
