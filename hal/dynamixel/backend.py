@@ -1,7 +1,8 @@
 """The Dynamixel backend: X-series servos on one or more serial ports, Protocol 2.0 via dynamixel-sdk.
 
 Per cycle and bus: one Sync Read of Present Velocity + Present Position (128..135, one contiguous
-8-byte block) and one Sync Write of Goal Position (116). Every status packet's alert bit is
+8-byte block; every bus is asked before any is collected, so the buses answer in parallel) and one
+Sync Write of Goal Position (116). Every status packet's alert bit is
 checked; on an alert the servo's Hardware Error Status (70) names the cause and the HAL faults.
 A servo whose reply is missing, corrupt or from the wrong id is retried with a unicast Read while
 the cycle's retry budget lasts; its last good value is held, and after `fault_after_cycles`
@@ -131,6 +132,8 @@ class DynamixelHal(Hal):
         positions = np.zeros(self.n_joints)
         velocities = np.zeros(self.n_joints)
         for bus in self.buses:
+            self._serial(bus, lambda: self._sync_read_tx(bus))
+        for bus in self.buses:
             budget_end_s = start_s + bus.settings.retry_budget_ms / 1000.0
             self._serial(bus, lambda: self._read_bus(bus, budget_end_s))
             positions[bus.arrays.joint_index] = bus.arrays.joint_rad(bus.ticks)
@@ -138,7 +141,7 @@ class DynamixelHal(Hal):
         return JointState(positions, velocities, self.now_s())
 
     def _read_bus(self, bus: _Bus, budget_end_s: float) -> None:
-        good = self._sync_read(bus)
+        good = self._sync_read_rx(bus)
         for k, m in enumerate(bus.joints):
             if m.id not in good:
                 bus.note(m.id, TIMEOUT_CAUSE)
@@ -157,13 +160,16 @@ class DynamixelHal(Hal):
                 if bus.misses[k] >= bus.settings.fault_after_cycles:
                     raise bus.fault(m.id, f"{bus.causes[m.id]} ({bus.misses[k]} cycles in a row)")
 
-    def _sync_read(self, bus: _Bus) -> dict[int, tuple[int, bytes]]:
-        """One Sync Read; returns {id: (error byte, 8 data bytes)} of the good replies."""
-        expected = set(bus.sync_read_param)
+    def _sync_read_tx(self, bus: _Bus) -> None:
+        """Send one Sync Read (all buses are asked before any is collected, so they overlap)."""
         result = bus.ph.syncReadTx(bus.port, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES,
                                    bus.sync_read_param, len(bus.sync_read_param), False)
         if result != COMM_SUCCESS:
             raise bus.fault(None, f"sync read not sent: {bus.ph.getTxRxResult(result)}")
+
+    def _sync_read_rx(self, bus: _Bus) -> dict[int, tuple[int, bytes]]:
+        """Collect the Sync Read replies; returns {id: (error byte, 8 data bytes)} of the good ones."""
+        expected = set(bus.sync_read_param)
         good: dict[int, tuple[int, bytes]] = {}
         doubled: set[int] = set()
         while len(good) + len(doubled) < len(expected):
