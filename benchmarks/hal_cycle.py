@@ -6,7 +6,8 @@
 - can: CanHal on the two virtual CAN buses of humanoid_can.toml, emulated motors in threads of
   this process (python-can's virtual bus is in-process only).
 wall_ms is the cycle's wall time (includes waiting for the emulator); cpu_ms is the control
-thread's CPU time in the cycle (time.thread_time), the HAL's own software time.
+thread's CPU time in the cycle (time.thread_time): the HAL's software time plus dynamixel-sdk's
+busy-wait for replies. load_avg_1m is the machine's load when the run ended (this VM is shared).
 Run: python benchmarks/hal_cycle.py [--cycles N]
 """
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import os
 import platform
 import time
 
@@ -107,8 +109,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=2000)
     args = parser.parse_args()
-    print(json.dumps({"benchmark": "hal_cycle", "machine": f"{platform.machine()} {mp.cpu_count()} cpus",
-                      "dynamixel": bench_dynamixel(args.cycles), "can": bench_can(args.cycles)}))
+    result = {"benchmark": "hal_cycle", "machine": f"{platform.machine()} {mp.cpu_count()} cpus",
+              "dynamixel": bench_dynamixel(args.cycles), "can": bench_can(args.cycles)}
+    result["load_avg_1m"] = round(os.getloadavg()[0], 2)
+    print(json.dumps(result))
 
 
 if __name__ == "__main__":

@@ -142,6 +142,18 @@ def test_persistent_fault_reaches_the_safety_layer_as_its_reason(dxl_hal, chains
     assert (safety.state, safety.reason) == (SafetyState.FAULT, f"{where(dxl_robot)}: no status packet (timeout) (3 cycles in a row)")
 
 
+def test_shutdown_after_a_fault_closes_cleanly_and_keeps_the_cause(dxl_hal, chains, dxl_robot):
+    safety = SafetyLayer(dxl_hal)
+    safety.connect()
+    safety.arm()
+    knee(chains, dxl_robot)[1].set_value("hardware_error_status", 1 << 5)
+    with pytest.raises(HalFault):
+        safety.read()
+    safety.shutdown()
+    assert (safety.state, dxl_hal.state, safety.reason) == (
+        SafetyState.CLOSED, HalState.DISCONNECTED, f"{where(dxl_robot)}: hardware error: overload error")
+
+
 # CAN
 
 
