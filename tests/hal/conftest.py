@@ -17,9 +17,7 @@ from insactor.robot import builtin_robot_path, load_robot
 
 _channel_numbers = itertools.count()
 
-# The emulators answer from threads of this interpreter; real servos have their own CPU. A short
-# GIL switch interval lets an emulator thread answer within the SDK's few-millisecond reply timeout.
-sys.setswitchinterval(0.0005)
+EMULATOR_SWITCH_INTERVAL_S = 0.0005
 
 
 # This shared 2-core VM stalls for milliseconds at times (tens under load), and the emulators share
@@ -44,6 +42,16 @@ def dxl_robot():
 @pytest.fixture(scope="session")
 def can_robot():
     return with_bus_settings(load_robot(builtin_robot_path("humanoid_can")), TEST_CAN_BUS_SETTINGS)
+
+
+@pytest.fixture(autouse=True)
+def short_gil_switch_interval():
+    """The emulators answer from threads of this interpreter (real servos have their own CPU): a
+    short GIL switch interval lets an emulator thread answer within the SDK's reply timeout."""
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
+    yield
+    sys.setswitchinterval(previous)
 
 
 def _eventually(condition, timeout_s=5.0):
