@@ -35,4 +35,5 @@ class SkillTrainConfig:
     reset_error_m: float = 0.4
     seed: int = 0
     threads: int = 1
+    bf16: bool = True
     loss_weights: dict = field(default_factory=lambda: {"pos": 1.0, "rot": 0.25, "hinge": 0.1, "vel": 0.01})

@@ -13,7 +13,7 @@ import torch
 
 from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
 from insactor.controller.skill_model import MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest, sha256_of
-from insactor.controller.training.nets import ExportedPolicy
+from insactor.controller.training.nets import ExportedPolicy, MixedPrecision
 from insactor.controller.training.train_skills import SkillTrainer
 
 
@@ -30,6 +30,7 @@ def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> P
     """Write skill.onnx and manifest.json for the trainer's current skill model into `folder`."""
     folder.mkdir(parents=True, exist_ok=True)
     onnx_path = folder / ONNX_NAME
+    MixedPrecision.enabled = False
     graph = ExportedPolicy(trainer.skill).eval()
     example = (torch.zeros(1, CURRENT_DIM), torch.zeros(1, TARGET_DIM))
     torch.onnx.export(

@@ -22,7 +22,7 @@ from insactor.controller.reference import ReferenceMotion, TargetParts, referenc
 from insactor.controller.skill_features import N_HINGES, qstate
 from insactor.controller.training.collect import Collector, Transitions
 from insactor.controller.training.config import SkillTrainConfig
-from insactor.controller.training.nets import SkillCVAE, SkillNetConfig, WorldModel
+from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel
 from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies, quat_to_mat, target_features, yaw_mat
 from insactor.datasets.deepmimic import import_clip
 from insactor.robot import RobotConfig, load_robot
@@ -63,6 +63,7 @@ class SkillTrainer:
 
     def __init__(self, config: SkillTrainConfig, out_dir: Path, robot: RobotConfig | None = None, log=print):
         torch.set_num_threads(config.threads)
+        MixedPrecision.enabled = config.bf16
         torch.manual_seed(config.seed)
         self.config = config
         self.out_dir = out_dir
