@@ -41,7 +41,7 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
     """Add `plan "TEXT" [--waypoint X,Y ...] [--history FILE] [--seed N] [--out plan.npz] [--json]`."""
     p = sub.add_parser("plan", help="plan a motion from an instruction with the diffusion planner")
     p.add_argument("text", help='the instruction, e.g. "a person walks forward"')
-    p.add_argument("--waypoint", type=_waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another)")
+    p.add_argument("--waypoint", type=_waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another); write --waypoint=-1,3 when x is negative")
     p.add_argument("--history", type=Path, metavar="FILE", help="executed states to continue from: .npy (frames, dim) or .npz with 'states'")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=_positive_int, help="DDIM steps (default: the model's)")
@@ -240,8 +240,6 @@ def register(subparsers: argparse._SubParsersAction) -> dict[str, argparse._SubP
 
 def main(argv: list[str] | None = None) -> int:
     """Standalone entry point: `python -m insactor.planners.commands plan ...` or `... train planner ...`."""
-    from insactor.errors import UserError as _UserError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(prog="insactor")
     register(parser.add_subparsers(dest="command", required=True))
@@ -249,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     args.command_line = shlex.join(["insactor", *argv])
     try:
         return args.func(args)
-    except _UserError as exc:
+    except UserError as exc:
         print(f"insactor: error: {exc}", file=sys.stderr)
         return 2
 

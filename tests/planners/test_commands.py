@@ -21,6 +21,11 @@ def test_plan_file_holds_the_states(tiny_model, tmp_path, capsys):
         assert data["states"].shape == (32, 176) and float(data["fps"]) == 30.0 and str(data["text"]) == "run"
 
 
+def test_negative_waypoint_is_given_with_equals(tiny_model, capsys):
+    main(["plan", "walk", "--model", str(tiny_model), "--waypoint=-1.5,2", "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["final_root_xy"] == [-1.5, 2.0]
+
+
 def test_waypoint_error_is_null_without_waypoint(tiny_model, capsys):
     main(["plan", "run", "--model", str(tiny_model), "--json"])
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["waypoint_error_m"] is None
