@@ -2,6 +2,7 @@
 
 import json
 import os
+import socket
 import subprocess
 import sys
 
@@ -46,10 +47,16 @@ def test_resumed_run_equals_an_uninterrupted_one(tmp_path, tiny_config):
     assert all(torch.equal(a["model"][k], b["model"][k]) for k in b["model"])
 
 
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def test_two_process_torchrun_trains_and_exports(tmp_path):
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [
-        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
+        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1", "--master_port", str(free_port()),
         "-m", "insactor.planners.commands", "train", "planner", "--data", "synthetic", "--steps", "12",
         "--plan-frames", str(TINY_FRAMES), "--width", "32", "--layers", "1", "--heads", "2", "--batch-size", "4",
         "--out", str(tmp_path / "model"), "--checkpoint-dir", str(tmp_path / "ckpt"),
