@@ -1,1 +1,1 @@
-"""insactor.planners"""
+"""insactor.planners: the instruction-driven diffusion planner (corpus, text encoder, denoiser training, ONNX sampler)."""

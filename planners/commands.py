@@ -101,7 +101,7 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.render:
         render_plan(plan.states, plan.fps, args.render)
     m = planner.manifest
-    model = f"{(Path(args.model) if args.model else Path('models/planner'))} ({m.corpus_hash[:15]}, {m.training.steps} steps)"
+    model = f"{planner.manifest_path} ({m.corpus_hash[:15]}, {m.training.steps} steps)"
     x, y = plan.final_root_xy
     err = max(plan.waypoint_errors_m) if plan.waypoint_errors_m else None
     if plan.unknown_words:

@@ -86,6 +86,7 @@ class Planner:
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
             path = path / "planner.json"
+        self.manifest_path = path
         self.manifest: PlannerManifest = load_manifest(path, layout or motion.humanoid_layout())
         self.layout = self.manifest.layout
         onnx_path = path.parent / self.manifest.onnx_file
