@@ -103,6 +103,7 @@ class Planner:
         self.mean, self.std = self.manifest.mean_std()
         self.alpha_bar = self.manifest.diffusion.alpha_bar
         self.encoder = TextEncoder()
+        self.encoder.load()
         self.vocabulary = frozenset(self.manifest.vocabulary)
 
     def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float) -> np.ndarray:

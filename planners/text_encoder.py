@@ -91,6 +91,10 @@ class TextEncoder:
     encoder_id = ENCODER_ID
     dim = EMBED_DIM
 
+    def load(self) -> None:
+        """Load the model now (about 0.4 s once per process) instead of on the first `encode`."""
+        _model()
+
     def encode(self, text: str) -> EncodedText:
         """Clean and embed one instruction."""
         cleaned = clean_text(text)
