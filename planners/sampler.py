@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ from insactor.planners.manifest import PlannerManifest, load_manifest
 from insactor.planners.text_encoder import TextEncoder, unknown_words
 from insactor.sim.state import StateLayout
 
-DEFAULT_MODEL_DIR = Path(__file__).resolve().parent.parent / "models" / "planner"
+DEFAULT_MODEL_DIR = Path(str(resources.files("insactor.models") / "planner"))
 MODEL_ENV = "INSACTOR_PLANNER_MODEL"
 MAX_WAYPOINT_STEP_M = 10.0
 ROOT_XY = slice(0, 2)
