@@ -56,3 +56,19 @@ def test_every_link_collides_with_the_floor_and_not_with_other_links():
         if model.geom_bodyid[g] in index.body_ids:
             assert model.geom_contype[g] & model.geom_conaffinity[floor]
             assert not model.geom_contype[g] & model.geom_conaffinity[g]
+
+
+def test_every_source_package_is_listed_for_installation():
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    config = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(config["packages"])
+    folders = {v: k for k, v in config["package-dir"].items()}
+    found = set()
+    for folder, name in folders.items():
+        for init in (root / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(root / folder).parts
+            found.add(".".join((name, *rel)))
+    assert found == listed
