@@ -75,6 +75,7 @@ def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOpti
     viewer = _open_viewer(world) if options.viewer else None
     clock = DeadlineClock(robot.control_dt_s) if options.realtime or viewer else None
     fell_at_s = None
+    done = 0
     wall_start = time.perf_counter()
     try:
         for tick in range(ticks):
@@ -83,6 +84,7 @@ def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOpti
             world.step(source.targets(tick))
             if fell_at_s is None and world.fall_status().fallen:
                 fell_at_s = float(world.data.time)
+            done += 1
             if video is not None:
                 video.capture(world.data)
             if viewer is not None:
@@ -104,7 +106,7 @@ def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOpti
         wall_seconds=wall_s,
         control_hz=robot.control_hz,
         physics_substeps=robot.physics_substeps,
-        ticks=tick + 1 if ticks else 0,
+        ticks=done,
         missed_deadlines=clock.missed() if options.realtime and clock else None,
         loop_late_us=clock.lateness_percentiles_us() if options.realtime and clock else None,
         seed=options.seed,
