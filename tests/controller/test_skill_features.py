@@ -75,3 +75,14 @@ def test_extended_loop_continues_without_a_jump():
     assert len(qpos) >= 300
     steps = np.linalg.norm(np.diff(qpos[:, :2], axis=0), axis=1)
     assert steps.max() < 3 * np.median(steps)
+
+
+def test_reference_from_states_recovers_the_joint_trajectory_of_consistent_states():
+    from insactor.controller.reference import reference_from_states
+
+    robot = load_robot()
+    world = World(robot)
+    clip_ref = reference_from_clip(import_clip("humanoid3d_punch", robot), robot, model=world.model)
+    ref = reference_from_states("plan:punch", clip_ref.states, robot, model=world.model)
+    np.testing.assert_allclose(ref.qpos, clip_ref.qpos, atol=1e-8)
+    np.testing.assert_allclose(ref.world_body_pos, clip_ref.world_body_pos, atol=1e-8)
