@@ -9,6 +9,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
+from insactor.argtypes import positive_int
 from insactor.errors import UserError
 
 VARIANTS = ("full", "no-latent")
@@ -27,9 +28,9 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     p = train_sub.add_parser("skills", help="train the skill CVAE through a learned world model of MuJoCo (torch)")
     p.add_argument("--variant", choices=VARIANTS, default="full", help="full: latent skills; no-latent: DReCon-like")
     p.add_argument("--kl-weight", type=float, default=d.kl_weight, help="lambda, the KL weight (default: %(default)s)")
-    p.add_argument("--rounds", type=int, default=d.rounds, help="collect/fit/train rounds (default: %(default)s)")
-    p.add_argument("--worlds", type=int, default=d.worlds, help="MuJoCo worlds stepped in lockstep")
-    p.add_argument("--ticks-per-round", type=int, default=d.ticks_per_round, help="ticks per world per round")
+    p.add_argument("--rounds", type=positive_int, default=d.rounds, help="collect/fit/train rounds (default: %(default)s)")
+    p.add_argument("--worlds", type=positive_int, default=d.worlds, help="MuJoCo worlds stepped in lockstep")
+    p.add_argument("--ticks-per-round", type=positive_int, default=d.ticks_per_round, help="ticks per world per round")
     p.add_argument("--wm-steps", type=int, default=d.wm_steps, help="world-model updates per round")
     p.add_argument("--policy-steps", type=int, default=d.policy_steps, help="skill updates per round")
     p.add_argument("--clips", nargs="+", default=list(d.clips), help="reference clips (default: the upright ones)")
@@ -47,9 +48,6 @@ def run_train_skills(args: argparse.Namespace) -> int:
         from insactor.controller.training.train_skills import train
     except ImportError as exc:
         raise UserError(f"training needs torch: pip install 'insactor[train]' ({exc})") from None
-    for name, value in (("--rounds", args.rounds), ("--worlds", args.worlds), ("--ticks-per-round", args.ticks_per_round)):
-        if value < 1:
-            raise UserError(f"{name} must be >= 1, got {value}")
     if args.kl_weight < 0:
         raise UserError(f"--kl-weight must be >= 0, got {args.kl_weight}")
     config = SkillTrainConfig(
@@ -68,14 +66,14 @@ def add_eval_tracking(eval_sub: argparse._SubParsersAction) -> None:
     """Add `insactor eval tracking`."""
     p = eval_sub.add_parser("tracking", help="run the skill controller in MuJoCo on reference windows and score it")
     p.add_argument("--source", choices=("clips", "plans"), default="clips")
-    p.add_argument("--episodes", type=int, default=26)
+    p.add_argument("--episodes", type=positive_int, default=26)
     p.add_argument("--perturb", action="store_true", help="throw the paper's 2 kg box every second")
     p.add_argument("--variant", choices=VARIANTS, default="full")
     p.add_argument("--model", type=Path, help="skill model folder (default: the committed one of --variant)")
     p.add_argument("--robot", type=Path)
     p.add_argument("--planner", type=Path, help="planner manifest for --source plans (default: the committed one)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--episode-ticks", type=int, default=196, help="ticks per episode (default: a 6.5 s plan)")
+    p.add_argument("--episode-ticks", type=positive_int, default=196, help="ticks per episode (default: a 6.5 s plan)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_eval_tracking)
 
@@ -108,8 +106,6 @@ def run_eval_tracking(args: argparse.Namespace) -> int:
     from insactor.datasets.deepmimic import import_clip
     from insactor.robot import load_robot
 
-    if args.episodes < 1:
-        raise UserError(f"--episodes must be >= 1, got {args.episodes}")
     robot = load_robot(args.robot)
     folder = args.model or default_skill_folder(args.variant)
     model = SkillModel(folder, robot)

@@ -8,27 +8,8 @@ import shlex
 import sys
 from pathlib import Path
 
+from insactor.argtypes import positive_float, positive_int
 from insactor.errors import UserError
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
-    return value
 
 
 def _add_sim(sub: argparse._SubParsersAction) -> None:
@@ -38,7 +19,7 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", choices=("skills", "baseline"), default="baseline",
                    help="skills: the trained skill CVAE follows the clip; baseline: open-loop PD (default: %(default)s)")
     p.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
-    p.add_argument("--seconds", type=_positive_float, default=10.0, help="simulated seconds (default: %(default)s)")
+    p.add_argument("--seconds", type=positive_float, default=10.0, help="simulated seconds (default: %(default)s)")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--headless", action="store_true", help="as fast as possible (the default)")
     pace.add_argument("--realtime", action="store_true", help="paced to the wall clock")
@@ -46,8 +27,8 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--perturb", action="store_true", help="throw a 2 kg box at the character every second")
     p.add_argument("--render", type=Path, metavar="FILE.mp4", help="write an offscreen video")
     p.add_argument("--viewer", action="store_true", help="open MuJoCo's passive viewer (needs a display)")
-    p.add_argument("--control-hz", type=_positive_float, help="control rate (default: the robot config's, 30)")
-    p.add_argument("--substeps", type=_positive_int, help="physics substeps per control tick (default: 16)")
+    p.add_argument("--control-hz", type=positive_float, help="control rate (default: the robot config's, 30)")
+    p.add_argument("--substeps", type=positive_int, help="physics substeps per control tick (default: 16)")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.set_defaults(func=_run_sim)
 

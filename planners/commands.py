@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from insactor.argtypes import positive_int
 from insactor.errors import UserError
 
 
@@ -27,16 +28,6 @@ def _waypoint(text: str) -> tuple[float, float]:
     return x, y
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
 def add_plan(sub: argparse._SubParsersAction) -> None:
     """Add `plan "TEXT" [--waypoint X,Y ...] [--history FILE] [--seed N] [--out plan.npz] [--json]`."""
     p = sub.add_parser("plan", help="plan a motion from an instruction with the diffusion planner")
@@ -44,7 +35,7 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--waypoint", type=_waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another); write --waypoint=-1,3 when x is negative")
     p.add_argument("--history", type=Path, metavar="FILE", help="executed states to continue from: .npy (frames, dim) or .npz with 'states'")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=_positive_int, help="DDIM steps (default: the model's)")
+    p.add_argument("--steps", type=positive_int, help="DDIM steps (default: the model's)")
     p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's)")
     p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
     p.add_argument("--out", type=Path, metavar="plan.npz", help="write states, fps, history_frames, text")
@@ -144,17 +135,17 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=Path("models/planner"), help="folder for planner.onnx + planner.json (default: %(default)s)")
     p.add_argument("--checkpoint-dir", type=Path, default=Path("runs/planner"), help="checkpoint folder (default: %(default)s)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --checkpoint-dir")
-    p.add_argument("--steps", type=_positive_int, default=d.steps)
+    p.add_argument("--steps", type=positive_int, default=d.steps)
     p.add_argument("--max-minutes", type=float, help="stop (and export) after this much training wall time")
-    p.add_argument("--stop-at-step", type=_positive_int, help="stop (checkpoint and export) at this step; --resume goes on")
-    p.add_argument("--batch-size", type=_positive_int, default=d.batch_size)
+    p.add_argument("--stop-at-step", type=positive_int, help="stop (checkpoint and export) at this step; --resume goes on")
+    p.add_argument("--batch-size", type=positive_int, default=d.batch_size)
     p.add_argument("--lr", type=float, default=d.lr)
-    p.add_argument("--width", type=_positive_int, default=m.width)
-    p.add_argument("--layers", type=_positive_int, default=m.layers)
-    p.add_argument("--heads", type=_positive_int, default=m.heads)
-    p.add_argument("--plan-frames", type=_positive_int, default=m.plan_frames)
-    p.add_argument("--checkpoint-every", type=_positive_int, default=d.checkpoint_every)
-    p.add_argument("--threads", type=_positive_int, default=1, help="torch threads per process (default: %(default)s)")
+    p.add_argument("--width", type=positive_int, default=m.width)
+    p.add_argument("--layers", type=positive_int, default=m.layers)
+    p.add_argument("--heads", type=positive_int, default=m.heads)
+    p.add_argument("--plan-frames", type=positive_int, default=m.plan_frames)
+    p.add_argument("--checkpoint-every", type=positive_int, default=d.checkpoint_every)
+    p.add_argument("--threads", type=positive_int, default=1, help="torch threads per process (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run_train_planner)
 
@@ -195,7 +186,7 @@ def add_eval_plans(eval_sub: argparse._SubParsersAction) -> None:
     """Add `plans` to the subparsers of `insactor eval`."""
     p = eval_sub.add_parser("plans", help="instruction fidelity of the planner on held-out paraphrases (needs torch)")
     p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
-    p.add_argument("--steps", type=_positive_int, nargs="+", default=[10, 20, 50], help="DDIM step counts (default: 10 20 50)")
+    p.add_argument("--steps", type=positive_int, nargs="+", default=[10, 20, 50], help="DDIM step counts (default: 10 20 50)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
     p.set_defaults(func=run_eval_plans)
