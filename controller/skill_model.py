@@ -17,6 +17,7 @@ import numpy as np
 
 from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
 from insactor.errors import UserError
+from insactor.onnx_session import open_session
 from insactor.robot import RobotConfig
 
 MANIFEST_FORMAT = "insactor-skill/1"
@@ -70,8 +71,6 @@ class SkillModel:
     """The encoder + decoder graph on onnxruntime (one intra-op thread): features in, PD targets out."""
 
     def __init__(self, folder: str | Path, robot: RobotConfig, threads: int = 1):
-        import onnxruntime as ort
-
         folder = Path(folder)
         manifest_path = folder / MANIFEST_NAME
         onnx_path = folder / ONNX_NAME
@@ -79,13 +78,7 @@ class SkillModel:
             raise UserError(f"{folder}: not a skill model folder (no {MANIFEST_NAME})")
         manifest = SkillManifest.read(manifest_path)
         self._validate(manifest, manifest_path, onnx_path, robot)
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
-        options.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types for bad graphs
-            raise UserError(f"{onnx_path}: onnxruntime cannot load it ({exc})") from None
+        self.session = open_session(onnx_path, threads)
         self.manifest = manifest
         self.folder = folder
 

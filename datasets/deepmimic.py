@@ -19,7 +19,7 @@ import numpy as np
 
 from insactor.errors import UserError
 from insactor.robot import RobotConfig, load_robot
-from insactor.sim.model import ModelIndex, build_model, model_index
+from insactor.sim.model import build_model, model_index
 from insactor.sim.rotations import hinge_angles_continuous, quat_conj, quat_mul, quat_normalize, quat_slerp, quat_to_mat, quat_to_rotvec
 from insactor.sim.state import state_from_data
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from insactor.errors import ConfigError, UserError
+from insactor.onnx_session import open_session
 from insactor.planners import motion
 from insactor.planners.manifest import PlannerManifest, load_manifest
 from insactor.planners.text_encoder import TextEncoder, unknown_words
@@ -82,8 +83,6 @@ class Planner:
     """A loaded, validated planner model; `plan` is safe to call repeatedly (not from several threads at once)."""
 
     def __init__(self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1):
-        import onnxruntime as ort
-
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
             path = path / "planner.json"
@@ -91,13 +90,7 @@ class Planner:
         self.manifest: PlannerManifest = load_manifest(path, layout or motion.humanoid_layout())
         self.layout = self.manifest.layout
         onnx_path = path.parent / self.manifest.onnx_file
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
-        options.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types for corrupt files
-            raise ConfigError(onnx_path, "file", f"onnxruntime cannot load it ({str(exc).splitlines()[0]})") from None
+        self.session = open_session(onnx_path, threads)
         shape = self.session.get_inputs()[0].shape
         if list(shape[1:]) != [self.manifest.plan_frames, self.manifest.state_dim]:
             raise ConfigError(path, "plan_frames", f"manifest says ({self.manifest.plan_frames}, {self.manifest.state_dim}), the ONNX model takes {shape[1:]}")

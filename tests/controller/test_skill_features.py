@@ -1,6 +1,5 @@
 """The skill features: numpy at run time and torch in training compute the same numbers."""
 
-import mujoco
 import numpy as np
 import pytest
 
