@@ -23,7 +23,7 @@ from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.emulators.can_motors import robot_motor_buses
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
-from insactor.hal.interface import Hal
+from insactor.hal.interface import Hal, HalFault
 from insactor.hal.safety import SafetyConfig, SafetyLayer
 from insactor.robot import RobotConfig, builtin_robot_path, load_robot
 from insactor.sim.clip_baseline import ClipTrackingBaseline
@@ -95,7 +95,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
-    summary = dry_run(load_robot(args.robot), args.clip, RunOptions(seconds=args.seconds))
+    try:
+        summary = dry_run(load_robot(args.robot), args.clip, RunOptions(seconds=args.seconds))
+    except UserError as exc:
+        print(f"insactor: error: {exc}", file=sys.stderr)
+        return 2
+    except HalFault as exc:
+        print(f"insactor: hardware fault, robot put in the safe state: {exc}", file=sys.stderr)
+        return 1
     result = summary.as_json()
     print(json.dumps(result) if args.json else f"{summary.ticks} ticks, fell: {summary.fell}, root at {result['final_root_xy']}")
     return 0
