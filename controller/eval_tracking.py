@@ -1,7 +1,8 @@
 """`insactor eval tracking`: run a skill model in MuJoCo on reference windows and score it.
 
 An episode resets the sim onto a reference frame and lets the skill controller follow the next
-`ticks` frames. Scores: fall (pelvis or torso past the robot's fall thresholds), success (no fall
+`ticks` frames. Scores: fall (relative to the reference: pelvis 0.3 m below the reference's, or
+torso up axis 1 rad off the reference torso's; see reference.fell_off_reference), success (no fall
 and mean world body-position error < 0.5 m at every tick), MPJPE (body positions relative to the
 root, each in its own heading frame, mean over bodies and ticks), and at the end of the episode the
 root's world position error and heading error.
@@ -13,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from insactor.controller.reference import ReferenceMotion, TargetParts
+from insactor.controller.reference import ReferenceMotion, TargetParts, fell_off_reference
 from insactor.controller.skill_features import body_pos_heading, current_features
 from insactor.controller.skill_model import SkillModel
 from insactor.sim.perturb import PerturbConfig
@@ -32,6 +33,7 @@ class EpisodeResult:
     start_frame: int
     ticks: int
     fell: bool
+    fell_at_s: float | None
     success: bool
     mpjpe_mm: float
     max_mean_error_m: float
@@ -42,7 +44,7 @@ class EpisodeResult:
 def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetParts, start: int, ticks: int) -> EpisodeResult:
     """Follow `ref` from frame `start` for `ticks` control ticks with the skill model."""
     world.reset_to_qpos(ref.qpos[start], ref.qvel[start])
-    fell = False
+    fell_at_s = None
     local_errors, mean_errors = [], []
     for k in range(ticks):
         frame = start + k + 1
@@ -50,14 +52,16 @@ def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetPa
         cur = current_features(qpos, qvel, body_pos_heading(world))
         tgt = parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
         world.step(model.act(cur[None], tgt[None])[0])
-        fell = fell or world.fall_status().fallen
+        if fell_at_s is None and fell_off_reference(world, ref, frame):
+            fell_at_s = (k + 1) * world.robot.control_dt_s
         local = body_pos_heading(world)
         local_errors.append(np.linalg.norm((local - local[0]) - (parts.body_pos[frame] - parts.body_pos[frame][0]), axis=-1).mean())
         mean_errors.append(np.linalg.norm(world.data.xpos[world.index.body_ids] - ref.world_body_pos[frame], axis=-1).mean())
     end = start + ticks
+    fell = fell_at_s is not None
     yaw_error = heading_angle(world.data.qpos[3:7]) - parts.yaw[end]
     return EpisodeResult(
-        reference=ref.name, start_frame=start, ticks=ticks, fell=bool(fell),
+        reference=ref.name, start_frame=start, ticks=ticks, fell=fell, fell_at_s=fell_at_s,
         success=bool(not fell and max(mean_errors) < SUCCESS_ERROR_M),
         mpjpe_mm=float(np.mean(local_errors) * 1000.0), max_mean_error_m=float(max(mean_errors)),
         root_error_m=float(np.linalg.norm(world.data.qpos[:2] - parts.xy[end])),
@@ -89,6 +93,7 @@ def summarize(results: list[EpisodeResult], **context) -> dict:
         "mpjpe_mm": float(np.mean([r.mpjpe_mm for r in results])),
         "root_error_m": float(np.mean([r.root_error_m for r in results])),
         "heading_error_deg": float(np.mean([r.heading_error_deg for r in results])),
+        "median_time_to_fall_s": float(np.median([r.fell_at_s if r.fell else np.inf for r in results])),
         **context,
         "per_episode": [asdict(r) for r in results],
     }

@@ -16,7 +16,7 @@ from insactor.datasets.deepmimic import Clip
 from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
 from insactor.controller.skill_features import target_features
-from insactor.sim.rotations import heading_angle, quat_conj, quat_mul, quat_normalize, rotate, yaw_quat
+from insactor.sim.rotations import heading_angle, quat_conj, quat_mul, quat_normalize, quat_to_mat, rotate, yaw_quat
 from insactor.sim.state import StateLayout, heading_to_world, state_from_data, state_to_qpos_qvel
 
 
@@ -135,3 +135,26 @@ class TargetParts:
             current_xy, np.asarray(current_yaw), self.xy[frame], self.yaw[frame], self.body_pos[frame],
             self.body_quat[frame], self.root_linvel[frame], self.root_angvel[frame], self.hinges[frame],
         )
+
+
+FALL_PELVIS_DROP_M = 0.3
+"""Tracking counts as a fall when the pelvis is this much lower than the reference's pelvis ..."""
+
+FALL_TORSO_DEVIATION_RAD = 1.0
+"""... or the torso's up axis is this far from the reference torso's up axis."""
+
+
+def fell_off_reference(world, ref: ReferenceMotion, frame: int) -> bool:
+    """Whether the simulated character has fallen relative to the reference frame it tracks.
+
+    Relative, not absolute, so motions that lean far (a kick, a spin) or go low on purpose are
+    not falls while the character does the same."""
+    index = world.index
+    pelvis_drop = ref.world_body_pos[frame, 0, 2] - world.data.xpos[index.root_body, 2]
+    torso = int(np.nonzero(index.body_ids == index.torso_body)[0][0])
+    parts = world.layout.split(ref.states[frame])
+    heading = yaw_quat(heading_angle(parts["root_quat"]))
+    ref_up = quat_to_mat(quat_mul(heading, parts["body_quat"][torso]))[:, 2]
+    sim_up = world.data.xmat[index.torso_body].reshape(3, 3)[:, 2]
+    deviation = float(np.arccos(np.clip(ref_up @ sim_up, -1.0, 1.0)))
+    return bool(pelvis_drop > FALL_PELVIS_DROP_M or deviation > FALL_TORSO_DEVIATION_RAD)

@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from insactor.controller.reference import ReferenceMotion, TargetParts
+from insactor.controller.reference import ReferenceMotion, TargetParts, fell_off_reference
 from insactor.controller.skill_features import body_pos_heading, current_features
 from insactor.robot import RobotConfig
 from insactor.sim.perturb import PerturbConfig
@@ -125,5 +125,5 @@ class Collector:
             self._start(k)
             return
         error = np.linalg.norm(w.data.xpos[w.index.body_ids] - ref.world_body_pos[self.frame[k]], axis=-1).mean()
-        if w.fall_status().fallen or error > self.reset_error_m:
+        if error > self.reset_error_m or fell_off_reference(w, ref, self.frame[k]):
             self._start(k, int(self.ref_id[k]), int(self.frame[k]))

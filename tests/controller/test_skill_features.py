@@ -85,3 +85,19 @@ def test_reference_from_states_recovers_the_joint_trajectory_of_consistent_state
     ref = reference_from_states("plan:punch", clip_ref.states, robot, model=world.model)
     np.testing.assert_allclose(ref.qpos, clip_ref.qpos, atol=1e-8)
     np.testing.assert_allclose(ref.world_body_pos, clip_ref.world_body_pos, atol=1e-8)
+
+
+def test_a_leaning_reference_is_not_a_fall_but_lying_down_under_a_standing_one_is():
+    from insactor.controller.reference import fell_off_reference
+
+    robot = load_robot()
+    world = World(robot)
+    spin = reference_from_clip(import_clip("humanoid3d_spin", robot), robot, model=world.model)
+    leaning = int(np.argmax([abs(q[4]) + abs(q[5]) for q in spin.qpos]))
+    world.reset_to_qpos(spin.qpos[leaning], spin.qvel[leaning])
+    assert not fell_off_reference(world, spin, leaning)
+    lying = spin.qpos[0].copy()
+    lying[2] = 0.15
+    lying[3:7] = [np.cos(np.pi / 4), 0.0, np.sin(np.pi / 4), 0.0]
+    world.reset_to_qpos(lying, np.zeros(34))
+    assert fell_off_reference(world, spin, 0)
