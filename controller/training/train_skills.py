@@ -250,8 +250,12 @@ class SkillTrainer:
         self.wm_opt.load_state_dict(ckpt["wm_opt"])
         self.skill_opt.load_state_dict(ckpt["skill_opt"])
         self.round, self.history, self.elapsed_before_s = ckpt["round"], ckpt["history"], ckpt["elapsed_s"]
-        replay = np.load(self.out_dir / "replay.npz")
-        self.buffer = Transitions(**{f: replay[f] for f in Transitions.__dataclass_fields__})
+        replay_path = self.out_dir / "replay.npz"
+        if replay_path.exists():
+            replay = np.load(replay_path)
+            self.buffer = Transitions(**{f: replay[f] for f in Transitions.__dataclass_fields__})
+        else:
+            self.log("no replay.npz beside the checkpoint: the buffer starts empty and refills from this round")
 
 
 def train(config: SkillTrainConfig, out_dir: Path, resume: bool = False, log=print) -> SkillTrainer:

@@ -69,3 +69,17 @@ def test_training_resumes_from_its_checkpoint(tiny_skill):
     resumed = train(config, trainer.out_dir, resume=True, log=lambda m: None)
     assert resumed.round == 2
     assert [h["round"] for h in resumed.history] == [0, 1]
+
+
+def test_training_resumes_without_the_replay_buffer(tiny_skill, tmp_path):
+    from insactor.controller.training.train_skills import train
+
+    import torch
+
+    trainer, _ = tiny_skill
+    shutil.copy(trainer.out_dir / "checkpoint.pt", tmp_path / "checkpoint.pt")
+    done = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["round"]
+    config = trainer.config.__class__(**{**trainer.config.__dict__, "rounds": done + 1})
+    resumed = train(config, tmp_path, resume=True, log=lambda m: None)
+    assert resumed.round == done + 1
+    assert len(resumed.buffer) == config.worlds * config.ticks_per_round
