@@ -156,10 +156,11 @@ def test_sigterm_leads_to_damping_and_a_clean_close(rig):
 
 def test_sigint_is_caught_inside_the_guard_and_restored_after(rig):
     robot, data, hal, safety, clock = rig
+    before = signal.getsignal(signal.SIGINT)
     with safety.signal_guard():
         os.kill(os.getpid(), signal.SIGINT)
     assert safety.stop_requested
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def safety_commands(hal, targets):
