@@ -147,7 +147,8 @@ def heading_to_world(
 def world_body_kinematics(model: mujoco.MjModel, data: mujoco.MjData, index: ModelIndex) -> tuple[np.ndarray, ...]:
     """World position, orientation, linear and angular velocity of every robot body (B, k each).
 
-    Needs positions and velocities computed (after mj_step, or mj_forward / mj_kinematics + mj_comVel).
+    Needs kinematics and velocities computed for the current qpos/qvel: after mj_forward (World.step
+    runs it), not straight after mj_step, whose body poses are one substep old.
     """
     ids = index.body_ids
     pos = data.xpos[ids].copy()
