@@ -52,6 +52,10 @@ class BoxThrower:
         self.next_throw_s = config.period_s
         self.throws = 0
 
+    def restart(self) -> None:
+        """Start the throw schedule again (the next throw one period after sim time 0)."""
+        self.next_throw_s = self.config.period_s
+
     def maybe_throw(self, data: mujoco.MjData) -> bool:
         """Throw the box if its time has come (call once per control tick); True when it threw."""
         if data.time + 1e-9 < self.next_throw_s:

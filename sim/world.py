@@ -46,12 +46,16 @@ class World:
         self.data.qpos[: len(qpos)] = qpos
         self.data.qvel[: len(qvel)] = qvel
         self.data.time = 0.0
+        if self.thrower is not None:
+            self.thrower.restart()
         mujoco.mj_forward(self.model, self.data)
 
     def reset_to_state(self, state: np.ndarray) -> None:
         """Put the robot at a character state (sim/state.py layout)."""
         set_state(self.model, self.data, self.index, state)
         self.data.time = 0.0
+        if self.thrower is not None:
+            self.thrower.restart()
 
     def step(self, targets_rad: np.ndarray) -> None:
         """Run one control tick: PD position targets (config joint order, clipped to limits), substeps.

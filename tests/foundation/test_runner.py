@@ -62,3 +62,20 @@ def test_summary_json_has_the_documented_fields():
     keys = set(_run(RunOptions(seconds=0.5)).as_json())
     assert {"controller", "fell", "final_root_xy", "sim_seconds", "wall_seconds", "realtime_factor",
             "control_hz", "ticks", "missed_deadlines"} <= keys
+
+
+def test_every_reset_restarts_the_box_schedule():
+    from insactor.sim.perturb import PerturbConfig
+    from insactor.sim.world import World
+
+    robot = load_robot()
+    clip = import_clip("humanoid3d_walk", robot)
+    world = World(robot, PerturbConfig(), seed=0)
+    throws = []
+    for _ in range(2):
+        world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
+        before = world.thrower.throws
+        for _ in range(45):
+            world.step(clip.qpos[0, 7:35])
+        throws.append(world.thrower.throws - before)
+    assert throws == [1, 1]
