@@ -154,10 +154,8 @@ class ExportedPolicy(nn.Module):
         self.skill = skill
 
     def forward(self, cur: torch.Tensor, tgt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        hinges = cur[..., 11 : 11 + N_HINGES]
         if self.skill.encoder is None:
-            delta = self.skill.decoder(torch.cat([self.skill.cur_norm(cur), self.skill.tgt_norm(tgt)], -1))
-            return hinges + delta, torch.zeros(cur.shape[:-1] + (1,))
+            targets, _ = self.skill(cur, tgt, sample=False)
+            return targets, torch.zeros(cur.shape[:-1] + (1,))
         mu, _ = self.skill.encode(cur, tgt)
-        delta = self.skill.decoder(torch.cat([self.skill.cur_norm(cur), mu], -1))
-        return hinges + delta, mu
+        return cur[..., 11 : 11 + N_HINGES] + self.skill.decode(torch.cat([self.skill.cur_norm(cur), mu], -1)), mu

@@ -159,10 +159,10 @@ class SkillTrainer:
         h = c.policy_horizon
         lengths = np.array([r.frames for r in self.refs])
         ok = np.nonzero(buf.frame + h < lengths[buf.ref_id])[0]
-        cur_stats = self._feature_sample(buf, ok)
+        cur_sample, tgt_sample = self._feature_sample(buf, ok)
         with torch.no_grad():
-            self.skill.cur_norm.fit(cur_stats[0])
-            self.skill.tgt_norm.fit(cur_stats[1])
+            self.skill.cur_norm.fit(cur_sample)
+            self.skill.tgt_norm.fit(tgt_sample)
         w = c.loss_weights
         for p in self.wm.parameters():
             p.requires_grad_(False)
