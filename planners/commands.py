@@ -145,6 +145,10 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--heads", type=positive_int, default=m.heads)
     p.add_argument("--plan-frames", type=positive_int, default=m.plan_frames)
     p.add_argument("--checkpoint-every", type=positive_int, default=d.checkpoint_every)
+    p.add_argument("--velocity-weight", type=float, default=d.velocity_weight,
+                   help="weight of the frame-to-frame change error beside the per-frame error (default: %(default)s)")
+    p.add_argument("--skip-connection", action="store_true",
+                   help="output sqrt(alpha_bar) x_t plus a scaled correction instead of x0 directly (the first default model)")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads per process (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run_train_planner)
@@ -156,6 +160,8 @@ def run_train_planner(args: argparse.Namespace) -> int:
         from insactor.planners.train import TrainConfig, train
     except ImportError:
         raise UserError("training needs torch: pip install 'insactor[train]'") from None
+    if args.velocity_weight < 0:
+        raise UserError(f"--velocity-weight must be >= 0, got {args.velocity_weight}")
     from insactor.planners.config import DenoiserConfig
     from insactor.planners.corpus import CorpusConfig
 
@@ -166,6 +172,7 @@ def run_train_planner(args: argparse.Namespace) -> int:
         steps=args.steps,
         batch_size=args.batch_size,
         lr=args.lr,
+        velocity_weight=args.velocity_weight,
         warmup_steps=min(500, max(args.steps // 10, 1)),
         checkpoint_every=args.checkpoint_every,
         max_minutes=args.max_minutes,
@@ -173,7 +180,8 @@ def run_train_planner(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         resume=args.resume,
-        model=DenoiserConfig(plan_frames=args.plan_frames, width=args.width, layers=args.layers, heads=args.heads),
+        model=DenoiserConfig(plan_frames=args.plan_frames, width=args.width, layers=args.layers, heads=args.heads,
+                             skip=args.skip_connection),
         corpus=CorpusConfig(plan_frames=args.plan_frames),
     )
     manifest = train(cfg, command=getattr(args, "command_line", None) or shlex.join(["insactor", *sys.argv[1:]]))

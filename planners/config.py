@@ -21,6 +21,7 @@ class DenoiserConfig:
     heads: int = 4
     text_dim: int = 256
     train_steps: int = 1000
+    skip: bool = False
 
     @property
     def tokens(self) -> int:
@@ -41,6 +42,7 @@ class TrainConfig:
     warmup_steps: int = 500
     weight_decay: float = 0.01
     cond_drop: float = 0.1
+    velocity_weight: float = 1.0
     ema_decay: float = 0.999
     checkpoint_every: int = 500
     max_minutes: float | None = None

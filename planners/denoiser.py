@@ -7,9 +7,11 @@ clean plan x0 (x0-prediction). Attention is written out with matmul/softmax so t
 ONNX exporter (dynamo=False) handles it. A zero text vector is the unconditional input
 (classifier-free guidance; training drops the text for `cond_drop` of the samples).
 
-The output is still the clean plan, with a skip connection for the schedule's signal level
-(data normalised to unit variance): x0 = sqrt(alpha_bar_t) x_t + sqrt(1 - alpha_bar_t) F(x_t, t, text),
-the best linear estimate plus a learnt correction, so that low-noise steps start near right.
+By default the network's output is the clean plan itself, x0 = F(x_t, t, text), as in MDM. With
+`skip` it is x0 = sqrt(alpha_bar_t) x_t + sqrt(1 - alpha_bar_t) F(x_t, t, text), the best linear
+estimate plus a learnt correction: measured on the first default model, an under-trained network in
+that form passes the last DDIM step's noise into the plan (frame-to-frame jitter of metres), while
+direct x0 output regresses to smooth averages instead.
 """
 
 from __future__ import annotations
@@ -63,8 +65,10 @@ class Denoiser(nn.Module):
         half = cfg.width // 2
         self.register_buffer("freqs", torch.exp(-math.log(10000.0) * torch.arange(half) / half), persistent=False)
         alpha_bar = torch.tensor(schedule.alpha_bar, dtype=torch.float32)
-        self.register_buffer("skip", alpha_bar.sqrt(), persistent=False)
-        self.register_buffer("out_scale", (1.0 - alpha_bar).sqrt(), persistent=False)
+        skip = alpha_bar.sqrt() if cfg.skip else torch.zeros_like(alpha_bar)
+        out_scale = (1.0 - alpha_bar).sqrt() if cfg.skip else torch.ones_like(alpha_bar)
+        self.register_buffer("skip", skip, persistent=False)
+        self.register_buffer("out_scale", out_scale, persistent=False)
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, text: torch.Tensor) -> torch.Tensor:
         b = x_t.shape[0]

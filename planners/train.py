@@ -1,6 +1,7 @@
 """Training of the plan denoiser (torch): `insactor train planner`.
 
-x0-prediction with the loss of the paper (eq. 3), uniform diffusion steps, the text condition
+x0-prediction with the loss of the paper (eq. 3) plus `velocity_weight` times the same error on
+frame-to-frame changes, uniform diffusion steps, the text condition
 dropped (set to zeros) for `cond_drop` of the samples (classifier-free guidance), an EMA of the
 weights for export. Runs unchanged under `torchrun` (DistributedDataParallel: gloo on CPU,
 nccl on GPU): every process draws its own batches, rank 0 writes checkpoints and the model.
@@ -142,6 +143,11 @@ def _checkpoint(model: nn.Module, ema: nn.Module, opt: torch.optim.Optimizer, st
     }
 
 
+def frame_difference_loss(x0_hat: torch.Tensor, x0: torch.Tensor) -> torch.Tensor:
+    """Mean squared error of frame-to-frame changes (B, L, F): penalises jitter that a per-frame loss allows."""
+    return torch.mean(((x0_hat[:, 1:] - x0_hat[:, :-1]) - (x0[:, 1:] - x0[:, :-1])) ** 2)
+
+
 def train(cfg: TrainConfig, command: str) -> Path | None:
     """Train, checkpoint, export ONNX + manifest into cfg.out_dir; returns the manifest path (None on ranks > 0)."""
     torch.set_num_threads(cfg.threads)
@@ -204,7 +210,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         x_t = ab.sqrt() * x0 + (1 - ab).sqrt() * noise
         for group in opt.param_groups:
             group["lr"] = _lr_at(cfg, step)
-        loss = torch.mean((net(x_t, t.to(dist.device), text.to(dist.device)) - x0) ** 2)
+        x0_hat = net(x_t, t.to(dist.device), text.to(dist.device))
+        loss = torch.mean((x0_hat - x0) ** 2) + cfg.velocity_weight * frame_difference_loss(x0_hat, x0)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         nn.utils.clip_grad_norm_(model.parameters(), 1.0)

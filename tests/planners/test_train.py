@@ -35,6 +35,31 @@ def test_onnx_export_matches_torch(tmp_path):
     assert np.abs(got - want).max() < 1e-4
 
 
+def test_frame_difference_loss_ignores_a_constant_offset_and_counts_jitter():
+    from insactor.planners.train import frame_difference_loss
+
+    x0 = torch.zeros(1, 4, 2)
+    offset = x0 + 0.5
+    jitter = torch.tensor([[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [1.0, 0.0]]])
+    assert float(frame_difference_loss(offset, x0)) == 0.0
+    assert float(frame_difference_loss(jitter, x0)) == 0.5
+
+
+def test_direct_x0_output_does_not_pass_the_noisy_input_through():
+    torch.manual_seed(0)
+    cfg = DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=2, heads=2)
+    model = Denoiser(cfg).eval()
+    torch.nn.init.zeros_(model.out.weight)
+    torch.nn.init.zeros_(model.out.bias)
+    x = torch.randn(1, TINY_FRAMES, 176)
+    t = torch.tensor([0])
+    with torch.no_grad():
+        assert float(model(x, t, torch.zeros(1, 256)).abs().max()) == 0.0
+        skip = Denoiser(DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=2, heads=2, skip=True)).eval()
+        skip.load_state_dict(model.state_dict())
+        assert torch.allclose(skip(x, t, torch.zeros(1, 256)), x * float(skip.skip[0]))
+
+
 def test_resumed_run_equals_an_uninterrupted_one(tmp_path, tiny_config):
     from insactor.planners.train import CHECKPOINT_NAME, train
 
