@@ -34,6 +34,9 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wm-steps", type=int, default=d.wm_steps, help="world-model updates per round")
     p.add_argument("--policy-steps", type=int, default=d.policy_steps, help="skill updates per round")
     p.add_argument("--clips", nargs="+", default=list(d.clips), help="reference clips (default: the upright ones)")
+    p.add_argument("--warm-start-steps", type=int, default=d.warm_start_steps,
+                   help="round-0 updates that fit the CVAE to open-loop PD tracking before training through the world model")
+    p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, replay buffer, log")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
@@ -53,9 +56,12 @@ def run_train_skills(args: argparse.Namespace) -> int:
     config = SkillTrainConfig(
         clips=tuple(args.clips), variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
         rounds=args.rounds, worlds=args.worlds, ticks_per_round=args.ticks_per_round, wm_steps=args.wm_steps,
-        policy_steps=args.policy_steps, seed=args.seed,
+        policy_steps=args.policy_steps, warm_start_steps=args.warm_start_steps, seed=args.seed,
     )
-    trainer = train(config, args.out, resume=args.resume, log=lambda m: print(m, flush=True))
+    from insactor.robot import load_robot
+
+    robot = load_robot(args.robot)
+    trainer = train(config, args.out, resume=args.resume, log=lambda m: print(m, flush=True), robot=robot)
     if args.export:
         export(trainer, args.export, command=getattr(args, "command_line", None))
         print(f"skill model written to {args.export}", flush=True)

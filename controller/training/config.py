@@ -28,6 +28,7 @@ class SkillTrainConfig:
     wm_batch: int = 512
     wm_horizon: int = 8
     policy_steps: int = 300
+    warm_start_steps: int = 600
     policy_batch: int = 256
     policy_horizon: int = 16
     lr: float = 3e-4

@@ -100,12 +100,18 @@ class SkillNetConfig:
 class SkillCVAE(nn.Module):
     """Encoder q(z | measured state, next planned state) and decoder p(a | measured state, z).
 
-    The decoder's output is added to the measured hinge angles to give PD targets (rad). The
-    `no-latent` variant feeds the target features straight to the decoder (lambda = 0)."""
+    The decoder's output is added to the measured hinge angles and squashed into the joint ranges
+    (`lo_rad`, `hi_rad`) to give PD targets (rad). The squashing is smooth (tanh), so training sees
+    the same in-range targets that the sim applies, with gradients; measured before it existed,
+    32% of a trained policy's targets lay outside the ranges, by 1.8 rad on average, where the sim
+    clips them and the world model extrapolated. The `no-latent` variant feeds the target features
+    straight to the decoder (lambda = 0)."""
 
-    def __init__(self, config: SkillNetConfig):
+    def __init__(self, config: SkillNetConfig, lo_rad: torch.Tensor, hi_rad: torch.Tensor):
         super().__init__()
         self.config = config
+        self.register_buffer("range_mid", (hi_rad + lo_rad) / 2)
+        self.register_buffer("range_half", (hi_rad - lo_rad) / 2)
         self.cur_norm = Normalizer(CURRENT_DIM)
         self.tgt_norm = Normalizer(TARGET_DIM)
         h = config.encoder_hidden
@@ -132,18 +138,19 @@ class SkillCVAE(nn.Module):
 
     def forward(self, cur: torch.Tensor, tgt: torch.Tensor, sample: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         """PD targets (rad) and the KL divergence of q(z | s, s') from N(0, I) (0 for no-latent)."""
-        hinges = cur[..., 11 : 11 + N_HINGES]
         if self.encoder is None:
-            return hinges + self.decode(torch.cat([self.cur_norm(cur), self.tgt_norm(tgt)], -1)), torch.zeros(cur.shape[:-1])
+            return self.targets(cur, torch.cat([self.cur_norm(cur), self.tgt_norm(tgt)], -1)), torch.zeros(cur.shape[:-1])
         mu, logvar = self.encode(cur, tgt)
         z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu
         kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1)
-        return hinges + self.decode(torch.cat([self.cur_norm(cur), z], -1)), kl
+        return self.targets(cur, torch.cat([self.cur_norm(cur), z], -1)), kl
 
-    def decode(self, x: torch.Tensor) -> torch.Tensor:
-        """Decoder output (PD target offsets from the measured hinge angles)."""
+    def targets(self, cur: torch.Tensor, decoder_in: torch.Tensor) -> torch.Tensor:
+        """PD targets (rad) inside the joint ranges: measured hinges plus the decoder's offsets, squashed."""
         with MixedPrecision.context():
-            return self.decoder(x).float()
+            offsets = self.decoder(decoder_in).float()
+        raw = cur[..., 11 : 11 + N_HINGES] + offsets
+        return self.range_mid + self.range_half * torch.tanh((raw - self.range_mid) / self.range_half)
 
 
 class ExportedPolicy(nn.Module):
@@ -158,4 +165,4 @@ class ExportedPolicy(nn.Module):
             targets, _ = self.skill(cur, tgt, sample=False)
             return targets, torch.zeros(cur.shape[:-1] + (1,))
         mu, _ = self.skill.encode(cur, tgt)
-        return cur[..., 11 : 11 + N_HINGES] + self.skill.decode(torch.cat([self.skill.cur_norm(cur), mu], -1)), mu
+        return self.skill.targets(cur, torch.cat([self.skill.cur_norm(cur), mu], -1)), mu

@@ -76,7 +76,8 @@ class SkillTrainer:
         self.collector = Collector(self.robot, self.refs, config.worlds, config.seed, config.noise_rad, config.reset_error_m)
         self.ref = RefTensors(self.refs, self.collector.worlds[0].layout)
         self.wm = WorldModel(self.fk)
-        self.skill = SkillCVAE(SkillNetConfig(latent_dim=config.latent_dim, variant=config.variant))
+        lo, hi = (torch.tensor(v, dtype=torch.float32) for v in (self.collector.lo, self.collector.hi))
+        self.skill = SkillCVAE(SkillNetConfig(latent_dim=config.latent_dim, variant=config.variant), lo, hi)
         self.wm_opt = torch.optim.AdamW(self.wm.net.parameters(), lr=config.lr)
         self.skill_opt = torch.optim.AdamW(self.skill.parameters(), lr=config.lr)
         self.buffer: Transitions | None = None
@@ -153,16 +154,43 @@ class SkillTrainer:
         return float(np.mean(losses[-50:]))
 
     # --- skills -----------------------------------------------------------------------------
-    def train_skills(self) -> dict:
+    def _trainable_starts(self, horizon: int) -> np.ndarray:
+        """Buffer rows whose reference has `horizon` more frames; refits the CVAE's normalisers on them."""
         buf = self.buffer
-        c = self.config
-        h = c.policy_horizon
         lengths = np.array([r.frames for r in self.refs])
-        ok = np.nonzero(buf.frame + h < lengths[buf.ref_id])[0]
+        ok = np.nonzero(buf.frame + horizon < lengths[buf.ref_id])[0]
         cur_sample, tgt_sample = self._feature_sample(buf, ok)
         with torch.no_grad():
             self.skill.cur_norm.fit(cur_sample)
             self.skill.tgt_norm.fit(tgt_sample)
+        return ok
+
+    def warm_start_skills(self) -> float:
+        """Fit the CVAE to give the reference's next hinge angles as PD targets (open-loop PD tracking),
+        so that policy training starts from actions the world model has seen instead of a limp body."""
+        buf = self.buffer
+        c = self.config
+        ok = self._trainable_starts(1)
+        losses = []
+        for _ in range(c.warm_start_steps):
+            pick = np.random.choice(ok, c.policy_batch)
+            qs, xy, yaw = _sim_tensors(buf.qpos[pick], buf.qvel[pick])
+            body_pos, _ = heading_frame_bodies(self.fk, qs)
+            g = torch.tensor(self.ref.offsets[buf.ref_id[pick]] + buf.frame[pick] + 1)
+            act, kl = self.skill(torch.cat([qs, body_pos.flatten(-2)], -1), self.ref.target(g, xy, yaw), sample=True)
+            loss = ((act - self.ref.hinges[g]).abs().mean(-1) + c.kl_weight * kl).mean()
+            self.skill_opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(self.skill.parameters(), 1.0)
+            self.skill_opt.step()
+            losses.append(float(loss.detach()))
+        return float(np.mean(losses[-50:]))
+
+    def train_skills(self) -> dict:
+        buf = self.buffer
+        c = self.config
+        h = c.policy_horizon
+        ok = self._trainable_starts(h)
         w = c.loss_weights
         for p in self.wm.parameters():
             p.requires_grad_(False)
@@ -223,6 +251,8 @@ class SkillTrainer:
         t1 = time.time()
         stats["wm_loss"] = self.train_world_model()
         t2 = time.time()
+        if self.round == 0 and self.config.warm_start_steps:
+            stats["warm_start_loss"] = self.warm_start_skills()
         stats.update({f"skill_{k}": v for k, v in self.train_skills().items()})
         t3 = time.time()
         stats.update({"collect_s": t1 - t0, "wm_s": t2 - t1, "skill_s": t3 - t2, "elapsed_s": self.elapsed_s(),
@@ -258,9 +288,10 @@ class SkillTrainer:
             self.log("no replay.npz beside the checkpoint: the buffer starts empty and refills from this round")
 
 
-def train(config: SkillTrainConfig, out_dir: Path, resume: bool = False, log=print) -> SkillTrainer:
+def train(config: SkillTrainConfig, out_dir: Path, resume: bool = False, log=print,
+          robot: RobotConfig | None = None) -> SkillTrainer:
     """Run (or resume) training for `config.rounds` rounds, checkpointing after each."""
-    trainer = SkillTrainer(config, out_dir, log=log)
+    trainer = SkillTrainer(config, out_dir, robot=robot, log=log)
     if resume and (out_dir / "checkpoint.pt").exists():
         trainer.load()
         log(f"resumed at round {trainer.round} ({trainer.elapsed_before_s / 60:.1f} min trained)")
