@@ -119,7 +119,13 @@ class TargetParts:
 
     @classmethod
     def of(cls, ref: ReferenceMotion, layout) -> "TargetParts":
-        parts = layout.split(ref.states)
+        """The parts of a reference's frames."""
+        return cls.from_states(ref.states, ref.qpos[:, 7:35], layout)
+
+    @classmethod
+    def from_states(cls, states: np.ndarray, hinges: np.ndarray, layout) -> "TargetParts":
+        """The parts of states (T, dim) whose hinge angles (T, joints) are known."""
+        parts = layout.split(np.asarray(states, dtype=float))
         return cls(
             xy=parts["root_pos"][:, :2].copy(),
             yaw=heading_angle(parts["root_quat"]),
@@ -127,8 +133,13 @@ class TargetParts:
             body_quat=parts["body_quat"].copy(),
             root_linvel=parts["body_linvel"][:, 0].copy(),
             root_angvel=parts["body_angvel"][:, 0].copy(),
-            hinges=ref.qpos[:, 7:35].copy(),
+            hinges=np.asarray(hinges, dtype=float).copy(),
         )
+
+    @property
+    def frames(self) -> int:
+        """Number of frames."""
+        return len(self.xy)
 
     def features(self, frame: int, current_xy: np.ndarray, current_yaw: float) -> np.ndarray:
         return target_features(

@@ -53,7 +53,7 @@ class HalPathWorld:
         return getattr(self.world, name)
 
 
-def _hardware_path(robot: RobotConfig, plant: MujocoPlant) -> tuple[Hal, list]:
+def emulated_hardware(robot: RobotConfig, plant: MujocoPlant) -> tuple[Hal, list]:
     """The HAL for the robot's bus kind and its (unstarted) emulators, driving `plant`."""
     kinds = {b.kind for b in robot.buses.values()}
     if kinds == {"dynamixel"}:
@@ -72,7 +72,7 @@ def dry_run(robot: RobotConfig, clip_name: str, options: RunOptions, safety_conf
     world = make_world(robot, options)
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
     plant = MujocoPlant(robot, world.model, world.data)
-    hal, emulators = _hardware_path(robot, plant)
+    hal, emulators = emulated_hardware(robot, plant)
     for emulator in emulators:
         emulator.start()
     safety = SafetyLayer(hal, safety_config)

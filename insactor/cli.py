@@ -10,26 +10,31 @@ from pathlib import Path
 
 from insactor.argtypes import positive_float, positive_int
 from insactor.errors import UserError
+from insactor.node import commands as node_commands
+
+DEFAULT_CLIP = "humanoid3d_walk"
+NODE_ONLY = ("waypoint", "interactive", "log", "planner_model", "inner_hz", "cpu")
+
+
+def _clip_only(args: argparse.Namespace) -> None:
+    """The clip path takes none of the node's options."""
+    for name in NODE_ONLY:
+        if getattr(args, name) not in (None, False, []):
+            raise UserError(f"--{name.replace('_', '-')} needs an instruction (e.g. insactor sim \"walk like a zombie\" --{name.replace('_', '-')} ...)")
 
 
 def _add_sim(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("sim", help="run the humanoid in MuJoCo at the control rate")
+    p = sub.add_parser("sim", help="run the node (an instruction) or a clip follower (no instruction) on the humanoid in MuJoCo")
+    p.add_argument("instruction", nargs="?", help='what to do, e.g. "walk like a zombie": runs the whole node (planner + skills); '
+                   "without it the humanoid follows --clip")
     p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
-    p.add_argument("--clip", default="humanoid3d_walk", help="reference clip to follow (default: %(default)s)")
-    p.add_argument("--controller", choices=("skills", "baseline"), default="baseline",
-                   help="skills: the trained skill CVAE follows the clip; baseline: open-loop PD (default: %(default)s)")
-    p.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
-    p.add_argument("--seconds", type=positive_float, default=10.0, help="simulated seconds (default: %(default)s)")
-    pace = p.add_mutually_exclusive_group()
-    pace.add_argument("--headless", action="store_true", help="as fast as possible (the default)")
-    pace.add_argument("--realtime", action="store_true", help="paced to the wall clock")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--perturb", action="store_true", help="throw a 2 kg box at the character every second")
-    p.add_argument("--render", type=Path, metavar="FILE.mp4", help="write an offscreen video")
-    p.add_argument("--viewer", action="store_true", help="open MuJoCo's passive viewer (needs a display)")
+    p.add_argument("--clip", help=f"reference clip to follow when no instruction is given (default: {DEFAULT_CLIP})")
+    p.add_argument("--controller", choices=("skills", "baseline"),
+                   help="clip path: skills = the trained skill CVAE follows the clip; baseline = open-loop PD (default: baseline)")
+    node_commands.add_run_options(p)
     p.add_argument("--control-hz", type=positive_float, help="control rate (default: the robot config's, 30)")
     p.add_argument("--substeps", type=positive_int, help="physics substeps per control tick (default: 16)")
-    p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+    node_commands.add_node_options(p)
     p.set_defaults(func=_run_sim)
 
 
@@ -48,11 +53,16 @@ def _run_sim(args: argparse.Namespace) -> int:
     if args.substeps:
         overrides["physics_substeps"] = args.substeps
     robot = dataclasses.replace(robot, **overrides)
+    if args.instruction is not None:
+        if args.clip or args.controller:
+            raise UserError("--clip and --controller are for following a clip; with an instruction the node plans the motion")
+        return node_commands.run_sim_node(args, robot)
+    _clip_only(args)
     options = RunOptions(
         seconds=args.seconds, realtime=args.realtime, seed=args.seed, perturb=args.perturb,
         render_path=args.render, viewer=args.viewer,
     )
-    clip = import_clip(args.clip, robot)
+    clip = import_clip(args.clip or DEFAULT_CLIP, robot)
     world = make_world(robot, options)
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
     if args.controller == "skills":
@@ -119,6 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
     from insactor.planners import commands as planner_commands
 
     hal_commands.register(sub)
+    node_commands.add_deploy(sub)
+    node_commands.add_log(sub)
     groups = planner_commands.register(sub)
     controller_commands.add_train_skills(groups["train"])
     controller_commands.add_eval_tracking(groups["eval"])

@@ -13,10 +13,12 @@ SPIN_S = 0.0005
 
 @dataclass
 class DeadlineClock:
-    """Paces a loop at `period_s` on absolute deadlines (no drift) and records how late each tick starts."""
+    """Paces a loop at `period_s` on absolute deadlines (no drift) and records how late each tick
+    starts (`keep_lateness` False: only returns it, for loops that run for hours)."""
 
     period_s: float
     spin_s: float = SPIN_S
+    keep_lateness: bool = True
     start_s: float = field(default_factory=time.perf_counter)
     ticks: int = 0
     lateness_s: list[float] = field(default_factory=list)
@@ -30,7 +32,8 @@ class DeadlineClock:
         while time.perf_counter() < deadline:
             pass
         late = time.perf_counter() - deadline
-        self.lateness_s.append(late)
+        if self.keep_lateness:
+            self.lateness_s.append(late)
         self.ticks += 1
         return late
 

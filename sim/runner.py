@@ -71,8 +71,8 @@ class RunSummary:
 def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOptions, log=print) -> RunSummary:
     """Run `source` on `world` for `options.seconds`; the world must already be reset to its start."""
     ticks = int(round(options.seconds * robot.control_hz))
-    video = _open_video(world, options, robot, log)
-    viewer = _open_viewer(world) if options.viewer else None
+    video = open_video(world, options, robot, log)
+    viewer = open_viewer(world) if options.viewer else None
     clock = DeadlineClock(robot.control_dt_s) if options.realtime or viewer else None
     fell_at_s = None
     done = 0
@@ -121,7 +121,8 @@ def make_world(robot: RobotConfig, options: RunOptions) -> World:
     return World(robot, PerturbConfig() if options.perturb else None, seed=options.seed)
 
 
-def _open_video(world: World, options: RunOptions, robot: RobotConfig, log):
+def open_video(world: World, options: RunOptions, robot: RobotConfig, log):
+    """The offscreen video writer for --render (None without it, or with a warning when this machine cannot render)."""
     if options.render_path is None:
         return None
     from insactor.sim.render import VideoWriter
@@ -135,7 +136,8 @@ def _open_video(world: World, options: RunOptions, robot: RobotConfig, log):
         return None
 
 
-def _open_viewer(world: World):
+def open_viewer(world: World):
+    """MuJoCo's passive viewer on the world (needs a display)."""
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise UserError("--viewer needs a display (DISPLAY is not set); use --render FILE.mp4 for a video instead")
     import mujoco.viewer

@@ -86,8 +86,13 @@ class World:
     def fall_status(self) -> FallStatus:
         """Fallen when the pelvis is below `fall.min_pelvis_height_m` or the torso's up axis tilts
         more than `fall.max_torso_tilt_rad` from the world's."""
-        height = float(self.data.xpos[self.index.root_body, 2])
-        up_z = float(self.data.xmat[self.index.torso_body].reshape(3, 3)[2, 2])
-        tilt = float(np.arccos(np.clip(up_z, -1.0, 1.0)))
-        fall = self.robot.fall
-        return FallStatus(height < fall.min_pelvis_height_m or tilt > fall.max_torso_tilt_rad, height, tilt)
+        return fall_status_of(self.robot, self.data, self.index)
+
+
+def fall_status_of(robot: RobotConfig, data: mujoco.MjData, index: ModelIndex) -> FallStatus:
+    """The robot config's fall test on the body poses in `data` (after kinematics)."""
+    height = float(data.xpos[index.root_body, 2])
+    up_z = float(data.xmat[index.torso_body].reshape(3, 3)[2, 2])
+    tilt = float(np.arccos(np.clip(up_z, -1.0, 1.0)))
+    fall = robot.fall
+    return FallStatus(height < fall.min_pelvis_height_m or tilt > fall.max_torso_tilt_rad, height, tilt)

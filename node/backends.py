@@ -1,0 +1,140 @@
+"""Where the loop's targets go and where its measurements come from.
+
+`SimBackend`: the MuJoCo world itself (true state; the safe state is damping, kp 0).
+`HalBackend`: the safety layer over a HAL (Dynamixel, CAN or MuJoCo) plus the state estimator;
+with `--emulate` it also steps the MuJoCo plant behind the emulated buses (write, read, then the
+physics, as the dry run does, so a tick is deterministic).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.hal.mujoco_io import MujocoJoints
+from insactor.hal.safety import SafetyLayer, SafetyState
+from insactor.node.estimator import StateEstimator
+from insactor.sim.world import FallStatus, World
+
+
+@dataclass(frozen=True)
+class Measured:
+    """One measurement: robot qpos (35) and qvel (34), skill current features (106), fall test."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    features: np.ndarray
+    fall: FallStatus
+
+
+class SimBackend:
+    """The MuJoCo world as the node's robot."""
+
+    estimated = False
+    closed = False
+
+    def __init__(self, world: World):
+        self.world = world
+        self.joints = MujocoJoints(world.robot, world.model, world.data)
+        self._lo = np.array([j.range_rad[0] for j in world.robot.joints])
+        self._hi = np.array([j.range_rad[1] for j in world.robot.joints])
+        self.passing = True
+        self.reason = ""
+
+    def read(self) -> Measured:
+        """The true state (kinematics recomputed first: mj_step leaves body poses a substep old)."""
+        mujoco.mj_forward(self.world.model, self.world.data)
+        qpos, qvel = self.world.data.qpos[:35].copy(), self.world.data.qvel[:34].copy()
+        return Measured(qpos, qvel, current_features(qpos, qvel, body_pos_heading(self.world)), self.world.fall_status())
+
+    def write(self, targets_rad: np.ndarray) -> None:
+        """PD targets, clipped to the joint limits, while not in the safe state."""
+        if self.passing:
+            self.joints.set_targets(np.clip(targets_rad, self._lo, self._hi))
+
+    def advance(self, substeps: int) -> None:
+        """Physics time: box throws are checked once per skill tick (substeps = a whole tick or its first part)."""
+        if self.world.thrower is not None:
+            self.world.thrower.maybe_throw(self.world.data)
+        mujoco.mj_step(self.world.model, self.world.data, nstep=substeps)
+
+    def safe(self, reason: str) -> None:
+        """The safe state: damping (kp 0, the config's kd)."""
+        self.joints.set_gains(0.0, self.joints.kd)
+        self.passing = False
+        self.reason = reason
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated time."""
+        return float(self.world.data.time)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class HalBackend:
+    """The safety layer over a HAL, with the state estimator; `plant_step` advances an emulated plant."""
+
+    estimated = True
+
+    def __init__(self, safety: SafetyLayer, estimator: StateEstimator, plant_step: Callable[[int], None] | None = None,
+                 sim_time: Callable[[], float] | None = None):
+        self.safety = safety
+        self.estimator = estimator
+        self.plant_step = plant_step
+        self._sim_time = sim_time
+        self._measured: Measured | None = None
+
+    @property
+    def passing(self) -> bool:
+        """Whether targets reach the servos (soft start, running or holding)."""
+        return self.safety.state in (SafetyState.SOFT_START, SafetyState.RUNNING, SafetyState.HOLDING)
+
+    @property
+    def reason(self) -> str:
+        """Why the safety layer damped, faulted or closed."""
+        return self.safety.reason
+
+    @property
+    def closed(self) -> bool:
+        """Whether the safety layer shut down (a stop request: Ctrl-C or SIGTERM)."""
+        return self.safety.state is SafetyState.CLOSED
+
+    def read(self) -> Measured:
+        """Joints and IMU through the safety layer (stop request, tilt and watchdog applied), estimated."""
+        joints, imu = self.safety.read()
+        est = self.estimator.update(joints, imu)
+        features = current_features(est.qpos, est.qvel, body_pos_heading(self.estimator))
+        return Measured(est.qpos, est.qvel, features, self.estimator.fall_status())
+
+    def write(self, targets_rad: np.ndarray) -> None:
+        """Targets through the safety layer (which passes nothing unless armed)."""
+        self.safety.write(targets_rad)
+
+    def advance(self, substeps: int) -> None:
+        """Physics of the emulated plant (hardware: time passes by itself). A raw HAL read first is
+        the barrier that makes a tick deterministic: its replies come after the emulated servos
+        applied the write."""
+        if self.plant_step is not None:
+            if self.passing:
+                self.safety.hal.read()
+            self.plant_step(substeps)
+
+    def safe(self, reason: str) -> None:
+        """Damp through the safety layer."""
+        self.safety.damp(reason)
+
+    @property
+    def sim_time_s(self) -> float | None:
+        """The emulated plant's time (None on hardware)."""
+        return self._sim_time() if self._sim_time is not None else None
+
+    def close(self) -> None:
+        """Damp, torque off and close the buses."""
+        if self.safety.state is not SafetyState.CLOSED:
+            self.safety.shutdown("node finished")

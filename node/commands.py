@@ -1,0 +1,312 @@
+"""Command-line front ends of the node: `insactor sim "INSTRUCTION"`, `insactor deploy`, `insactor log summary`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from insactor.errors import UserError
+from insactor.node.config import PLANNER_MODES, NodeConfig
+from insactor.node.session import NodeOptions, build_node, open_telemetry, standing_qpos, summary_json
+
+EMULATOR_SWITCH_INTERVAL_S = 0.0005
+"""--emulate: the emulated servos answer from threads of this interpreter (real ones have their own
+CPU); a short GIL switch interval lets them answer within the buses' reply timeouts."""
+
+ARM_PROMPT = "arm the robot (torque on, soft start into the first plan pose)? type 'arm': "
+
+
+def add_run_options(p: argparse.ArgumentParser, sim_only: str = "") -> None:
+    """The options of any run on the humanoid (`sim` both ways, `deploy`); `sim_only` prefixes the
+    help of those that need the simulator (deploy: "emulated: ")."""
+    from insactor.argtypes import positive_float
+
+    p.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
+    p.add_argument("--seconds", type=positive_float, default=10.0, help="seconds to run (default: %(default)s)")
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument("--headless", action="store_true", help=f"{sim_only}as fast as possible (the default)")
+    pace.add_argument("--realtime", action="store_true", help="paced to the wall clock")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--perturb", action="store_true", help=f"{sim_only}throw a 2 kg box at the character every second")
+    p.add_argument("--render", type=Path, metavar="FILE.mp4", help=f"{sim_only}write an offscreen video")
+    p.add_argument("--viewer", action="store_true", help=f"{sim_only}open MuJoCo's passive viewer (needs a display)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+
+
+def frame_hook(world, video, viewer, typed) -> Callable[[], bool]:
+    """The per-tick hook: a video frame, a viewer sync; False (stop) when the viewer closes or `quit` is typed."""
+    def on_tick() -> bool:
+        if video is not None:
+            video.capture(world.data)
+        if viewer is not None:
+            if not viewer.is_running():
+                return False
+            viewer.sync()
+        return typed is None or not typed.stopped.is_set()
+    return on_tick
+
+
+def add_node_options(p: argparse.ArgumentParser) -> None:
+    """The options that `sim` (with an instruction) and `deploy` share."""
+    from insactor.planners.commands import _waypoint
+
+    p.add_argument("--waypoint", type=_waypoint, action="append", default=[], metavar="X,Y",
+                   help="world x,y in m to walk to; repeat for several in a row (write --waypoint=-1,3 when x is negative)")
+    p.add_argument("--interactive", action="store_true", help="read new instructions ('wp X,Y' adds a waypoint, 'quit') from the terminal")
+    p.add_argument("--log", type=Path, metavar="FILE.mcap", help="write every tick, plan and fault to an MCAP file")
+    p.add_argument("--planner-model", type=Path, help="planner manifest or folder (default: models/planner)")
+    p.add_argument("--planner-mode", choices=PLANNER_MODES, default="process", help="planner in a child process or a thread (default: %(default)s)")
+    p.add_argument("--inner-hz", type=float, help="inner loop rate interpolating PD targets (a multiple of the skill rate, e.g. 240)")
+    p.add_argument("--cpu", type=int, help="pin the node to this CPU (paced runs)")
+
+
+def node_options(args: argparse.Namespace) -> NodeOptions:
+    """NodeOptions from parsed arguments."""
+    return NodeOptions(instruction=args.instruction, waypoints_xy=tuple(args.waypoint), seconds=args.seconds,
+                       perturb=args.perturb, seed=args.seed, render_path=args.render, viewer=args.viewer,
+                       log_path=args.log, interactive=args.interactive, skills=args.skills, planner_model=args.planner_model)
+
+
+def node_config(args: argparse.Namespace, robot) -> NodeConfig:
+    """NodeConfig from parsed arguments (the inner rate is checked against the robot's rates)."""
+    config = NodeConfig(planner_mode=args.planner_mode, inner_hz=args.inner_hz, seed=args.seed,
+                        realtime=bool(args.realtime or args.viewer))
+    config.inner_ratio(robot.control_hz, robot.physics_substeps)
+    return config
+
+
+def _skill_model(args: argparse.Namespace, robot):
+    from insactor.controller.commands import default_skill_folder
+    from insactor.controller.skill_model import SkillModel
+
+    return SkillModel(args.skills or default_skill_folder("full"), robot)
+
+
+def _realtime_notes(args: argparse.Namespace, config: NodeConfig) -> None:
+    if config.realtime:
+        from insactor.node.realtime import prepare_realtime
+
+        for note in prepare_realtime(args.cpu):
+            print(note, file=sys.stderr, flush=True)
+
+
+def _interactive(options: NodeOptions):
+    if not options.interactive:
+        return None
+    from insactor.node.interactive import InteractiveInput
+
+    print("interactive: type an instruction, 'wp X,Y' to add a waypoint, 'quit' to stop", file=sys.stderr, flush=True)
+    return InteractiveInput(echo=lambda m: print(m, file=sys.stderr, flush=True))
+
+
+def _report(result: dict, as_json: bool) -> None:
+    status = f"fell at {result['fell_at_s']:.2f} s" if result["fell"] else "did not fall"
+    wp = "" if result["waypoint_error_m"] is None else f", {result['waypoint_error_m']:.2f} m from the last waypoint"
+    print(f"{result['ticks']} ticks, {result['replans']} plans requested, {result['plans_installed']} installed, {status}, "
+          f"root at ({result['final_root_xy'][0]:.2f}, {result['final_root_xy'][1]:.2f}) m{wp}, "
+          f"{result['realtime_factor']:.1f}x real time" + (f", safe state: {result['safe_state']}" if result["safe_state"] else ""),
+          flush=True)
+    if as_json:
+        print(json.dumps(result), flush=True)
+
+
+def run_sim_node(args: argparse.Namespace, robot) -> int:
+    """`insactor sim "INSTRUCTION" ...`: the whole node on MuJoCo."""
+    from insactor.node.backends import SimBackend
+    from insactor.sim.runner import RunOptions, make_world, open_video, open_viewer
+
+    options = node_options(args)
+    config = node_config(args, robot)
+    run_options = RunOptions(seconds=options.seconds, realtime=config.realtime, seed=options.seed, perturb=options.perturb,
+                             render_path=options.render_path, viewer=options.viewer)
+    world = make_world(robot, run_options)
+    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    skill = _skill_model(args, robot)
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    video = open_video(world, run_options, robot, log)
+    viewer = open_viewer(world) if options.viewer else None
+    typed = _interactive(options)
+    on_tick = frame_hook(world, video, viewer, typed)
+    telemetry = open_telemetry(options.log_path)
+    node = None
+    try:
+        node = build_node(robot, SimBackend(world), options, config, skill, telemetry, log=log, on_tick=on_tick,
+                          inputs=typed.queue if typed else None)
+        print(f"controller: {skill.name}, planner: {config.planner_mode}", file=sys.stderr, flush=True)
+        _realtime_notes(args, config)
+        started = time.perf_counter()
+        stats = node.run(options.seconds)
+        wall_s = time.perf_counter() - started
+        result = summary_json(node, stats, skill.name, world.root_xy(), float(world.data.time), wall_s, options, config,
+                              world.thrower.throws if world.thrower else 0,
+                              str(options.render_path) if video is not None else None)
+        telemetry.write("summary", {"t_s": result["sim_seconds"], **result})
+    finally:
+        if node is not None:
+            node.planner.close()
+        if video is not None:
+            video.close()
+        if viewer is not None:
+            viewer.close()
+        telemetry.close()
+    _report(result, args.json)
+    return 0
+
+
+def add_log(sub: argparse._SubParsersAction) -> None:
+    """Add `insactor log summary FILE [--json]`."""
+    log = sub.add_parser("log", help="read node telemetry (MCAP)")
+    log_sub = log.add_subparsers(dest="log_command", required=True)
+    p = log_sub.add_parser("summary", help="what a run did: instructions, replans, faults, timing percentiles")
+    p.add_argument("file", type=Path, metavar="FILE.mcap")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.set_defaults(func=run_log_summary)
+
+
+def run_log_summary(args: argparse.Namespace) -> int:
+    """Print the summary of a telemetry file."""
+    from insactor.node.log_summary import format_summary, summarize_log
+
+    summary = summarize_log(args.file)
+    print(json.dumps(summary.as_json()) if args.json else format_summary(summary))
+    return 0
+
+
+def add_deploy(sub: argparse._SubParsersAction) -> None:
+    """Add `insactor deploy --robot FILE [--emulate] "INSTRUCTION" [...]`."""
+    from insactor.argtypes import positive_float
+
+    p = sub.add_parser("deploy", help="run the node on servos through the HAL safety states (--emulate: on emulated buses)")
+    p.add_argument("instruction", help='what to do, e.g. "walk like a zombie"')
+    p.add_argument("--robot", type=Path, required=True, help="hardware robot config (e.g. configs/robots/humanoid_dynamixel.toml)")
+    p.add_argument("--emulate", action="store_true", help="the robot's buses emulated byte for byte, driven by MuJoCo")
+    p.add_argument("--arm", action="store_true", help="arm without asking (otherwise a prompt asks)")
+    p.add_argument("--soft-start-s", type=positive_float, default=2.0, help="ramp from the measured pose into the first plan pose (default: %(default)s)")
+    add_run_options(p, "emulated: ")
+    add_node_options(p)
+    p.set_defaults(func=run_deploy)
+
+
+def _ask_to_arm(args: argparse.Namespace) -> None:
+    if args.arm:
+        return
+    if not sys.stdin.isatty():
+        raise UserError("not armed: pass --arm (stdin is not a terminal, so there is no one to ask)")
+    if input(ARM_PROMPT).strip().lower() != "arm":
+        raise UserError("not armed: the operator declined; torque stays off")
+
+
+def _pose_line(joints, imu, robot) -> str:
+    from insactor.hal.safety import tilt_rad
+
+    q = joints.positions_rad
+    k = int(np.argmax(np.abs(q)))
+    tilt = f", IMU tilt {tilt_rad(imu.quat_wxyz):.3f} rad" if imu is not None else ", no IMU"
+    return f"pose: {len(q)} joints, largest {robot.joints[k].name} {q[k]:+.3f} rad{tilt}"
+
+
+def run_deploy(args: argparse.Namespace) -> int:
+    """`insactor deploy`: connect, check, report, arm when asked, soft start, run, damp and torque off."""
+    from insactor.hal.interface import ArmRefused, HalFault
+    from insactor.robot import load_robot
+
+    robot = load_robot(args.robot)
+    if not robot.buses:
+        raise UserError(f"{robot.path}: buses: none configured; deploy needs a hardware config such as configs/robots/humanoid_dynamixel.toml")
+    if not args.emulate:
+        args.realtime = True
+    try:
+        return _deploy(args, robot)
+    except ArmRefused as exc:
+        raise UserError(f"arm refused: {exc}") from None
+    except HalFault as exc:
+        print(f"insactor: hardware fault, robot put in the safe state: {exc}", file=sys.stderr)
+        return 1
+
+
+def _deploy(args: argparse.Namespace, robot) -> int:
+    from insactor.hal.dry_run import emulated_hardware
+    from insactor.hal.emulators.plant import MujocoPlant
+    from insactor.hal.safety import SafetyConfig, SafetyLayer
+    from insactor.node.backends import HalBackend
+    from insactor.node.estimator import StateEstimator
+    from insactor.sim.runner import RunOptions, make_world, open_video, open_viewer
+
+    options = node_options(args)
+    config = node_config(args, robot)
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    if not args.emulate:
+        raise UserError("deploy on hardware needs an IMU source for the state estimator, and insactor has no IMU driver yet; "
+                        "run with --emulate")
+    run_options = RunOptions(seconds=options.seconds, realtime=config.realtime, seed=options.seed, perturb=options.perturb,
+                             render_path=options.render_path, viewer=options.viewer)
+    sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
+    world = make_world(robot, run_options)
+    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    plant = MujocoPlant(robot, world.model, world.data)
+    hal, emulators = emulated_hardware(robot, plant)
+    for emulator in emulators:
+        emulator.start()
+    clock = time.monotonic if config.realtime else (lambda: float(world.data.time))
+    safety = SafetyLayer(hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock)
+
+    def plant_step(substeps: int) -> None:
+        if world.thrower is not None:
+            world.thrower.maybe_throw(world.data)
+        plant.step(substeps)
+
+    backend = HalBackend(safety, StateEstimator(robot, robot.control_dt_s), plant_step, sim_time=lambda: float(world.data.time))
+    skill = _skill_model(args, robot)
+    video = open_video(world, run_options, robot, log)
+    viewer = open_viewer(world) if options.viewer else None
+    telemetry = open_telemetry(options.log_path)
+    node, result = None, None
+    try:
+        safety.connect()
+        kinds = sorted({b.kind for b in robot.buses.values()})
+        log(f"connected: {len(robot.joints)} servos answered on {len(robot.buses)} {'/'.join(kinds)} buses ({', '.join(robot.buses)})")
+        log(_pose_line(hal.read(), hal.read_imu(), robot))
+        _ask_to_arm(args)
+        typed = _interactive(options)
+        on_tick = frame_hook(world, video, viewer, typed)
+        node = build_node(robot, backend, options, config, skill, telemetry, log=log, on_tick=on_tick,
+                          inputs=typed.queue if typed else None)
+        with safety.signal_guard():
+            first = node.prime()
+            log(f"first plan: {first.parts.frames} frames from the measured pose; controller: {skill.name}, planner: {config.planner_mode}")
+            safety.arm()
+            soft_ticks = node.soft_start(args.soft_start_s, first.parts.hinges[0])
+            log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
+            if not args.emulate:
+                _realtime_notes(args, config)
+            started = time.perf_counter()
+            stats = node.run(options.seconds)
+            wall_s = time.perf_counter() - started
+        result = summary_json(node, stats, skill.name, world.root_xy(), stats.ticks * robot.control_dt_s, wall_s, options, config,
+                              world.thrower.throws if world.thrower else 0,
+                              str(options.render_path) if video is not None else None)
+        result.update({"buses": kinds, "soft_start_ticks": soft_ticks,
+                       "estimated_final_root_xy": [float(v) for v in backend.estimator.data.qpos[:2]]})
+    finally:
+        if node is not None:
+            node.planner.close()
+        backend.close()
+        if result is not None:
+            result["safety_state"] = safety.state.value
+            telemetry.write("summary", {"t_s": result["sim_seconds"], **result})
+        for emulator in emulators:
+            emulator.stop()
+        if video is not None:
+            video.close()
+        if viewer is not None:
+            viewer.close()
+        telemetry.close()
+    log(f"safety: {safety.state.value} ({safety.reason})")
+    _report(result, args.json)
+    return 0

@@ -1,0 +1,78 @@
+"""The node's settings: rates, planning budget and lead, watchdog limits, plan validation limits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from insactor.errors import UserError
+
+PLANNER_MODES = ("process", "thread")
+
+
+@dataclass(frozen=True)
+class PlanLimits:
+    """What a plan frame may hold; a plan with any frame outside these is rejected and counted.
+
+    These are ranges, not plausibility: frame-to-frame jumps of the root (the committed planner's
+    jitter, models/planner/README.md) pass, so the node runs with the model it has."""
+
+    min_root_height_m: float = -0.2
+    max_root_height_m: float = 2.5
+    max_body_distance_m: float = 2.0
+    max_root_travel_m: float = 25.0
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """How the node runs.
+
+    - `inner_hz`: rate of the inner loop that interpolates PD targets between skill ticks (None:
+      one write per skill tick); a whole multiple of the skill rate.
+    - `plan_budget_s`: headless runs install a requested plan this much simulated time after the
+      request (waiting for it if need be), so a headless run does not depend on the machine's speed;
+      paced runs install a plan as soon as it arrives.
+    - `replan_lead_s`: replan when the running plan has this little left.
+    - `history_frames`: executed states sent with every request (the planner inpaints at most a
+      quarter of its plan).
+    - `max_planner_restarts` within `restart_window_s`: planner crashes beyond that -> safe state.
+    - `overrun_storm`: (overruns, window ticks): that many late skill ticks within the window -> safe state.
+    - `plan_timeout_s`: a headless run waits at most this long (wall) for a due plan, then counts
+      the planner as crashed.
+    """
+
+    planner_mode: str = "process"
+    inner_hz: float | None = None
+    plan_budget_s: float = 0.2
+    replan_lead_s: float = 2.0
+    history_frames: int = 49
+    max_planner_restarts: int = 3
+    restart_window_s: float = 60.0
+    overrun_storm: tuple[int, int] = (10, 30)
+    plan_timeout_s: float = 30.0
+    waypoint_reach_m: float = 0.5
+    ddim_steps: int | None = None
+    seed: int = 0
+    realtime: bool = False
+    limits: PlanLimits = field(default_factory=PlanLimits)
+
+    def __post_init__(self) -> None:
+        if self.planner_mode not in PLANNER_MODES:
+            raise UserError(f"planner mode must be one of {', '.join(PLANNER_MODES)}, got {self.planner_mode!r}")
+        if self.history_frames < 1:
+            raise UserError(f"history_frames must be >= 1, got {self.history_frames}")
+        if self.plan_budget_s < 0 or self.replan_lead_s <= 0:
+            raise UserError(f"plan_budget_s must be >= 0 and replan_lead_s > 0, got {self.plan_budget_s}, {self.replan_lead_s}")
+
+    def inner_ratio(self, control_hz: float, physics_substeps: int) -> int:
+        """Inner ticks per skill tick (1 without an inner loop); checks it fits the rates."""
+        if self.inner_hz is None:
+            return 1
+        ratio = self.inner_hz / control_hz
+        if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+            raise UserError(f"--inner-hz must be a whole multiple of the {control_hz:g} Hz skill rate, got {self.inner_hz:g}")
+        ratio = int(round(ratio))
+        if physics_substeps % ratio:
+            raise UserError(
+                f"--inner-hz {self.inner_hz:g}: {ratio} inner ticks per skill tick do not divide the {physics_substeps} physics substeps"
+            )
+        return ratio

@@ -1,0 +1,390 @@
+"""The fixed-rate skill loop: measured state + next planned frame -> skill CVAE -> PD targets.
+
+Per skill tick: wait for the deadline (paced runs), read, pick the target frame (the active plan's
+next frame, or the standing pose when there is none), run the skill model, write (an inner loop
+writes targets interpolated between skill ticks), then the housekeeping that must not delay the
+write: instructions, planner results, watchdogs, replan requests, telemetry.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import queue
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from insactor.controller.skill_features import target_features
+from insactor.errors import UserError
+from insactor.hal.interface import HalFault
+from insactor.node.backends import Measured
+from insactor.node.config import NodeConfig
+from insactor.controller.reference import TargetParts
+from insactor.node.messages import Instruction, PlanJob, PlanResult
+from insactor.node.plan_buffer import PlanBuffer, bad_frames
+from insactor.node.stats import LatencyHistogram
+from insactor.robot import RobotConfig
+from insactor.sim.pacing import DeadlineClock
+from insactor.sim.rotations import heading_angle
+from insactor.sim.state import StateLayout
+
+HOLD, TRACK, SAFE = "hold", "track", "safe"
+
+
+@dataclass
+class NodeStats:
+    """Counters and timing of one run (bounded memory)."""
+
+    ticks: int = 0
+    hold_ticks: int = 0
+    replans: int = 0
+    plans_installed: int = 0
+    plans_rejected: int = 0
+    rejected_frames: int = 0
+    plans_superseded: int = 0
+    plan_errors: int = 0
+    planner_restarts: int = 0
+    missed_deadlines: int = 0
+    inner_missed: int = 0
+    waypoints_reached: int = 0
+    fell_at_s: float | None = None
+    loop_late: LatencyHistogram = field(default_factory=LatencyHistogram)
+    inner_late: LatencyHistogram = field(default_factory=LatencyHistogram)
+    policy: LatencyHistogram = field(default_factory=LatencyHistogram)
+    plan_latency_ms: list[float] = field(default_factory=list)
+    planner_ms: list[float] = field(default_factory=list)
+
+
+class Node:
+    """The controller node on one backend; `run(seconds)` returns the stats."""
+
+    def __init__(self, robot: RobotConfig, backend: Any, skill: Any, planner: Any, config: NodeConfig,
+                 instruction: Instruction, stand: TargetParts, layout: StateLayout, telemetry: Any,
+                 inputs: "queue.SimpleQueue[Instruction] | None" = None, log: Callable[[str], None] = print,
+                 on_tick: Callable[[], bool] | None = None):
+        self.robot = robot
+        self.backend = backend
+        self.skill = skill
+        self.planner = planner
+        self.config = config
+        self.stand = stand
+        self.layout = layout
+        self.telemetry = telemetry
+        self.inputs = inputs
+        self.log = log
+        self.on_tick = on_tick
+        self.dt_s = robot.control_dt_s
+        self.ratio = config.inner_ratio(robot.control_hz, robot.physics_substeps)
+        self.substeps_per_inner = robot.physics_substeps // self.ratio
+        self.budget_ticks = int(round(config.plan_budget_s * robot.control_hz))
+        self.lead_frames = int(round(config.replan_lead_s * robot.control_hz))
+        self.buffer = PlanBuffer()
+        self.stats = NodeStats()
+        self.text = instruction.text or ""
+        self.waypoints: list[tuple[float, float]] = list(instruction.waypoints_xy)
+        self.last_waypoint = self.waypoints[-1] if self.waypoints else None
+        self.generation = 0
+        self.next_plan_id = 1
+        self.inflight: PlanJob | None = None
+        self.inflight_generation = 0
+        self.inflight_sent_s = 0.0
+        self.wanted: str | None = "start"
+        self.safe_reason: str | None = None
+        self.mode = HOLD
+        self.tick = 0
+        self.final_xy = np.zeros(2)
+        self._hist_qpos = np.zeros((config.history_frames, 35))
+        self._hist_qvel = np.zeros((config.history_frames, 34))
+        self._restarts: collections.deque[float] = collections.deque()
+        self._overruns: collections.deque[bool] = collections.deque(maxlen=config.overrun_storm[1])
+        self._last_targets: np.ndarray | None = None
+        self._instruction_log(self.text, self.waypoints)
+
+    # --- before the loop (deploy) ------------------------------------------------------------------
+
+    def prime(self) -> PlanResult:
+        """The first plan, from the measured pose, before arming and the loop (deploy): waits for it
+        (up to `plan_timeout_s`); it becomes the active plan with its frame 0 at tick 0."""
+        measured = self.backend.read()
+        self._hist_qpos[0], self._hist_qvel[0] = measured.qpos, measured.qvel
+        end = time.perf_counter() + self.config.plan_timeout_s
+        while self.buffer.pending is None:
+            if time.perf_counter() > end or self.safe_reason is not None:
+                raise UserError(f"no usable first plan within {self.config.plan_timeout_s:g} s" + (f" ({self.safe_reason})" if self.safe_reason else ""))
+            self._request(0)
+            if self.planner.wait(0.05):
+                self._collect(0, 0.0)
+            self._check_planner(0.0)
+        first = dataclasses.replace(self.buffer.pending, request_tick=self.buffer.pending.history_frames - 1)
+        self.buffer.pending = None
+        self.buffer.active = first
+        self.stats.plans_installed += 1
+        return first
+
+    def soft_start(self, seconds: float, pose_rad: np.ndarray) -> int:
+        """Hold `pose_rad` (the safety layer ramps from the armed pose to it) for `seconds` of
+        ticks, paced in paced runs; returns the ticks it took."""
+        ticks = int(np.ceil(seconds * self.robot.control_hz)) + 1
+        clock = DeadlineClock(self.dt_s, keep_lateness=False) if self.config.realtime else None
+        for _ in range(ticks):
+            if clock is not None:
+                clock.wait()
+            self.backend.read()
+            self.backend.write(pose_rad)
+            self.backend.advance(self.robot.physics_substeps)
+        self._last_targets = np.asarray(pose_rad, dtype=float)
+        return ticks
+
+    # --- the loop -------------------------------------------------------------------------------
+
+    def run(self, seconds: float) -> NodeStats:
+        """Run `seconds` of node time (ticks at the skill rate); ends early on a hardware fault or stop."""
+        ticks = int(round(seconds * self.robot.control_hz))
+        clock = DeadlineClock(self.dt_s / self.ratio, keep_lateness=False) if self.config.realtime else None
+        try:
+            for self.tick in range(ticks):
+                if not self._one_tick(clock):
+                    break
+                if self.on_tick is not None and not self.on_tick():
+                    break
+        except HalFault as exc:
+            self._go_safe(f"hardware fault: {exc.fault}", already=True)
+        return self.stats
+
+    def _one_tick(self, clock: DeadlineClock | None) -> bool:
+        tick = self.tick
+        late_us = self._wait(clock, skill_tick=True)
+        if not self.config.realtime:
+            self._wait_for_due_plan(tick)
+        self._install(tick)
+        measured = self.backend.read()
+        if not self.backend.passing and self.safe_reason is None and self.backend.estimated:
+            self._go_safe(f"safety layer: {self.backend.reason}", already=True)
+        frame, policy_us = None, None
+        if self.safe_reason is None:
+            t0 = time.perf_counter()
+            frame = self.buffer.frame_for(tick)
+            targets = self.skill.act(measured.features[None], self._target(measured, frame)[None])[0]
+            policy_us = (time.perf_counter() - t0) * 1e6
+            self.stats.policy.add(policy_us)
+        else:
+            targets = self._last_targets if self._last_targets is not None else measured.qpos[7:35]
+        self.mode = SAFE if self.safe_reason is not None else (TRACK if frame is not None else HOLD)
+        if self.mode == HOLD:
+            self.stats.hold_ticks += 1
+        self._write_inner(targets, 0)
+        self._housekeeping(tick, measured)
+        self._log_tick(tick, frame, targets, measured, late_us, policy_us)
+        for j in range(1, self.ratio):
+            self._wait(clock, skill_tick=False)
+            self._write_inner(targets, j)
+        self.stats.ticks += 1
+        self.final_xy = measured.qpos[:2]
+        return not self.backend.closed
+
+    def _wait(self, clock: DeadlineClock | None, skill_tick: bool) -> float | None:
+        if clock is None:
+            return None
+        late_us = clock.wait() * 1e6
+        self.stats.inner_late.add(late_us)
+        if late_us > 0.5e6 * clock.period_s:
+            self.stats.inner_missed += 1
+        if not skill_tick:
+            return late_us
+        self.stats.loop_late.add(late_us)
+        overrun = late_us > 0.5e6 * self.dt_s
+        self.stats.missed_deadlines += int(overrun)
+        self._overruns.append(overrun)
+        count, window = self.config.overrun_storm
+        if sum(self._overruns) >= count and self.safe_reason is None:
+            self._go_safe(f"overrun storm: {sum(self._overruns)} of the last {window} skill ticks started more than half a period late")
+        return late_us
+
+    def _write_inner(self, targets: np.ndarray, j: int) -> None:
+        """Inner tick j of this skill tick: targets interpolated from the last skill tick's, then physics."""
+        start = self._last_targets if self._last_targets is not None else targets
+        alpha = (j + 1) / self.ratio
+        self.backend.write(start + alpha * (targets - start) if self.ratio > 1 else targets)
+        self.backend.advance(self.substeps_per_inner)
+        if j == self.ratio - 1:
+            self._last_targets = targets
+
+    def _target(self, measured: Measured, frame: int | None) -> np.ndarray:
+        """Skill target features: the plan's frame, or the standing pose where the character is."""
+        xy, yaw = measured.qpos[:2], heading_angle(measured.qpos[3:7])
+        if frame is None:
+            s = self.stand
+            return target_features(xy, yaw, xy, yaw, s.body_pos[0], s.body_quat[0], np.zeros(3), np.zeros(3), s.hinges[0])
+        return self.buffer.active.parts.features(frame, xy, yaw)
+
+    # --- housekeeping: inputs, planner, watchdogs -----------------------------------------------
+
+    def _housekeeping(self, tick: int, measured: Measured) -> None:
+        slot = tick % self.config.history_frames
+        self._hist_qpos[slot] = measured.qpos
+        self._hist_qvel[slot] = measured.qvel
+        t_s = (tick + 1) * self.dt_s
+        if measured.fall.fallen and self.stats.fell_at_s is None:
+            self.stats.fell_at_s = round(t_s, 6)
+            self._fault(t_s, "fall", f"fell at {t_s:.2f} s: pelvis {measured.fall.pelvis_height_m:.2f} m, torso tilt {measured.fall.torso_tilt_rad:.2f} rad")
+        if self.waypoints and np.hypot(*(measured.qpos[:2] - self.waypoints[0])) < self.config.waypoint_reach_m:
+            self.stats.waypoints_reached += 1
+            self.waypoints.pop(0)
+        self._read_inputs(t_s)
+        if self.safe_reason is not None:
+            return
+        self._collect(tick, t_s)
+        self._check_planner(t_s)
+        if self.safe_reason is None:
+            self._request(tick)
+
+    def _read_inputs(self, t_s: float) -> None:
+        if self.inputs is None:
+            return
+        while True:
+            try:
+                msg = self.inputs.get_nowait()
+            except queue.Empty:
+                return
+            if msg.text is not None:
+                self.text = msg.text
+            if msg.add_waypoints:
+                self.waypoints.extend(msg.waypoints_xy)
+            elif msg.waypoints_xy or msg.text is not None:
+                self.waypoints = list(msg.waypoints_xy)
+            if self.waypoints:
+                self.last_waypoint = self.waypoints[-1]
+            self.generation += 1
+            self.wanted = "instruction" if msg.text is not None else "waypoint"
+            self._instruction_log(self.text, self.waypoints, t_s)
+
+    def _collect(self, tick: int, t_s: float) -> None:
+        """Planner results -> checked, stamped, offered to the buffer (or counted as rejected)."""
+        for result in self.planner.poll():
+            if self.inflight is None or result.plan_id != self.inflight.plan_id:
+                continue
+            latency_ms = (time.perf_counter() - self.inflight_sent_s) * 1e3
+            generation = self.inflight_generation
+            self.inflight = None
+            self.stats.plan_latency_ms.append(latency_ms)
+            self.stats.planner_ms.append(result.planner_ms)
+            event = {"plan_id": result.plan_id, "t_s": t_s, "reason": result.reason, "text": result.text,
+                     "latency_ms": round(latency_ms, 3), "planner_ms": round(result.planner_ms, 3)}
+            if result.error is not None:
+                self.stats.plan_errors += 1
+                self._plan_event(event, "error", message=result.error)
+                self._fault(t_s, "plan_error", result.error)
+                continue
+            if generation != self.generation:
+                self.stats.plans_superseded += 1
+                self._plan_event(event, "superseded")
+                continue
+            bad = bad_frames(result.states, self.layout, self.config.limits)
+            if bad:
+                self.stats.plans_rejected += 1
+                self.stats.rejected_frames += bad
+                self.wanted = self.wanted or "retry"
+                self._plan_event(event, "rejected", bad_frames=bad)
+                self._fault(t_s, "plan_rejected", f"plan {result.plan_id}: {bad} of {len(result.states)} frames non-finite or out of range")
+                continue
+            due = tick + 1 if self.config.realtime else result.request_tick + self.budget_ticks
+            self.buffer.offer(result, max(due, tick + 1))
+            self._plan_event(event, "received", frames=int(result.parts.frames), history_frames=result.history_frames,
+                             waypoints_xy=[list(w) for w in result.waypoints_xy])
+
+    def _check_planner(self, t_s: float) -> None:
+        """Planner crash: restart it (and resend the job), or go safe after too many crashes."""
+        if self.planner.alive():
+            return
+        now = time.monotonic()
+        while self._restarts and now - self._restarts[0] > self.config.restart_window_s:
+            self._restarts.popleft()
+        if len(self._restarts) >= self.config.max_planner_restarts:
+            self._go_safe(f"planner crashed {len(self._restarts) + 1} times within {self.config.restart_window_s:g} s")
+            return
+        self._restarts.append(now)
+        self.stats.planner_restarts += 1
+        self._fault(t_s, "planner_crash", f"planner worker died; restart {self.stats.planner_restarts}")
+        self.planner.restart()
+        if self.inflight is not None:
+            self.planner.submit(self.inflight)
+            self.inflight_sent_s = time.perf_counter()
+
+    def _request(self, tick: int) -> None:
+        """Ask for a plan when one is wanted (start, instruction, waypoint, retry) or the plan runs low."""
+        if self.inflight is not None:
+            return
+        if self.wanted is None and self.buffer.pending is None and self.buffer.frames_left(tick) <= self.lead_frames:
+            self.wanted = "horizon"
+        if self.wanted is None:
+            return
+        n = min(tick + 1, self.config.history_frames)
+        order = np.arange(tick - n + 1, tick + 1) % self.config.history_frames
+        job = PlanJob(plan_id=self.next_plan_id, text=self.text, waypoints_xy=tuple(self.waypoints),
+                      history_qpos=self._hist_qpos[order], history_qvel=self._hist_qvel[order], request_tick=tick,
+                      seed=self.config.seed + self.next_plan_id, reason=self.wanted, ddim_steps=self.config.ddim_steps)
+        self.next_plan_id += 1
+        self.inflight, self.inflight_generation, self.wanted = job, self.generation, None
+        self.inflight_sent_s = time.perf_counter()
+        self.planner.submit(job)
+        self.stats.replans += 1
+        self.telemetry.write("plan", {"plan_id": job.plan_id, "t_s": (tick + 1) * self.dt_s, "event": "requested",
+                                      "reason": job.reason, "text": job.text, "waypoints_xy": [list(w) for w in job.waypoints_xy],
+                                      "history_frames": n})
+
+    def _wait_for_due_plan(self, tick: int) -> None:
+        """Headless: a plan due now is waited for (up to plan_timeout_s wall; then the planner counts as crashed)."""
+        if self.inflight is None or self.safe_reason is not None or tick < self.inflight.request_tick + self.budget_ticks:
+            return
+        end = time.perf_counter() + self.config.plan_timeout_s
+        while self.inflight is not None and time.perf_counter() < end and self.safe_reason is None:
+            if not self.planner.wait(min(0.05, max(0.0, end - time.perf_counter()))):
+                self._check_planner(tick * self.dt_s)
+                continue
+            self._collect(tick - 1, tick * self.dt_s)
+        if self.inflight is not None and self.safe_reason is None:
+            self._fault(tick * self.dt_s, "planner_late", f"no plan {self.config.plan_timeout_s:g} s after it was due; restarting the planner")
+            self.planner.close()
+            self._check_planner(tick * self.dt_s)
+
+    def _install(self, tick: int) -> None:
+        result = self.buffer.install_due(tick)
+        if result is not None:
+            self.stats.plans_installed += 1
+            self.telemetry.write("plan", {"plan_id": result.plan_id, "t_s": tick * self.dt_s, "event": "installed",
+                                          "reason": result.reason, "text": result.text, "start_tick": result.start_tick})
+
+    def _go_safe(self, reason: str, already: bool = False) -> None:
+        """The safe state: damp (unless the backend is already safe), stop planning, report."""
+        if self.safe_reason is not None:
+            return
+        self.safe_reason = reason
+        if not already:
+            self.backend.safe(reason)
+        self._fault((self.tick + 1) * self.dt_s, "safe_state", reason)
+        self.log(f"safe state: {reason}")
+
+    # --- telemetry ------------------------------------------------------------------------------
+
+    def _fault(self, t_s: float, kind: str, message: str) -> None:
+        self.telemetry.write("fault", {"t_s": round(t_s, 6), "kind": kind, "message": message})
+
+    def _plan_event(self, event: dict, kind: str, **extra) -> None:
+        self.telemetry.write("plan", {**event, "event": kind, **extra})
+
+    def _instruction_log(self, text: str, waypoints: list, t_s: float = 0.0) -> None:
+        self.telemetry.write("instruction", {"t_s": round(t_s, 6), "text": text, "waypoints_xy": [list(w) for w in waypoints]})
+
+    def _log_tick(self, tick: int, frame: int | None, targets: np.ndarray, m: Measured, late_us: float | None,
+                  policy_us: float | None) -> None:
+        plan = self.buffer.active
+        self.telemetry.write("tick", {
+            "tick": tick, "t_s": round(tick * self.dt_s, 6), "mode": self.mode,
+            "plan_id": plan.plan_id if plan is not None and frame is not None else None, "plan_frame": frame,
+            "targets_rad": np.round(targets, 5).tolist(), "qpos": np.round(m.qpos, 5).tolist(),
+            "qvel": np.round(m.qvel, 4).tolist(), "late_us": None if late_us is None else round(late_us, 1),
+            "policy_us": None if policy_us is None else round(policy_us, 1), "fallen": m.fall.fallen,
+        })

@@ -1,0 +1,62 @@
+"""Messages between the user, the control loop and the planner worker (plain, picklable dataclasses)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from insactor.controller.reference import TargetParts
+
+
+@dataclass(frozen=True)
+class Instruction:
+    """A new instruction; `waypoints_xy` (world x, y in m) replace the pending ones when given.
+
+    `add_waypoints` appends instead of replacing; `text` None keeps the current instruction."""
+
+    text: str | None
+    waypoints_xy: tuple[tuple[float, float], ...] = ()
+    add_waypoints: bool = False
+
+
+@dataclass(frozen=True)
+class PlanJob:
+    """One planning request: instruction, remaining waypoints and the executed history as joint
+    coordinates (H, 35) / (H, 34), its last row measured at control tick `request_tick`."""
+
+    plan_id: int
+    text: str
+    waypoints_xy: tuple[tuple[float, float], ...]
+    history_qpos: np.ndarray
+    history_qvel: np.ndarray
+    request_tick: int
+    seed: int
+    reason: str
+    ddim_steps: int | None = None
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A finished plan, stamped: frame `history_frames - 1` is the state measured at `request_tick`.
+
+    `states` are the plan's states (world frame, sim/state.py layout); `error` is set instead
+    when planning raised (a user error such as a waypoint too far)."""
+
+    plan_id: int
+    request_tick: int
+    reason: str
+    text: str
+    waypoints_xy: tuple[tuple[float, float], ...]
+    states: np.ndarray | None
+    parts: TargetParts | None
+    history_frames: int
+    waypoint_errors_m: tuple[float, ...]
+    unknown_words: tuple[str, ...]
+    planner_ms: float
+    error: str | None = None
+
+    @property
+    def start_tick(self) -> int:
+        """The control tick of frame 0."""
+        return self.request_tick - self.history_frames + 1

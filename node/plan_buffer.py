@@ -1,0 +1,62 @@
+"""The plan buffer: the active plan and the next one, stamped with control ticks, and plan checks.
+
+The loop offers every result it polls; a plan becomes active at its install tick (as soon as it
+arrives in paced runs, at request tick + budget in headless runs). Swapping is one reference
+assignment in the loop's own thread, so reading the active plan never waits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from insactor.node.config import PlanLimits
+from insactor.node.messages import PlanResult
+from insactor.sim.state import StateLayout
+
+
+def bad_frames(states: np.ndarray, layout: StateLayout, limits: PlanLimits) -> int:
+    """How many frames of a plan are non-finite or out of range (root height, a body farther than
+    `max_body_distance_m` from the root, a root farther than `max_root_travel_m` from frame 0's)."""
+    states = np.asarray(states, dtype=float)
+    finite = np.all(np.isfinite(states), axis=1)
+    safe = np.where(finite[:, None], states, 0.0)
+    parts = layout.split(safe)
+    height = parts["root_pos"][:, 2]
+    rel = parts["body_pos"] - parts["body_pos"][:, :1]
+    far = np.linalg.norm(rel, axis=-1).max(axis=1) > limits.max_body_distance_m
+    travel = np.linalg.norm(parts["root_pos"][:, :2] - parts["root_pos"][:1, :2], axis=1) > limits.max_root_travel_m
+    bad = ~finite | (height < limits.min_root_height_m) | (height > limits.max_root_height_m) | far | travel
+    return int(np.sum(bad))
+
+
+class PlanBuffer:
+    """The plan being tracked and the one waiting for its install tick."""
+
+    def __init__(self):
+        self.active: PlanResult | None = None
+        self.pending: PlanResult | None = None
+        self.pending_due_tick = 0
+
+    def offer(self, result: PlanResult, due_tick: int) -> None:
+        """A checked plan, to become active at `due_tick` (a newer offer replaces an older one)."""
+        self.pending = result
+        self.pending_due_tick = due_tick
+
+    def install_due(self, tick: int) -> PlanResult | None:
+        """Make the pending plan active if it is due at `tick`; the plan installed, if any."""
+        if self.pending is None or tick < self.pending_due_tick:
+            return None
+        self.active, self.pending = self.pending, None
+        return self.active
+
+    def frame_for(self, tick: int) -> int | None:
+        """The active plan's frame that control tick `tick` steers toward (the next one), None when
+        there is no plan or it has run out."""
+        if self.active is None:
+            return None
+        frame = tick - self.active.start_tick + 1
+        return frame if 0 <= frame < self.active.parts.frames else None
+
+    def frames_left(self, tick: int) -> int:
+        """Frames of the active plan after the one for `tick` (0 without a plan)."""
+        frame = self.frame_for(tick)
+        return 0 if frame is None else self.active.parts.frames - 1 - frame

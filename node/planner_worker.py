@@ -1,0 +1,269 @@
+"""The planner worker: a child process (default) or a thread that turns PlanJobs into PlanResults.
+
+Both kinds share one interface (`submit`, `poll`, `alive`, `restart`, `close`); the control loop
+only ever polls, so it never waits on the planner. The process kind talks over a pipe (a job is
+~30 KB of history, a result ~0.5 MB of states and parts; pickling both is a memory copy); the
+thread kind keeps the planner's work inside onnxruntime and numpy, but the parts of planning that
+run Python bytecode hold the interpreter lock against the loop (benchmarks/node_planner_mode.py).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from insactor.errors import UserError
+from insactor.node.messages import PlanJob, PlanResult
+from insactor.node.plan_parts import plan_parts, states_from_joints
+
+READY_TIMEOUT_S = 120.0
+"""How long starting a worker may take (spawn, imports, model and text encoder load)."""
+
+
+class PlannerLike(Protocol):
+    """Anything with the planner's `plan(PlanRequest) -> Plan`."""
+
+    def plan(self, request: Any) -> Any: ...
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """What a worker builds: the planner model (manifest or folder; None: the default) and the robot
+    config (None: the built-in humanoid). Picklable, so a child process can build it too."""
+
+    model_path: Path | None = None
+    robot_path: Path | None = None
+
+    def build(self) -> "PlanService":
+        """Load the planner and the robot model."""
+        from insactor.planners.sampler import Planner
+
+        return PlanService(Planner(self.model_path), self.robot_path)
+
+
+class PlanService:
+    """A loaded planner plus the robot's MuJoCo model: does the whole job of one PlanJob."""
+
+    def __init__(self, planner: PlannerLike, robot_path: Path | None = None):
+        from insactor.robot import load_robot
+        from insactor.sim.model import build_model, model_index
+
+        robot = load_robot(robot_path)
+        self.planner = planner
+        self.model = build_model(robot)
+        self.index = model_index(self.model, robot)
+
+    def run(self, job: PlanJob) -> PlanResult:
+        """History states, the plan, its parts; a planning UserError becomes `error`."""
+        from insactor.planners.sampler import PlanRequest
+
+        t0 = time.perf_counter()
+        history = states_from_joints(self.model, self.index, job.history_qpos, job.history_qvel)
+        request = PlanRequest(job.text, job.waypoints_xy, history, seed=job.seed, ddim_steps=job.ddim_steps)
+        try:
+            plan = self.planner.plan(request)
+        except UserError as exc:
+            return PlanResult(job.plan_id, job.request_tick, job.reason, job.text, job.waypoints_xy, None, None, 0, (), (),
+                              (time.perf_counter() - t0) * 1e3, error=str(exc))
+        states = np.asarray(plan.states, dtype=float)
+        return PlanResult(
+            plan_id=job.plan_id, request_tick=job.request_tick, reason=job.reason, text=plan.text,
+            waypoints_xy=job.waypoints_xy, states=states, parts=plan_parts(self.model, self.index, states),
+            history_frames=plan.history_frames, waypoint_errors_m=tuple(plan.waypoint_errors_m),
+            unknown_words=tuple(plan.unknown_words), planner_ms=(time.perf_counter() - t0) * 1e3,
+        )
+
+
+PLANNER_NICE = 10
+"""The worker runs this much nicer than normal, below the control loop."""
+
+
+def lower_priority() -> None:
+    """Normal scheduling (a child inherits the loop's SCHED_FIFO when restarted after it was set), niced."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pass
+    os.nice(PLANNER_NICE)
+
+
+def serve(conn, spec: PlannerSpec) -> None:
+    """Child process main: lower priority, build, say ready, then answer jobs until a None job or a closed pipe."""
+    lower_priority()
+    service = spec.build()
+    conn.send("ready")
+    while True:
+        try:
+            job = conn.recv()
+        except EOFError:
+            return
+        if job is None:
+            return
+        conn.send(service.run(job))
+
+
+class ProcessPlanner:
+    """The planner in a spawned child process (its own interpreter, so no lock shared with the loop)."""
+
+    kind = "process"
+
+    def __init__(self, spec: PlannerSpec = PlannerSpec()):
+        self.spec = spec
+        self._ctx = multiprocessing.get_context("spawn")
+        self.process = None
+        self.conn = None
+
+    def start(self, wait: bool = True) -> None:
+        """Start the child; with `wait`, block until its planner is loaded (jobs sent before that
+        wait in the pipe)."""
+        self.conn, child = self._ctx.Pipe()
+        self.process = self._ctx.Process(target=serve, args=(child, self.spec), daemon=True, name="insactor-planner")
+        self.process.start()
+        child.close()
+        if not wait:
+            return
+        if not self.conn.poll(READY_TIMEOUT_S):
+            raise UserError(f"planner worker did not start within {READY_TIMEOUT_S:g} s")
+        try:
+            message = self.conn.recv()
+        except EOFError:
+            raise UserError(f"planner worker exited while starting (exit code {self.process.exitcode})") from None
+        if message != "ready":
+            raise UserError(f"planner worker sent {message!r} instead of ready")
+
+    def submit(self, job: PlanJob) -> None:
+        """Send a job (the pipe buffers it; a dead worker is noticed by `alive`)."""
+        try:
+            self.conn.send(job)
+        except (BrokenPipeError, OSError):
+            pass
+
+    def poll(self) -> list[PlanResult]:
+        """Finished results, without waiting."""
+        out = []
+        try:
+            while self.conn.poll(0):
+                message = self.conn.recv()
+                if message != "ready":
+                    out.append(message)
+        except (EOFError, OSError):
+            pass
+        return out
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block up to timeout_s for a result to be ready (headless runs only)."""
+        try:
+            return self.conn.poll(timeout_s)
+        except (EOFError, OSError):
+            return False
+
+    def alive(self) -> bool:
+        """Whether the worker process runs."""
+        return self.process is not None and self.process.is_alive()
+
+    @property
+    def pid(self) -> int | None:
+        """The worker's process id."""
+        return self.process.pid if self.process is not None else None
+
+    def restart(self) -> None:
+        """A fresh worker after a crash, without waiting for it to load (the loop keeps its deadlines)."""
+        self.close()
+        self.start(wait=False)
+
+    def close(self) -> None:
+        """Stop the worker."""
+        if self.process is None:
+            return
+        if self.process.is_alive():
+            self.submit(None)
+            self.process.join(2.0)
+            if self.process.is_alive():
+                self.process.kill()
+                self.process.join(2.0)
+        self.conn.close()
+        self.process = None
+
+
+class ThreadPlanner:
+    """The planner on a thread of the control process; `spec` is anything with `build() -> PlanService`."""
+
+    kind = "thread"
+
+    def __init__(self, spec: Any = PlannerSpec()):
+        self.spec = spec
+        self.thread: threading.Thread | None = None
+        self.service: PlanService | None = None
+        self.error: BaseException | None = None
+
+    def start(self) -> None:
+        """Load the planner (once) and start the worker thread."""
+        if self.service is None:
+            self.service = self.spec.build()
+        self.jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self.results: queue.SimpleQueue = queue.SimpleQueue()
+        self.error = None
+        self.thread = threading.Thread(target=self._serve, daemon=True, name="insactor-planner")
+        self.thread.start()
+
+    def _serve(self) -> None:
+        while True:
+            job = self.jobs.get()
+            if job is None:
+                return
+            try:
+                self.results.put(self.service.run(job))
+            except Exception as exc:  # a crash of the planner: the loop sees a dead worker and restarts it
+                self.error = exc
+                return
+
+    def submit(self, job: PlanJob) -> None:
+        """Queue a job."""
+        self.jobs.put(job)
+
+    def poll(self) -> list[PlanResult]:
+        """Finished results, without waiting."""
+        out = []
+        while True:
+            try:
+                out.append(self.results.get_nowait())
+            except queue.Empty:
+                return out
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block up to timeout_s for a result (headless runs only)."""
+        end = time.perf_counter() + timeout_s
+        while self.results.empty() and self.alive() and time.perf_counter() < end:
+            time.sleep(0.001)
+        return not self.results.empty()
+
+    def alive(self) -> bool:
+        """Whether the worker thread runs."""
+        return self.thread is not None and self.thread.is_alive()
+
+    pid = None
+
+    def restart(self) -> None:
+        """A fresh worker thread (the loaded planner is kept)."""
+        self.close()
+        self.start()
+
+    def close(self) -> None:
+        """Stop the worker thread."""
+        if self.thread is not None and self.thread.is_alive():
+            self.jobs.put(None)
+            self.thread.join(2.0)
+        self.thread = None
+
+
+def make_planner(mode: str, spec: PlannerSpec) -> ProcessPlanner | ThreadPlanner:
+    """The worker of `mode` ("process" or "thread") for `spec`."""
+    return ProcessPlanner(spec) if mode == "process" else ThreadPlanner(spec)

@@ -1,0 +1,86 @@
+"""Telemetry: every tick, plan, instruction and fault of a node run into an MCAP file.
+
+Channels use JSON messages with JSON-schema schemas (Foxglove and the `mcap` CLI read them):
+`/insactor/tick`, `/insactor/plan`, `/insactor/instruction`, `/insactor/fault`, `/insactor/summary`.
+Log time is the wall clock (ns since the epoch); every message also carries the node's time `t_s`.
+The writer finishes its chunk and flushes the file at least every `FLUSH_INTERVAL_S`, so a killed
+run loses at most the last second; `insactor log summary` reads a file cut short like that too.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from mcap.writer import CompressionType, Writer
+
+FLUSH_INTERVAL_S = 1.0
+"""Longest wall time between flushes to the file."""
+
+TOPICS = {
+    "tick": ("insactor.Tick", ["tick", "t_s", "mode", "plan_id", "plan_frame", "targets_rad", "qpos", "qvel", "late_us", "policy_us"]),
+    "plan": ("insactor.Plan", ["plan_id", "t_s", "event", "reason", "text"]),
+    "instruction": ("insactor.Instruction", ["t_s", "text", "waypoints_xy"]),
+    "fault": ("insactor.Fault", ["t_s", "kind", "message"]),
+    "summary": ("insactor.Summary", ["t_s"]),
+}
+
+
+def _schema(name: str, required: list[str]) -> bytes:
+    return json.dumps({"title": name, "type": "object", "required": required}).encode()
+
+
+class McapTelemetry:
+    """Writes a node run to an MCAP file."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "wb")
+        self._writer = Writer(self._file, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library="insactor")
+        self._channels = {}
+        for topic, (name, required) in TOPICS.items():
+            schema_id = self._writer.register_schema(name=name, encoding="jsonschema", data=_schema(name, required))
+            self._channels[topic] = self._writer.register_channel(f"/insactor/{topic}", message_encoding="json", schema_id=schema_id)
+        self._sequence = 0
+        self._last_flush_s = time.monotonic()
+        self.messages = 0
+
+    def write(self, topic: str, message: dict[str, Any]) -> None:
+        """One message on `/insactor/<topic>`; flushes when a second has passed since the last flush."""
+        now_ns = time.time_ns()
+        self._sequence += 1
+        self._writer.add_message(self._channels[topic], log_time=now_ns, data=json.dumps(message).encode(),
+                                 publish_time=now_ns, sequence=self._sequence)
+        self.messages += 1
+        if time.monotonic() - self._last_flush_s >= FLUSH_INTERVAL_S:
+            self.flush()
+
+    def flush(self) -> None:
+        """Finish the chunk in progress and flush it to the file."""
+        self._writer.flush()
+        self._last_flush_s = time.monotonic()
+
+    def close(self) -> None:
+        """Write the summary section and close the file."""
+        self._writer.finish()
+        self._file.close()
+
+
+class NullTelemetry:
+    """No telemetry (no --log)."""
+
+    path = None
+    messages = 0
+
+    def write(self, topic: str, message: dict[str, Any]) -> None:
+        """Drop the message."""
+
+    def flush(self) -> None:
+        """Nothing to flush."""
+
+    def close(self) -> None:
+        """Nothing to close."""

@@ -1,0 +1,88 @@
+"""`insactor sim "INSTRUCTION"` and `insactor deploy --emulate` end to end, and their bad input."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from insactor.cli import main
+from insactor.node.interactive import parse_line
+from insactor.node.messages import Instruction
+
+SIM_FIELDS = {
+    "controller", "fell", "fell_at_s", "final_root_xy", "sim_seconds", "wall_seconds", "realtime_factor", "control_hz",
+    "physics_substeps", "ticks", "missed_deadlines", "seed", "perturb", "boxes_thrown", "render", "waypoint_error_m",
+    "replans", "plan_latency_ms", "policy_latency_us", "loop_late_us",
+}
+
+
+def _json(capsys):
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
+def test_sim_with_an_instruction_runs_the_node_and_prints_the_issue_fields(capsys):
+    assert main(["sim", "a person walks forward", "--waypoint", "1,0", "--seconds", "0.5", "--json"]) == 0
+    out = _json(capsys)
+    assert SIM_FIELDS <= set(out)
+    assert out["controller"] == "skill-cvae:full:full"
+    assert (out["ticks"], out["planner_mode"], out["loop_late_us"], out["missed_deadlines"]) == (15, "process", None, None)
+    assert out["waypoints_xy"] == [[1.0, 0.0]]
+    assert out["plans_installed"] == 1
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["sim", "--waypoint", "1,1"], "--waypoint needs an instruction"),
+    (["sim", "walk", "--clip", "humanoid3d_walk"], "--clip and --controller are for following a clip"),
+    (["sim", "walk", "--inner-hz", "500"], "--inner-hz must be a whole multiple of the 30 Hz skill rate, got 500"),
+    (["deploy", "walk", "--robot", "configs/robots/humanoid.toml", "--emulate"], "buses: none configured"),
+])
+def test_bad_node_input_is_one_line_and_exit_2(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+@pytest.mark.parametrize("robot, bus", [("humanoid_dynamixel", "dynamixel"), ("humanoid_can", "can")])
+def test_deploy_emulated_soft_starts_runs_and_ends_damped_and_closed(robot, bus, capsys):
+    argv = ["deploy", "a person walks forward", "--robot", f"configs/robots/{robot}.toml", "--emulate", "--arm",
+            "--soft-start-s", "0.2", "--seconds", "0.5", "--json"]
+    assert main(argv) == 0
+    out = _json(capsys)
+    assert SIM_FIELDS <= set(out)
+    assert (out["buses"], out["soft_start_ticks"], out["ticks"], out["safety_state"]) == ([bus], 7, 15, "closed")
+
+
+def test_deploy_does_not_arm_without_arm_when_no_one_can_be_asked(capsys, monkeypatch):
+    monkeypatch.setattr(sys, "stdin", open(os.devnull))
+    argv = ["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--emulate", "--seconds", "0.5"]
+    assert main(argv) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        "insactor: error: not armed: pass --arm (stdin is not a terminal, so there is no one to ask)")
+
+
+def test_ctrl_c_during_deploy_damps_closes_and_reports():
+    cmd = [sys.executable, "-m", "insactor.cli", "deploy", "a person walks forward", "--robot",
+           "configs/robots/humanoid_dynamixel.toml", "--emulate", "--arm", "--realtime", "--soft-start-s", "0.2",
+           "--seconds", "30", "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in proc.stderr:
+        if line.startswith("soft start:"):
+            break
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    result = json.loads(out.strip().splitlines()[-1])
+    assert proc.returncode == 0
+    assert result["safe_state"] == "safety layer: stop requested by signal"
+    assert result["safety_state"] == "closed"
+    assert result["ticks"] < 900
+
+
+def test_interactive_lines_become_instructions_and_waypoints():
+    assert parse_line("walk like a zombie\n") == Instruction("walk like a zombie")
+    assert parse_line("wp 2,-1") == Instruction(None, ((2.0, -1.0),), add_waypoints=True)
+    assert parse_line("quit") is None
+    with pytest.raises(ValueError):
+        parse_line("wp 2")

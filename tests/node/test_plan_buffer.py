@@ -1,0 +1,51 @@
+"""Plan checks and the stamped plan buffer."""
+
+import numpy as np
+import pytest
+
+from insactor.node.config import PlanLimits
+from insactor.controller.reference import TargetParts
+from insactor.node.messages import PlanResult
+from insactor.node.plan_buffer import PlanBuffer, bad_frames
+from insactor.sim.world import World
+
+
+@pytest.fixture
+def states(robot):
+    world = World(robot)
+    return np.repeat(world.state()[None], 10, axis=0)
+
+
+def test_a_clean_plan_has_no_bad_frames(states, robot):
+    assert bad_frames(states, World(robot).layout, PlanLimits()) == 0
+
+
+def test_nan_and_out_of_range_frames_are_counted_one_each(states, robot):
+    states = states.copy()
+    states[2, 50] = np.nan
+    states[5, 2] = 3.0
+    states[7, 0] = 40.0
+    assert bad_frames(states, World(robot).layout, PlanLimits()) == 3
+
+
+def _result(request_tick, history_frames, frames=20):
+    parts = TargetParts(*(np.zeros((frames, 3)) for _ in range(7)))
+    return PlanResult(1, request_tick, "start", "t", (), np.zeros((frames, 176)), parts, history_frames, (), (), 1.0)
+
+
+def test_a_plan_is_stamped_so_its_last_history_frame_is_the_request_tick():
+    buffer = PlanBuffer()
+    buffer.offer(_result(request_tick=10, history_frames=5), due_tick=12)
+    assert buffer.install_due(11) is None
+    assert buffer.install_due(12).start_tick == 6
+    assert buffer.frame_for(12) == 7
+    assert buffer.frames_left(12) == 12
+
+
+def test_a_plan_that_ran_out_gives_no_frame():
+    buffer = PlanBuffer()
+    buffer.offer(_result(request_tick=0, history_frames=1, frames=20), due_tick=0)
+    buffer.install_due(0)
+    assert buffer.frame_for(18) == 19
+    assert buffer.frame_for(19) is None
+    assert buffer.frames_left(19) == 0

@@ -1,0 +1,127 @@
+"""Watchdogs: no plan yet or planner late -> hold; crash -> restart, repeated -> safe state; bad plan
+frames -> rejected and counted; an overrun storm -> safe state."""
+
+import dataclasses
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from insactor.node.backends import SimBackend
+from insactor.node.config import NodeConfig
+from insactor.node.loop import HOLD, Node
+from insactor.node.messages import Instruction
+from insactor.node.planner_worker import ProcessPlanner
+from insactor.node.session import standing_parts, standing_qpos
+from insactor.node.telemetry import NullTelemetry
+from insactor.sim.world import World
+
+from .conftest import Recording
+
+
+class CrashingService:
+    """A planner that raises on every job (a bug in the planner)."""
+
+    def run(self, job):
+        raise RuntimeError("planner bug")
+
+
+class SlowService:
+    """A planner that takes `delay_s` per plan."""
+
+    def __init__(self, service, delay_s):
+        self.service, self.delay_s = service, delay_s
+
+    def run(self, job):
+        time.sleep(self.delay_s)
+        return self.service.run(job)
+
+
+class NanService:
+    """A planner whose plans have one NaN frame."""
+
+    def __init__(self, service):
+        self.service = service
+
+    def run(self, job):
+        result = self.service.run(job)
+        states = result.states.copy()
+        states[3, 40] = np.nan
+        return dataclasses.replace(result, states=states)
+
+
+class SlowSkill:
+    """A skill model that takes longer than a control period."""
+
+    def __init__(self, skill, delay_s):
+        self.skill, self.delay_s = skill, delay_s
+
+    def act(self, current, target):
+        time.sleep(self.delay_s)
+        return self.skill.act(current, target)
+
+
+def test_a_late_planner_leaves_the_character_holding_the_standing_pose(make_node, service):
+    node, _ = make_node(svc=SlowService(service, 2.0), realtime=True)
+    stats = node.run(0.4)
+    assert stats.plans_installed == 0
+    assert stats.hold_ticks == stats.ticks == 12
+    assert node.mode == HOLD
+
+
+def test_a_planner_that_keeps_crashing_is_restarted_three_times_then_the_node_goes_safe(make_node):
+    log = Recording()
+    node, world = make_node(svc=CrashingService(), telemetry=log)
+    stats = node.run(1.0)
+    assert stats.planner_restarts == 3
+    assert node.safe_reason == "planner crashed 4 times within 60 s"
+    assert [f["kind"] for f in log.of("fault")] == ["planner_crash"] * 3 + ["safe_state"]
+    assert np.all(world.model.actuator_gainprm[node.backend.joints.index.actuator_ids, 0] == 0.0)
+    assert stats.ticks == 30
+
+
+def test_plans_with_a_nan_frame_are_rejected_and_counted(make_node, service):
+    node, _ = make_node(svc=NanService(service), ddim_steps=2)
+    stats = node.run(0.5)
+    assert stats.plans_installed == 0
+    assert stats.plans_rejected >= 1
+    assert stats.rejected_frames == stats.plans_rejected
+    assert stats.hold_ticks == 15
+
+
+def test_an_overrun_storm_puts_the_node_in_the_safe_state(make_node, skill):
+    node, _ = make_node(skill_model=SlowSkill(skill, 0.045), realtime=True, ddim_steps=2)
+    stats = node.run(1.0)
+    assert node.safe_reason == "overrun storm: 10 of the last 30 skill ticks started more than half a period late"
+    assert stats.missed_deadlines >= 10
+    assert not node.backend.passing
+
+
+def test_a_killed_planner_process_is_restarted_and_planning_goes_on(robot, skill):
+    world = World(robot)
+    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    planner = ProcessPlanner()
+    planner.start()
+    stand, layout = standing_parts(robot)
+    config = NodeConfig(planner_mode="process", ddim_steps=2, replan_lead_s=6.0)
+    node = Node(robot, SimBackend(world), skill, planner, config, Instruction("a person walks forward"), stand, layout,
+                NullTelemetry(), log=lambda m: None)
+    killed = []
+
+    def kill_once() -> bool:
+        if node.tick == 8 and not killed:
+            killed.append(planner.pid)
+            os.kill(planner.pid, signal.SIGKILL)
+            planner.process.join(5.0)
+        return True
+
+    node.on_tick = kill_once
+    try:
+        stats = node.run(1.0)
+    finally:
+        planner.close()
+    assert stats.planner_restarts == 1
+    assert stats.plans_installed >= 2
+    assert node.safe_reason is None
