@@ -78,6 +78,7 @@ def add_eval_tracking(eval_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", type=Path, help="skill model folder (default: the committed one of --variant)")
     p.add_argument("--robot", type=Path)
     p.add_argument("--planner", type=Path, help="planner manifest for --source plans (default: the committed one)")
+    p.add_argument("--clips", nargs="+", help="reference clips (default: the model's training clips)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episode-ticks", type=positive_int, default=196, help="ticks per episode (default: a 6.5 s plan)")
     p.add_argument("--json", action="store_true")
@@ -116,10 +117,11 @@ def run_eval_tracking(args: argparse.Namespace) -> int:
     folder = args.model or default_skill_folder(args.variant)
     model = SkillModel(folder, robot)
     world = make_world(robot, args.perturb, args.seed)
+    clips = args.clips or list(model.manifest.clips)
     if args.source == "plans":
-        refs = plan_references(robot, world, model.manifest.clips, args.episodes, args.seed, args.planner)
+        refs = plan_references(robot, world, clips, args.episodes, args.seed, args.planner)
     else:
-        refs = [reference_from_clip(import_clip(c, robot), robot, model=world.model) for c in model.manifest.clips]
+        refs = [reference_from_clip(import_clip(c, robot), robot, model=world.model) for c in clips]
     started = time.perf_counter()
     results = evaluate(world, model, refs, args.episodes, args.seed, args.episode_ticks)
     summary = summarize(results, variant=model.manifest.variant, source=args.source, perturb=args.perturb,
