@@ -13,7 +13,8 @@ def tiny_skill(tmp_path_factory):
 
     run = tmp_path_factory.mktemp("skill_run")
     config = SkillTrainConfig(clips=("humanoid3d_walk",), rounds=1, worlds=2, ticks_per_round=40, wm_steps=3,
-                              wm_batch=32, policy_steps=2, policy_batch=16, policy_horizon=4)
+                              wm_batch=32, policy_steps=2, policy_batch=16, policy_horizon=4,
+                              warm_start_steps=3)
     trainer = train(config, run, log=lambda m: None)
     folder = tmp_path_factory.mktemp("skill_model")
     export(trainer, folder, command="insactor train skills --test")

@@ -1,4 +1,4 @@
-"""The skill CVAE's PD targets: always inside the joint ranges, as the sim would apply them."""
+"""The skill CVAE's PD targets: inside the joint ranges, and warm-started on open-loop PD tracking."""
 
 import pytest
 
@@ -28,3 +28,27 @@ def test_targets_inside_the_range_move_with_the_decoder_offset():
     cur = torch.zeros(1, CURRENT_DIM)
     targets, _ = skill(cur, torch.zeros(1, TARGET_DIM), sample=False)
     assert float(targets.abs().max()) == 0.0
+
+
+def test_warm_start_teaches_the_reference_hinge_angles_as_targets(tmp_path):
+    from insactor.controller.training.config import SkillTrainConfig
+    from insactor.controller.training.train_skills import SkillTrainer, _sim_tensors
+    from insactor.controller.training.torch_kinematics import heading_frame_bodies
+
+    config = SkillTrainConfig(clips=("humanoid3d_walk",), worlds=2, ticks_per_round=30, policy_batch=64,
+                              warm_start_steps=150, lr=1e-3)
+    trainer = SkillTrainer(config, tmp_path, log=lambda m: None)
+    trainer.collect()
+    buf = trainer.buffer
+
+    def error_rad() -> float:
+        qs, xy, yaw = _sim_tensors(buf.qpos, buf.qvel)
+        body, _ = heading_frame_bodies(trainer.fk, qs)
+        g = torch.tensor(trainer.ref.offsets[buf.ref_id] + buf.frame + 1)
+        with torch.no_grad():
+            act, _ = trainer.skill(torch.cat([qs, body.flatten(-2)], -1), trainer.ref.target(g, xy, yaw), sample=False)
+        return float((act - trainer.ref.hinges[g]).abs().mean())
+
+    before = error_rad()
+    trainer.warm_start_skills()
+    assert error_rad() < 0.5 * before
