@@ -14,7 +14,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
-from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.node.features import current_features
 from insactor.hal.mujoco_io import MujocoJoints
 from insactor.hal.safety import SafetyLayer, SafetyState
 from insactor.node.estimator import StateEstimator
@@ -49,7 +49,8 @@ class SimBackend:
         """The true state (kinematics recomputed first: mj_step leaves body poses a substep old)."""
         mujoco.mj_forward(self.world.model, self.world.data)
         qpos, qvel = self.world.data.qpos[:35].copy(), self.world.data.qvel[:34].copy()
-        return Measured(qpos, qvel, current_features(qpos, qvel, body_pos_heading(self.world)), self.world.fall_status())
+        xpos = self.world.data.xpos[self.world.index.body_ids]
+        return Measured(qpos, qvel, current_features(qpos, qvel, xpos), self.world.fall_status())
 
     def write(self, targets_rad: np.ndarray) -> None:
         """PD targets, clipped to the joint limits, while not in the safe state."""
@@ -109,7 +110,7 @@ class HalBackend:
         """Joints and IMU through the safety layer (stop request, tilt and watchdog applied), estimated."""
         joints, imu = self.safety.read()
         est = self.estimator.update(joints, imu)
-        features = current_features(est.qpos, est.qvel, body_pos_heading(self.estimator))
+        features = current_features(est.qpos, est.qvel, self.estimator.data.xpos[self.estimator.index.body_ids])
         return Measured(est.qpos, est.qvel, features, self.estimator.fall_status())
 
     def write(self, targets_rad: np.ndarray) -> None:

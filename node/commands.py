@@ -279,9 +279,9 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                           inputs=typed.queue if typed else None)
         with safety.signal_guard():
             first = node.prime()
-            log(f"first plan: {first.parts.frames} frames from the measured pose; controller: {skill.name}, planner: {config.planner_mode}")
+            log(f"first plan: {first.targets.frames} frames from the measured pose; controller: {skill.name}, planner: {config.planner_mode}")
             safety.arm()
-            soft_ticks = node.soft_start(args.soft_start_s, first.parts.hinges[0])
+            soft_ticks = node.soft_start(args.soft_start_s, first.targets.parts.hinges[0])
             log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
             if not args.emulate:
                 _realtime_notes(args, config)

@@ -17,19 +17,16 @@ from typing import Any, Callable
 
 import numpy as np
 
-from insactor.controller.skill_features import target_features
 from insactor.errors import UserError
 from insactor.hal.interface import HalFault
 from insactor.node.backends import Measured
 from insactor.node.config import NodeConfig
-from insactor.controller.reference import TargetParts
+from insactor.node.features import PlanTargets, heading
 from insactor.node.messages import Instruction, PlanJob, PlanResult
 from insactor.node.plan_buffer import PlanBuffer, bad_frames
 from insactor.node.stats import LatencyHistogram
 from insactor.robot import RobotConfig
 from insactor.sim.pacing import DeadlineClock
-from insactor.sim.rotations import heading_angle
-from insactor.sim.state import StateLayout
 
 HOLD, TRACK, SAFE = "hold", "track", "safe"
 
@@ -51,6 +48,7 @@ class NodeStats:
     inner_missed: int = 0
     waypoints_reached: int = 0
     fell_at_s: float | None = None
+    plan_wait_s: float = 0.0
     loop_late: LatencyHistogram = field(default_factory=LatencyHistogram)
     inner_late: LatencyHistogram = field(default_factory=LatencyHistogram)
     policy: LatencyHistogram = field(default_factory=LatencyHistogram)
@@ -62,7 +60,7 @@ class Node:
     """The controller node on one backend; `run(seconds)` returns the stats."""
 
     def __init__(self, robot: RobotConfig, backend: Any, skill: Any, planner: Any, config: NodeConfig,
-                 instruction: Instruction, stand: TargetParts, layout: StateLayout, telemetry: Any,
+                 instruction: Instruction, stand: PlanTargets, telemetry: Any,
                  inputs: "queue.SimpleQueue[Instruction] | None" = None, log: Callable[[str], None] = print,
                  on_tick: Callable[[], bool] | None = None):
         self.robot = robot
@@ -71,7 +69,6 @@ class Node:
         self.planner = planner
         self.config = config
         self.stand = stand
-        self.layout = layout
         self.telemetry = telemetry
         self.inputs = inputs
         self.log = log
@@ -214,11 +211,10 @@ class Node:
 
     def _target(self, measured: Measured, frame: int | None) -> np.ndarray:
         """Skill target features: the plan's frame, or the standing pose where the character is."""
-        xy, yaw = measured.qpos[:2], heading_angle(measured.qpos[3:7])
+        xy, yaw = measured.qpos[:2], heading(measured.qpos)
         if frame is None:
-            s = self.stand
-            return target_features(xy, yaw, xy, yaw, s.body_pos[0], s.body_quat[0], np.zeros(3), np.zeros(3), s.hinges[0])
-        return self.buffer.active.parts.features(frame, xy, yaw)
+            return self.stand.features(0, xy, yaw, in_place=True)
+        return self.buffer.active.targets.features(frame, xy, yaw)
 
     # --- housekeeping: inputs, planner, watchdogs -----------------------------------------------
 
@@ -282,17 +278,17 @@ class Node:
                 self.stats.plans_superseded += 1
                 self._plan_event(event, "superseded")
                 continue
-            bad = bad_frames(result.states, self.layout, self.config.limits)
+            bad = bad_frames(result.targets, self.config.limits)
             if bad:
                 self.stats.plans_rejected += 1
                 self.stats.rejected_frames += bad
                 self.wanted = self.wanted or "retry"
                 self._plan_event(event, "rejected", bad_frames=bad)
-                self._fault(t_s, "plan_rejected", f"plan {result.plan_id}: {bad} of {len(result.states)} frames non-finite or out of range")
+                self._fault(t_s, "plan_rejected", f"plan {result.plan_id}: {bad} of {result.targets.frames} frames non-finite or out of range")
                 continue
             due = tick + 1 if self.config.realtime else result.request_tick + self.budget_ticks
             self.buffer.offer(result, max(due, tick + 1))
-            self._plan_event(event, "received", frames=int(result.parts.frames), history_frames=result.history_frames,
+            self._plan_event(event, "received", frames=result.targets.frames, history_frames=result.history_frames,
                              waypoints_xy=[list(w) for w in result.waypoints_xy])
 
     def _check_planner(self, t_s: float) -> None:
@@ -339,12 +335,14 @@ class Node:
         """Headless: a plan due now is waited for (up to plan_timeout_s wall; then the planner counts as crashed)."""
         if self.inflight is None or self.safe_reason is not None or tick < self.inflight.request_tick + self.budget_ticks:
             return
-        end = time.perf_counter() + self.config.plan_timeout_s
+        started = time.perf_counter()
+        end = started + self.config.plan_timeout_s
         while self.inflight is not None and time.perf_counter() < end and self.safe_reason is None:
             if not self.planner.wait(min(0.05, max(0.0, end - time.perf_counter()))):
                 self._check_planner(tick * self.dt_s)
                 continue
             self._collect(tick - 1, tick * self.dt_s)
+        self.stats.plan_wait_s += time.perf_counter() - started
         if self.inflight is not None and self.safe_reason is None:
             self._fault(tick * self.dt_s, "planner_late", f"no plan {self.config.plan_timeout_s:g} s after it was due; restarting the planner")
             self.planner.close()

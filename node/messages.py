@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from insactor.controller.reference import TargetParts
+from insactor.node.features import PlanTargets
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,10 @@ class PlanJob:
 class PlanResult:
     """A finished plan, stamped: frame `history_frames - 1` is the state measured at `request_tick`.
 
-    `states` are the plan's states (world frame, sim/state.py layout); `error` is set instead
-    when planning raised (a user error such as a waypoint too far)."""
+    `targets` is what the loop tracks; `states` are the plan's states (world frame, sim/state.py
+    layout), kept by a thread worker and dropped by a process worker (the loop does not need them,
+    and would nearly double the bytes); `error` is set instead when planning raised (a user error
+    such as a waypoint too far)."""
 
     plan_id: int
     request_tick: int
@@ -49,7 +51,7 @@ class PlanResult:
     text: str
     waypoints_xy: tuple[tuple[float, float], ...]
     states: np.ndarray | None
-    parts: TargetParts | None
+    targets: PlanTargets | None
     history_frames: int
     waypoint_errors_m: tuple[float, ...]
     unknown_words: tuple[str, ...]

@@ -9,21 +9,21 @@ from __future__ import annotations
 import numpy as np
 
 from insactor.node.config import PlanLimits
+from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanResult
-from insactor.sim.state import StateLayout
 
 
-def bad_frames(states: np.ndarray, layout: StateLayout, limits: PlanLimits) -> int:
+def bad_frames(targets: PlanTargets, limits: PlanLimits) -> int:
     """How many frames of a plan are non-finite or out of range (root height, a body farther than
     `max_body_distance_m` from the root, a root farther than `max_root_travel_m` from frame 0's)."""
-    states = np.asarray(states, dtype=float)
-    finite = np.all(np.isfinite(states), axis=1)
-    safe = np.where(finite[:, None], states, 0.0)
-    parts = layout.split(safe)
-    height = parts["root_pos"][:, 2]
-    rel = parts["body_pos"] - parts["body_pos"][:, :1]
-    far = np.linalg.norm(rel, axis=-1).max(axis=1) > limits.max_body_distance_m
-    travel = np.linalg.norm(parts["root_pos"][:, :2] - parts["root_pos"][:1, :2], axis=1) > limits.max_root_travel_m
+    p = targets.parts
+    per_frame = [p.xy, p.yaw[:, None], p.body_pos.reshape(len(p.xy), -1), p.body_quat.reshape(len(p.xy), -1),
+                 p.root_linvel, p.root_angvel, p.hinges]
+    finite = np.all(np.isfinite(np.concatenate(per_frame, axis=1)), axis=1)
+    with np.errstate(invalid="ignore"):
+        height = p.body_pos[:, 0, 2]
+        far = np.linalg.norm(p.body_pos - p.body_pos[:, :1], axis=-1).max(axis=1) > limits.max_body_distance_m
+        travel = np.linalg.norm(p.xy - p.xy[:1], axis=1) > limits.max_root_travel_m
     bad = ~finite | (height < limits.min_root_height_m) | (height > limits.max_root_height_m) | far | travel
     return int(np.sum(bad))
 
@@ -54,9 +54,9 @@ class PlanBuffer:
         if self.active is None:
             return None
         frame = tick - self.active.start_tick + 1
-        return frame if 0 <= frame < self.active.parts.frames else None
+        return frame if 0 <= frame < self.active.targets.frames else None
 
     def frames_left(self, tick: int) -> int:
         """Frames of the active plan after the one for `tick` (0 without a plan)."""
         frame = self.frame_for(tick)
-        return 0 if frame is None else self.active.parts.frames - 1 - frame
+        return 0 if frame is None else self.active.targets.frames - 1 - frame

@@ -2,13 +2,14 @@
 
 Both kinds share one interface (`submit`, `poll`, `alive`, `restart`, `close`); the control loop
 only ever polls, so it never waits on the planner. The process kind talks over a pipe (a job is
-~30 KB of history, a result ~0.5 MB of states and parts; pickling both is a memory copy); the
+~40 KB of history, a result ~1.6 KB of plan targets a frame; pickling both is a memory copy); the
 thread kind keeps the planner's work inside onnxruntime and numpy, but the parts of planning that
 run Python bytecode hold the interpreter lock against the loop (benchmarks/node_planner_mode.py).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import os
 import queue
@@ -21,6 +22,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from insactor.errors import UserError
+from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanJob, PlanResult
 from insactor.node.plan_parts import plan_parts, states_from_joints
 
@@ -76,7 +78,7 @@ class PlanService:
         states = np.asarray(plan.states, dtype=float)
         return PlanResult(
             plan_id=job.plan_id, request_tick=job.request_tick, reason=job.reason, text=plan.text,
-            waypoints_xy=job.waypoints_xy, states=states, parts=plan_parts(self.model, self.index, states),
+            waypoints_xy=job.waypoints_xy, states=states, targets=PlanTargets(plan_parts(self.model, self.index, states)),
             history_frames=plan.history_frames, waypoint_errors_m=tuple(plan.waypoint_errors_m),
             unknown_words=tuple(plan.unknown_words), planner_ms=(time.perf_counter() - t0) * 1e3,
         )
@@ -107,7 +109,7 @@ def serve(conn, spec: PlannerSpec) -> None:
             return
         if job is None:
             return
-        conn.send(service.run(job))
+        conn.send(dataclasses.replace(service.run(job), states=None))
 
 
 class ProcessPlanner:

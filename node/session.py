@@ -15,14 +15,14 @@ from insactor.hal.interface import ImuReading, JointState
 from insactor.node.config import NodeConfig
 from insactor.node.estimator import StateEstimator
 from insactor.node.loop import Node, NodeStats
-from insactor.controller.reference import TargetParts
+from insactor.node.features import PlanTargets
 from insactor.node.messages import Instruction
 from insactor.node.plan_parts import plan_parts
 from insactor.node.planner_worker import PlannerSpec, make_planner
 from insactor.node.telemetry import McapTelemetry, NullTelemetry
 from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
-from insactor.sim.state import StateLayout, state_from_data
+from insactor.sim.state import state_from_data
 
 
 @dataclass(frozen=True)
@@ -51,14 +51,14 @@ def standing_qpos(robot: RobotConfig) -> np.ndarray:
     return estimator.update(JointState(zeros, zeros, 0.0), upright).qpos
 
 
-def standing_parts(robot: RobotConfig) -> tuple[TargetParts, StateLayout]:
-    """The standing pose as a one-frame plan (the hold target), and the robot's state layout."""
+def standing_targets(robot: RobotConfig) -> PlanTargets:
+    """The standing pose as a one-frame plan (the hold target)."""
     model = build_model(robot)
     index = model_index(model, robot)
     data = mujoco.MjData(model)
     data.qpos[:35] = standing_qpos(robot)
     mujoco.mj_forward(model, data)
-    return plan_parts(model, index, state_from_data(model, data, index)[None]), StateLayout(index.body_names)
+    return PlanTargets(plan_parts(model, index, state_from_data(model, data, index)[None]))
 
 
 def open_telemetry(path: Path | None):
@@ -73,9 +73,8 @@ def build_node(robot: RobotConfig, backend: Any, options: NodeOptions, config: N
     if planner is None:
         planner = make_planner(config.planner_mode, PlannerSpec(options.planner_model, robot.path))
     planner.start()
-    stand, layout = standing_parts(robot)
-    return Node(robot, backend, skill, planner, config, Instruction(options.instruction, options.waypoints_xy), stand,
-                layout, telemetry, inputs=inputs, log=log, on_tick=on_tick)
+    return Node(robot, backend, skill, planner, config, Instruction(options.instruction, options.waypoints_xy),
+                standing_targets(robot), telemetry, inputs=inputs, log=log, on_tick=on_tick)
 
 
 def _pcts(values: list[float], digits: int = 3) -> dict[str, float] | None:

@@ -15,7 +15,7 @@ from insactor.node.config import NodeConfig
 from insactor.node.loop import Node
 from insactor.node.messages import Instruction
 from insactor.node.planner_worker import PlanService, ThreadPlanner
-from insactor.node.session import standing_parts, standing_qpos
+from insactor.node.session import standing_qpos, standing_targets
 from insactor.node.telemetry import NullTelemetry
 from insactor.planners.sampler import Planner
 from insactor.robot import load_robot
@@ -79,9 +79,8 @@ def make_node(robot, skill, service):
         world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
         planner = ThreadPlanner(Spec(svc or service))
         planner.start()
-        stand, layout = standing_parts(robot)
         node = Node(robot, SimBackend(world), skill_model or skill, planner, NodeConfig(planner_mode="thread", **config),
-                    Instruction(text, tuple(waypoints)), stand, layout, telemetry or NullTelemetry(), inputs=inputs,
+                    Instruction(text, tuple(waypoints)), standing_targets(robot), telemetry or NullTelemetry(), inputs=inputs,
                     log=lambda m: None)
         made.append(node)
         return node, world

@@ -5,32 +5,36 @@ import pytest
 
 from insactor.node.config import PlanLimits
 from insactor.controller.reference import TargetParts
+from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanResult
+from insactor.node.plan_parts import plan_parts
 from insactor.node.plan_buffer import PlanBuffer, bad_frames
 from insactor.sim.world import World
 
 
 @pytest.fixture
-def states(robot):
+def targets(robot):
     world = World(robot)
-    return np.repeat(world.state()[None], 10, axis=0)
+    states = np.repeat(world.state()[None], 10, axis=0)
+    return PlanTargets(plan_parts(world.model, world.index, states))
 
 
-def test_a_clean_plan_has_no_bad_frames(states, robot):
-    assert bad_frames(states, World(robot).layout, PlanLimits()) == 0
+def test_a_clean_plan_has_no_bad_frames(targets):
+    assert bad_frames(targets, PlanLimits()) == 0
 
 
-def test_nan_and_out_of_range_frames_are_counted_one_each(states, robot):
-    states = states.copy()
-    states[2, 50] = np.nan
-    states[5, 2] = 3.0
-    states[7, 0] = 40.0
-    assert bad_frames(states, World(robot).layout, PlanLimits()) == 3
+def test_nan_and_out_of_range_frames_are_counted_one_each(targets):
+    p = targets.parts
+    p.hinges[2, 5] = np.nan
+    p.body_pos[5, 0, 2] = 3.0
+    p.xy[7] = (40.0, 0.0)
+    p.body_pos[8, 4] = (0.0, 2.5, 1.0)
+    assert bad_frames(targets, PlanLimits()) == 4
 
 
 def _result(request_tick, history_frames, frames=20):
-    parts = TargetParts(*(np.zeros((frames, 3)) for _ in range(7)))
-    return PlanResult(1, request_tick, "start", "t", (), np.zeros((frames, 176)), parts, history_frames, (), (), 1.0)
+    parts = TargetParts(*(np.zeros((frames, 13, 4)) for _ in range(7)))
+    return PlanResult(1, request_tick, "start", "t", (), None, PlanTargets(parts), history_frames, (), (), 1.0)
 
 
 def test_a_plan_is_stamped_so_its_last_history_frame_is_the_request_tick():

@@ -3,7 +3,6 @@
 import json
 import time
 
-import pytest
 
 from insactor.cli import main
 from insactor.node import telemetry as telemetry_module

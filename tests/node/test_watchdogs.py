@@ -1,20 +1,18 @@
 """Watchdogs: no plan yet or planner late -> hold; crash -> restart, repeated -> safe state; bad plan
 frames -> rejected and counted; an overrun storm -> safe state."""
 
-import dataclasses
 import os
 import signal
 import time
 
 import numpy as np
-import pytest
 
 from insactor.node.backends import SimBackend
 from insactor.node.config import NodeConfig
 from insactor.node.loop import HOLD, Node
 from insactor.node.messages import Instruction
 from insactor.node.planner_worker import ProcessPlanner
-from insactor.node.session import standing_parts, standing_qpos
+from insactor.node.session import standing_qpos, standing_targets
 from insactor.node.telemetry import NullTelemetry
 from insactor.sim.world import World
 
@@ -47,9 +45,8 @@ class NanService:
 
     def run(self, job):
         result = self.service.run(job)
-        states = result.states.copy()
-        states[3, 40] = np.nan
-        return dataclasses.replace(result, states=states)
+        result.targets.parts.body_pos[3, 5, 1] = np.nan
+        return result
 
 
 class SlowSkill:
@@ -104,10 +101,9 @@ def test_a_killed_planner_process_is_restarted_and_planning_goes_on(robot, skill
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
     planner = ProcessPlanner()
     planner.start()
-    stand, layout = standing_parts(robot)
     config = NodeConfig(planner_mode="process", ddim_steps=2, replan_lead_s=6.0)
-    node = Node(robot, SimBackend(world), skill, planner, config, Instruction("a person walks forward"), stand, layout,
-                NullTelemetry(), log=lambda m: None)
+    node = Node(robot, SimBackend(world), skill, planner, config, Instruction("a person walks forward"),
+                standing_targets(robot), NullTelemetry(), log=lambda m: None)
     killed = []
 
     def kill_once() -> bool:
