@@ -54,9 +54,9 @@ def frame_hook(world, video, viewer, typed) -> Callable[[], bool]:
 
 def add_node_options(p: argparse.ArgumentParser) -> None:
     """The options that `sim` (with an instruction) and `deploy` share."""
-    from insactor.planners.commands import _waypoint
+    from insactor.argtypes import waypoint
 
-    p.add_argument("--waypoint", type=_waypoint, action="append", default=[], metavar="X,Y",
+    p.add_argument("--waypoint", type=waypoint, action="append", default=[], metavar="X,Y",
                    help="world x,y in m to walk to; repeat for several in a row (write --waypoint=-1,3 when x is negative)")
     p.add_argument("--interactive", action="store_true", help="read new instructions ('wp X,Y' adds a waypoint, 'quit') from the terminal")
     p.add_argument("--log", type=Path, metavar="FILE.mcap", help="write every tick, plan and fault to an MCAP file")

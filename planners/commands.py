@@ -14,25 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from insactor.argtypes import positive_int
+from insactor.argtypes import positive_int, waypoint
 from insactor.errors import UserError
-
-
-def _waypoint(text: str) -> tuple[float, float]:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y in metres (e.g. 2.5,-1), got {text!r}") from None
-    if not (np.isfinite(x) and np.isfinite(y)):
-        raise argparse.ArgumentTypeError(f"waypoint must be finite, got {text!r}")
-    return x, y
 
 
 def add_plan(sub: argparse._SubParsersAction) -> None:
     """Add `plan "TEXT" [--waypoint X,Y ...] [--history FILE] [--seed N] [--out plan.npz] [--json]`."""
     p = sub.add_parser("plan", help="plan a motion from an instruction with the diffusion planner")
     p.add_argument("text", help='the instruction, e.g. "a person walks forward"')
-    p.add_argument("--waypoint", type=_waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another); write --waypoint=-1,3 when x is negative")
+    p.add_argument("--waypoint", type=waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another); write --waypoint=-1,3 when x is negative")
     p.add_argument("--history", type=Path, metavar="FILE", help="executed states to continue from: .npy (frames, dim) or .npz with 'states'")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=positive_int, help="DDIM steps (default: the model's)")
