@@ -5,10 +5,19 @@
   to show the retries stay inside one control period;
 - can: CanHal on the two virtual CAN buses of humanoid_can.toml, emulated motors in threads of
   this process (python-can's virtual bus is in-process only).
-wall_ms is the cycle's wall time (includes waiting for the emulator); cpu_ms is the control
-thread's CPU time in the cycle (time.thread_time): the HAL's software time plus dynamixel-sdk's
-busy-wait for replies. load_avg_1m is the machine's load when the run ended (this VM is shared).
-Run: python benchmarks/hal_cycle.py [--cycles N]
+Figures per path:
+- cpu_ms: the calling (control) thread's CPU time per cycle (time.thread_time): our software time,
+  i.e. the HAL, dynamixel-sdk's framing and CRC, python-can, and the system calls; the thread sleeps
+  while it waits for replies, so waiting is not in it;
+- wall_ms: the cycle's wall time: cpu_ms plus waiting for the emulator, which runs on the same
+  cores (pin the run with taskset to see one core);
+- emulator_cpu_ms_per_cycle: the emulator's CPU time per cycle (mean; child process for Dynamixel,
+  the motor threads of this process for CAN): not our software, but in wall_ms on a shared core;
+- can.python_can_cpu_ms_per_cycle: of cpu_ms, the mean spent inside python-can's send/recv on the
+  virtual bus (deep copies and queues that stand in for the wire; a socketcan send is a system call),
+  from a second pass with those calls timed.
+load_avg_1m_start/_end: the machine's load around the run (this VM is shared); cpus: the affinity.
+Run: taskset -c 1 python benchmarks/hal_cycle.py [--cycles N]
 """
 
 from __future__ import annotations
@@ -37,6 +46,7 @@ def _percentiles_ms(samples_s: list[float]) -> dict[str, float]:
 
 
 def _cycles(hal: Hal, n: int) -> dict[str, dict[str, float]]:
+    """Wall and calling-thread CPU percentiles of n cycles (read all + write all)."""
     wall, cpu = [], []
     targets = hal.last_targets_rad.copy()
     for _ in range(n):
@@ -49,6 +59,8 @@ def _cycles(hal: Hal, n: int) -> dict[str, dict[str, float]]:
 
 
 def _serve_chains(robot_path: str, conn) -> None:
+    """The emulated chains in a child process: answers "cpu" (its CPU time), (bus, id) (silence that
+    servo) and "stop"."""
     chains = robot_chains(load_robot(robot_path))
     for c in chains.values():
         c.start()
@@ -57,6 +69,9 @@ def _serve_chains(robot_path: str, conn) -> None:
         message = conn.recv()
         if message == "stop":
             break
+        if message == "cpu":
+            conn.send(time.process_time())
+            continue
         bus, servo_id = message
         chains[bus].servos[servo_id].faults.silent = True
         conn.send("ok")
@@ -74,7 +89,11 @@ def bench_dynamixel(n: int) -> dict:
     try:
         hal.connect()
         hal.arm()
+        parent.send("cpu")
+        emulator_cpu0_s = parent.recv()
         result = {"joints": hal.n_joints, "buses": len(hal.buses), "cycles": n, **_cycles(hal, n)}
+        parent.send("cpu")
+        result["emulator_cpu_ms_per_cycle"] = round(1000.0 * (parent.recv() - emulator_cpu0_s) / n, 3)
         j = robot.joint("right_knee")
         parent.send((j.bus, j.id))
         parent.recv()
@@ -98,11 +117,35 @@ def bench_can(n: int) -> dict:
     try:
         hal.connect()
         hal.arm()
-        return {"joints": hal.n_joints, "buses": len(hal.buses), "cycles": n, **_cycles(hal, n)}
+        process0_s, thread0_s = time.process_time(), time.thread_time()
+        result = {"joints": hal.n_joints, "buses": len(hal.buses), "cycles": n, **_cycles(hal, n)}
+        emulator_s = (time.process_time() - process0_s) - (time.thread_time() - thread0_s)
+        result["emulator_cpu_ms_per_cycle"] = round(1000.0 * emulator_s / n, 3)
+        result["python_can_cpu_ms_per_cycle"] = round(_python_can_share_ms(hal, n), 3)
+        return result
     finally:
         hal.close()
         for m in motors.values():
             m.stop()
+
+
+def _python_can_share_ms(hal: CanHal, n: int) -> float:
+    """Mean calling-thread CPU per cycle inside python-can's send/recv (a second pass, those calls timed)."""
+    spent_s = [0.0]
+
+    def timed(call):
+        def run(*args, **kwargs):
+            t0_s = time.thread_time()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                spent_s[0] += time.thread_time() - t0_s
+        return run
+
+    for bus in hal.buses:
+        bus.can.send, bus.can.recv = timed(bus.can.send), timed(bus.can.recv)
+    _cycles(hal, n)
+    return 1000.0 * spent_s[0] / n
 
 
 def main() -> None:
@@ -110,8 +153,9 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=2000)
     args = parser.parse_args()
     result = {"benchmark": "hal_cycle", "machine": f"{platform.machine()} {mp.cpu_count()} cpus",
+              "cpus": sorted(os.sched_getaffinity(0)), "load_avg_1m_start": round(os.getloadavg()[0], 2),
               "dynamixel": bench_dynamixel(args.cycles), "can": bench_can(args.cycles)}
-    result["load_avg_1m"] = round(os.getloadavg()[0], 2)
+    result["load_avg_1m_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result))
 
 

@@ -15,9 +15,12 @@ from insactor.robot import builtin_robot_path
 
 _UPPER = ("chest", "neck", "shoulder", "elbow")
 
+BUS_WATCHDOG_MS = 200
 DYNAMIXEL_BUSES = {
-    "upper": {"kind": "dynamixel", "port": "/dev/ttyUSB0", "baudrate": 4_000_000, "latency_timer_ms": 1.0},
-    "lower": {"kind": "dynamixel", "port": "/dev/ttyUSB1", "baudrate": 4_000_000, "latency_timer_ms": 1.0},
+    "upper": {"kind": "dynamixel", "port": "/dev/ttyUSB0", "baudrate": 4_000_000, "latency_timer_ms": 1.0,
+              "bus_watchdog_ms": BUS_WATCHDOG_MS},
+    "lower": {"kind": "dynamixel", "port": "/dev/ttyUSB1", "baudrate": 4_000_000, "latency_timer_ms": 1.0,
+              "bus_watchdog_ms": BUS_WATCHDOG_MS},
 }
 CAN_BUSES = {
     "can_upper": {"kind": "can", "interface": "socketcan", "channel": "can0", "bitrate": 1_000_000, "master_id": 0,

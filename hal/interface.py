@@ -5,6 +5,11 @@ Contract (every backend):
   order (the order of `RobotConfig.joints`), in the joint frame of the MuJoCo model: radians and
   radians per second, after each backend has applied its per-joint direction and zero offset;
 - stamps are `time.monotonic()` seconds taken when the reading was complete;
+- staleness: a JointState carries each joint's data age (`age_s`: how long before the read began
+  that joint's value was measured, 0 when measured in this read, inf when never; a backend holds the
+  last good value of a servo that did not answer) and a `stale` mask (age beyond the bus's
+  `stale_after_ms`); `read_imu()` returns the IMU reading with its
+  `age_s` and `stale` (age beyond `imu_stale_after_s`, default one control period) filled in;
 - `write` takes PD position targets in radians; the backend's own PD (MuJoCo position actuator,
   servo firmware, MIT-mode motor) tracks them with the config's gains;
 - nothing outside a joint's `range_rad` is ever sent: `write` replaces non-finite targets by the
@@ -18,6 +23,7 @@ arm() again from CONNECTED, DAMPING or TORQUE_OFF; close() -> DISCONNECTED from 
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import time
 from abc import ABC, abstractmethod
@@ -43,22 +49,37 @@ class HalState(enum.Enum):
 
 @dataclass(frozen=True)
 class JointState:
-    """Measured joints in config order: positions (rad), velocities (rad/s), monotonic stamp (s)."""
+    """Measured joints in config order: positions (rad), velocities (rad/s), monotonic stamp (s),
+    per-joint data age (s before the read began that the value was measured: 0 = in this read,
+    inf = never) and the per-joint `stale` flag (age past the bus's `stale_after_ms`). Age and
+    stale default to 0 / False (backends that always measure every joint, such as MuJoCo)."""
 
     positions_rad: np.ndarray
     velocities_rad_s: np.ndarray
     stamp_s: float
+    age_s: np.ndarray | None = None
+    stale: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.positions_rad)
+        if self.age_s is None:
+            object.__setattr__(self, "age_s", np.zeros(n))
+        if self.stale is None:
+            object.__setattr__(self, "stale", np.zeros(n, dtype=bool))
 
 
 @dataclass(frozen=True)
 class ImuReading:
     """IMU in its body frame: orientation quaternion (w, x, y, z) in the world frame, angular
-    velocity (rad/s), specific force (m/s^2, +9.81 up at rest), monotonic stamp (s)."""
+    velocity (rad/s), specific force (m/s^2, +9.81 up at rest), monotonic stamp (s); `age_s` and
+    `stale` are filled in by `Hal.read_imu()` (a source leaves them at 0 / False)."""
 
     quat_wxyz: np.ndarray
     gyro_rad_s: np.ndarray
     accel_m_s2: np.ndarray
     stamp_s: float
+    age_s: float = 0.0
+    stale: bool = False
 
 
 @dataclass(frozen=True)
@@ -72,6 +93,33 @@ class Fault:
     def __str__(self) -> str:
         where = f"bus {self.bus!r}" + (f" id {self.id}" if self.id is not None else "")
         return f"{where}: {self.cause}"
+
+
+@dataclass(frozen=True)
+class BusReading:
+    """One bus's part of a reading: its joints' indices in config order, their positions (rad),
+    velocities (rad/s), when each was last measured (monotonic s) and the bus's stale limit (s)."""
+
+    joint_index: np.ndarray
+    positions_rad: np.ndarray
+    velocities_rad_s: np.ndarray
+    measured_s: np.ndarray
+    stale_after_s: float
+
+
+def joint_state(n_joints: int, start_s: float, stamp_s: float, parts: list[BusReading]) -> JointState:
+    """The JointState of a read that began at start_s, from every bus's part (ages counted from start_s)."""
+    positions = np.zeros(n_joints)
+    velocities = np.zeros(n_joints)
+    measured_s = np.zeros(n_joints)
+    stale_after_s = np.zeros(n_joints)
+    for part in parts:
+        positions[part.joint_index] = part.positions_rad
+        velocities[part.joint_index] = part.velocities_rad_s
+        measured_s[part.joint_index] = part.measured_s
+        stale_after_s[part.joint_index] = part.stale_after_s
+    age_s = np.maximum(start_s - measured_s, 0.0)
+    return JointState(positions, velocities, stamp_s, age_s, age_s > stale_after_s)
 
 
 class HalFault(Exception):
@@ -104,9 +152,11 @@ ARM_TOLERANCE_RAD = 0.05
 class Hal(ABC):
     """Base of every backend: the lifecycle, the limit check before the bytes, the fault path."""
 
-    def __init__(self, robot: RobotConfig, imu: ImuSource | None = None):
+    def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, imu_stale_after_s: float | None = None):
+        """`imu_stale_after_s`: an IMU reading older than this is flagged stale (default one control period)."""
         self.robot = robot
         self.imu = imu
+        self.imu_stale_after_s = robot.control_dt_s if imu_stale_after_s is None else imu_stale_after_s
         self.state = HalState.DISCONNECTED
         self.fault: Fault | None = None
         self.lower_rad = np.array([j.range_rad[0] for j in robot.joints])
@@ -147,8 +197,12 @@ class Hal(ABC):
         return self._guard(self._read)
 
     def read_imu(self) -> ImuReading | None:
-        """The IMU reading, or None when the robot has no IMU source."""
-        return self.imu.read_imu() if self.imu is not None else None
+        """The IMU reading with its age and stale flag, or None when the robot has no IMU source."""
+        if self.imu is None:
+            return None
+        reading = self.imu.read_imu()
+        age_s = self.now_s() - reading.stamp_s
+        return dataclasses.replace(reading, age_s=age_s, stale=age_s > self.imu_stale_after_s)
 
     def write(self, targets_rad: np.ndarray) -> np.ndarray:
         """Send PD position targets; returns what was sent (finite, clipped to the limits)."""

@@ -5,7 +5,9 @@ limits; soft start (interpolate from the pose measured at arming to the target o
 `soft_start_s`, timed from the first target); rate limit (|change| <= max_velocity_rad_s x control
 period per write); clip again. The HAL then clips once more before the bytes. Torque stays off until
 `arm()`. Watchdog: no fresh target for `watchdog_hold_s` -> re-send the last command (hold), for
-`watchdog_damp_s` -> damp. IMU tilt beyond `max_tilt_rad` -> damp. SIGINT/SIGTERM (with
+`watchdog_damp_s` -> damp. IMU tilt beyond `max_tilt_rad` -> damp. Joint data older than
+`max_joint_age_s` (a servo's value held without fresh replies) or an IMU reading older than
+`max_imu_age_s` -> FAULT (damped; the reason names the joint or the IMU and the age). SIGINT/SIGTERM (with
 `signal_guard()`) -> damp at the next read, then torque off and close. A HalFault leaves the HAL
 damped in FAULT; the layer records its message (bus, id, cause) and re-raises.
 """
@@ -42,12 +44,15 @@ _PASSING = (SafetyState.SOFT_START, SafetyState.RUNNING, SafetyState.HOLDING)
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """Soft-start time, watchdog hold/damp times (s) and the IMU tilt limit (rad)."""
+    """Soft-start time, watchdog hold/damp times (s), the IMU tilt limit (rad) and the data ages (s)
+    past which stale joint or IMU data is a fault."""
 
     soft_start_s: float = 2.0
     watchdog_hold_s: float = 0.1
     watchdog_damp_s: float = 0.5
     max_tilt_rad: float = 1.0
+    max_joint_age_s: float = 0.1
+    max_imu_age_s: float = 0.1
 
 
 def tilt_rad(quat_wxyz: np.ndarray) -> float:
@@ -92,11 +97,15 @@ class SafetyLayer:
         self.reason = ""
 
     def read(self) -> tuple[JointState, ImuReading | None]:
-        """Joint state and IMU; applies the stop request, the tilt limit and the watchdog."""
+        """Joint state and IMU; applies the stop request, the data-age limits, the tilt limit and the watchdog."""
         state = self._guard(self.hal.read)
         imu = self.hal.read_imu()
+        too_old = self._stale_data(state, imu) if self.state in _PASSING else None
         if self.stop_requested and self.state is not SafetyState.CLOSED:
             self.shutdown("stop requested by signal")
+        elif too_old is not None:
+            self.damp(too_old)
+            self.state = SafetyState.FAULT
         elif self.state in _PASSING and imu is not None and tilt_rad(imu.quat_wxyz) > self.config.max_tilt_rad:
             self.damp(f"tilt {tilt_rad(imu.quat_wxyz):.2f} rad > limit {self.config.max_tilt_rad:.2f} rad")
         elif self.state in _PASSING:
@@ -166,6 +175,17 @@ class SafetyLayer:
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)
+
+    def _stale_data(self, state: JointState, imu: ImuReading | None) -> str | None:
+        """Why the reading is too old to act on (oldest joint first, then the IMU), or None."""
+        k = int(np.argmax(state.age_s))
+        if state.age_s[k] > self.config.max_joint_age_s:
+            j = self.hal.robot.joints[k]
+            return (f"stale joint data: {j.name!r} (bus {j.bus!r} id {j.id}) {state.age_s[k]:.3f} s old "
+                    f"> {self.config.max_joint_age_s:.3f} s")
+        if imu is not None and imu.age_s > self.config.max_imu_age_s:
+            return f"stale IMU data: {imu.age_s:.3f} s old > {self.config.max_imu_age_s:.3f} s"
+        return None
 
     def _soft_start_done(self, now_s: float) -> bool:
         return self._soft_start_t0_s is not None and now_s - self._soft_start_t0_s >= self.config.soft_start_s

@@ -18,10 +18,9 @@ import can
 import numpy as np
 
 from insactor.errors import ConfigError
-from insactor.hal.can.config import CanBus, MotorMap, can_buses
-from insactor.hal.can.mit import (ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, KD_BITS, KP_BITS, P_BITS, SET_ZERO, T_BITS, V_BITS,
-                                  decode_reply, pack_command, to_uint)
-from insactor.hal.interface import Fault, Hal, HalFault, HalState, ImuSource, JointState
+from insactor.hal.can.config import CanBus, MotorArrays, can_buses
+from insactor.hal.can.mit import ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, SET_ZERO
+from insactor.hal.interface import BusReading, Fault, Hal, HalFault, HalState, ImuSource, JointState, joint_state
 from insactor.robot import RobotConfig
 
 SEND_TRIES = 2
@@ -36,22 +35,20 @@ class _Bus:
         self.motors = bus.motors
         self.interface = interface
         self.channel = channel
+        self.arrays = MotorArrays(bus.motors)
         self.by_id = {m.id: k for k, m in enumerate(bus.motors)}
         self.can: can.BusABC | None = None
         n = len(bus.motors)
-        self.positions = np.zeros(n)
-        self.velocities = np.zeros(n)
+        self.p_codes = np.zeros(n, dtype=np.int64)
+        self.v_codes = np.zeros(n, dtype=np.int64)
+        self.measured_s = np.full(n, -np.inf)
+        self.stale_after_s = bus.settings.stale_after_ms / 1000.0
         self.last_frame: list[bytes | None] = [None] * n
         self.pending = np.zeros(n, dtype=bool)
         self.misses = np.zeros(n, dtype=np.int64)
         self.error_reads = 0
         self.error_streak = 0
         self.last_command_s: float | None = None
-        self.zero_t = [to_uint(0.0, *m.ranges.t_nm, T_BITS) for m in bus.motors]
-        self.zero_v = [to_uint(0.0, *m.ranges.v_rad_s, V_BITS) for m in bus.motors]
-        self.kp = [to_uint(m.kp, *m.ranges.kp, KP_BITS) for m in bus.motors]
-        self.kd = [to_uint(m.kd, *m.ranges.kd, KD_BITS) for m in bus.motors]
-        self.kp_zero = [to_uint(0.0, *m.ranges.kp, KP_BITS) for m in bus.motors]
 
     def fault(self, motor_id: int | None, cause: str) -> HalFault:
         return HalFault(Fault(self.settings.name, motor_id, cause))
@@ -61,9 +58,9 @@ class CanHal(Hal):
     """HAL backend for a robot whose joints all sit on MIT-mode CAN motors."""
 
     def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, channels: dict[str, str] | None = None,
-                 interface: str | None = None):
+                 interface: str | None = None, imu_stale_after_s: float | None = None):
         """`channels` overrides channels by bus name and `interface` every bus's interface (tests: "virtual")."""
-        super().__init__(robot, imu)
+        super().__init__(robot, imu, imu_stale_after_s)
         buses = can_buses(robot)
         on_bus = {m.joint_index for b in buses for m in b.motors}
         for i, j in enumerate(robot.joints):
@@ -100,14 +97,11 @@ class CanHal(Hal):
         self._write(hold_rad)
 
     def _read(self) -> JointState:
-        self._collect(time.monotonic(), "no reply to the command")
-        positions = np.zeros(self.n_joints)
-        velocities = np.zeros(self.n_joints)
-        for bus in self.buses:
-            for k, m in enumerate(bus.motors):
-                positions[m.joint_index] = bus.positions[k]
-                velocities[m.joint_index] = bus.velocities[k]
-        return JointState(positions, velocities, self.now_s())
+        start_s = time.monotonic()
+        self._collect(start_s, "no reply to the command")
+        parts = [BusReading(bus.arrays.joint_index, bus.arrays.joint_rad(bus.p_codes), bus.arrays.joint_rad_s(bus.v_codes),
+                            bus.measured_s, bus.stale_after_s) for bus in self.buses]
+        return joint_state(self.n_joints, start_s, self.now_s(), parts)
 
     def _collect(self, start_s: float, cause: str) -> None:
         """Take queued replies; wait for and resend the missing ones within the budget; count misses."""
@@ -134,11 +128,11 @@ class CanHal(Hal):
             if msg.is_error_frame:
                 bus.error_reads += 1
             elif msg.arbitration_id == bus.settings.master_id and len(msg.data) >= REPLY_BYTES and msg.data[0] in bus.by_id:
-                k = bus.by_id[msg.data[0]]
-                m = bus.motors[k]
-                reply = decode_reply(bytes(msg.data), m.ranges)
-                bus.positions[k] = m.joint_rad(reply.p_rad)
-                bus.velocities[k] = m.direction * reply.v_rad_s
+                d = msg.data
+                k = bus.by_id[d[0]]
+                bus.p_codes[k] = (d[1] << 8) | d[2]
+                bus.v_codes[k] = (d[3] << 4) | (d[4] >> 4)
+                bus.measured_s[k] = time.monotonic()
                 bus.pending[k] = False
 
     def _count(self, bus: _Bus, cause: str) -> None:
@@ -159,17 +153,10 @@ class CanHal(Hal):
                 gap_ms = 1000.0 * (now_s - bus.last_command_s)
                 raise bus.fault(None, f"no command for {gap_ms:.0f} ms > motor timeout {bus.settings.motor_timeout_ms:.0f} ms: "
                                       "the motors went limp; re-arm to resume")
-            for k, m in enumerate(bus.motors):
-                p = self._position_code(m, targets_rad[m.joint_index])
-                self._send(bus, k, pack_command(p, bus.zero_v[k], bus.kp[k], bus.kd[k], bus.zero_t[k]))
+            frames = bus.arrays.commands(targets_rad[bus.arrays.joint_index], bus.arrays.hold_tails)
+            for k, frame in enumerate(frames):
+                self._send(bus, k, frame)
             bus.last_command_s = now_s
-
-    @staticmethod
-    def _position_code(m: MotorMap, joint_rad: float) -> int:
-        """The p code of a joint target, clipped to the codes that decode inside the joint's range."""
-        lo, hi = m.ranges.p_rad
-        code = round((m.motor_rad(joint_rad) - lo) * ((1 << P_BITS) - 1) / (hi - lo))
-        return min(max(code, m.p_code_min), m.p_code_max)
 
     def _send(self, bus: _Bus, k: int, data: bytes) -> None:
         msg = can.Message(arbitration_id=bus.motors[k].id, data=data, is_extended_id=False)
@@ -187,9 +174,8 @@ class CanHal(Hal):
         for bus in self.buses:
             if bus.can is None:
                 continue
-            for k, m in enumerate(bus.motors):
-                p = self._position_code(m, 0.0)
-                self._send(bus, k, pack_command(p, bus.zero_v[k], bus.kp_zero[k], bus.kd[k], bus.zero_t[k]))
+            for k, frame in enumerate(bus.arrays.commands(np.zeros(len(bus.motors)), bus.arrays.damp_tails)):
+                self._send(bus, k, frame)
             bus.last_command_s = time.monotonic()
 
     def _torque_off(self) -> None:

@@ -4,7 +4,8 @@ Bus table `[buses.NAME]`: kind = "can", interface ("socketcan" on hardware, "vir
 channel (e.g. "can0"; the bitrate is set on the link: `ip link set can0 up type can bitrate 1000000`),
 bitrate (documentation of that link setting), master_id (arbitration id of replies, default 0),
 motor_timeout_ms (the motors' firmware command timeout), retry_budget_ms (default half a control
-period), reply_timeout_ms (wait for a missing reply, default 2), fault_after_cycles (default 3).
+period), reply_timeout_ms (wait for a missing reply, default 2), fault_after_cycles (default 3),
+stale_after_ms (a joint value older than this in a reading is flagged stale; default one control period).
 Joint `hardware` table: model, p_range_rad, v_range_rad_s, kp_range, kd_range, t_range_nm.
 Mapping: motor_rad = direction * joint_rad + offset_rad.
 """
@@ -14,13 +15,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from insactor.errors import ConfigError
-from insactor.hal.can.mit import P_BITS, MitRanges
+from insactor.hal.can.mit import KD_BITS, KP_BITS, P_BITS, T_BITS, V_BITS, MitRanges, pack_command, to_uint
 from insactor.robot import JointConfig, RobotConfig
 
 INTERFACES = ("socketcan", "virtual")
 _BUS_KEYS = {"interface", "channel", "bitrate", "master_id", "motor_timeout_ms", "retry_budget_ms",
-             "reply_timeout_ms", "fault_after_cycles"}
+             "reply_timeout_ms", "fault_after_cycles", "stale_after_ms"}
 _RANGE_KEYS = {"p_range_rad": "p_rad", "v_range_rad_s": "v_rad_s", "kp_range": "kp", "kd_range": "kd", "t_range_nm": "t_nm"}
 
 
@@ -37,6 +40,7 @@ class CanBusSettings:
     retry_budget_ms: float
     reply_timeout_ms: float
     fault_after_cycles: int
+    stale_after_ms: float
 
 
 @dataclass(frozen=True)
@@ -108,13 +112,15 @@ def _settings(robot: RobotConfig, name: str, raw) -> CanBusSettings:
         ("retry_budget_ms", period_ms / 2, lambda v: _number(v) and 0 <= v < period_ms, f"in [0, {period_ms:.1f}) ms"),
         ("reply_timeout_ms", 2.0, lambda v: _number(v) and 0 < v < period_ms, f"in (0, {period_ms:.1f}) ms"),
         ("fault_after_cycles", 3, lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1"),
+        ("stale_after_ms", period_ms, lambda v: _number(v) and v > 0, "a number > 0"),
     ):
         value = raw.get(key, default)
         if not ok(value):
             raise fail(key, f"must be {rule}, got {value!r}")
         values[key] = value
     return CanBusSettings(name, interface, channel, values["bitrate"], values["master_id"], float(values["motor_timeout_ms"]),
-                          float(values["retry_budget_ms"]), float(values["reply_timeout_ms"]), values["fault_after_cycles"])
+                          float(values["retry_budget_ms"]), float(values["reply_timeout_ms"]), values["fault_after_cycles"],
+                          float(values["stale_after_ms"]))
 
 
 def _motor(robot: RobotConfig, index: int, joint: JointConfig) -> MotorMap:
@@ -146,3 +152,48 @@ def _motor(robot: RobotConfig, index: int, joint: JointConfig) -> MotorMap:
     code_max = math.floor((ends[1] - r.p_rad[0]) * scale)
     return MotorMap(index, joint.name, int(joint.id), model, r, joint.direction, joint.offset_rad,
                     joint.kp, joint.kd, code_min, code_max)
+
+
+class MotorArrays:
+    """A bus's motor maps as numpy arrays: position codes of all targets and decoding of all replies
+    at once (the same arithmetic as `mit.to_uint` / `mit.from_uint`), and the constant command bytes."""
+
+    def __init__(self, motors: tuple[MotorMap, ...]):
+        self.joint_index = np.array([m.joint_index for m in motors])
+        self.direction = np.array([m.direction for m in motors], dtype=np.float64)
+        self.offset_rad = np.array([m.offset_rad for m in motors])
+        self.p_lo = np.array([m.ranges.p_rad[0] for m in motors])
+        self.p_span = np.array([m.ranges.p_rad[1] - m.ranges.p_rad[0] for m in motors])
+        self.v_lo = np.array([m.ranges.v_rad_s[0] for m in motors])
+        self.v_span = np.array([m.ranges.v_rad_s[1] - m.ranges.v_rad_s[0] for m in motors])
+        self.p_code_min = np.array([m.p_code_min for m in motors])
+        self.p_code_max = np.array([m.p_code_max for m in motors])
+        self.hold_tails = [self._tail(m, m.kp) for m in motors]
+        self.damp_tails = [self._tail(m, 0.0) for m in motors]
+
+    @staticmethod
+    def _tail(m: MotorMap, kp: float) -> bytes:
+        """Command bytes 2..7 (v 0, kp, the config's kd, t 0): the same in every cycle."""
+        r = m.ranges
+        return pack_command(0, to_uint(0.0, *r.v_rad_s, V_BITS), to_uint(kp, *r.kp, KP_BITS), to_uint(m.kd, *r.kd, KD_BITS),
+                            to_uint(0.0, *r.t_nm, T_BITS))[2:]
+
+    def position_codes(self, joint_rad: np.ndarray) -> np.ndarray:
+        """p codes of joint targets, clipped to the codes that decode inside each joint's range."""
+        motor_rad = self.direction * joint_rad + self.offset_rad
+        codes = np.rint((motor_rad - self.p_lo) * ((1 << P_BITS) - 1) / self.p_span).astype(np.int64)
+        return np.clip(codes, self.p_code_min, self.p_code_max)
+
+    def commands(self, joint_rad: np.ndarray, tails: list[bytes]) -> list[bytes]:
+        """8-byte command frames: the p code of each target (big-endian) then the motor's tail."""
+        heads = self.position_codes(joint_rad).astype(">u2").tobytes()
+        return [heads[2 * k:2 * k + 2] + tail for k, tail in enumerate(tails)]
+
+    def joint_rad(self, p_codes: np.ndarray) -> np.ndarray:
+        """Joint angles of reply position codes."""
+        motor_rad = self.p_lo + p_codes * self.p_span / ((1 << P_BITS) - 1)
+        return self.direction * (motor_rad - self.offset_rad)
+
+    def joint_rad_s(self, v_codes: np.ndarray) -> np.ndarray:
+        """Joint velocities of reply velocity codes."""
+        return self.direction * (self.v_lo + v_codes * self.v_span / ((1 << V_BITS) - 1))

@@ -17,12 +17,14 @@ import time
 
 import numpy as np
 import serial
-from dynamixel_sdk import COMM_SUCCESS, GroupSyncWrite, PacketHandler, PortHandler
+from dynamixel_sdk import COMM_SUCCESS, PacketHandler
 
 from insactor.errors import ConfigError
 from insactor.hal.dynamixel.config import BusArrays, DxlBus, dynamixel_buses
-from insactor.hal.dynamixel.control_table import BY_NAME, MODEL_NUMBERS, OPERATING_MODE_POSITION, describe_hardware_error
-from insactor.hal.interface import Fault, Hal, HalFault, ImuSource, JointState
+from insactor.hal.dynamixel.port import LowLatencyPortHandler
+from insactor.hal.dynamixel.control_table import (BUS_WATCHDOG_UNIT_MS, BY_NAME, MODEL_NUMBERS, OPERATING_MODE_POSITION, Register,
+                                                  describe_hardware_error)
+from insactor.hal.interface import BusReading, Fault, Hal, HalFault, ImuSource, JointState, joint_state
 from insactor.robot import RobotConfig
 
 PROTOCOL_VERSION = 2.0
@@ -34,23 +36,6 @@ STATUS_DATA_START = 9
 TIMEOUT_CAUSE = "no status packet (timeout)"
 
 
-class LowLatencyPortHandler(PortHandler):
-    """dynamixel-sdk's PortHandler with the reply timeout sized for the adapter's latency timer.
-
-    The SDK assumes a 16 ms USB latency timer (34 ms per timeout, longer than a 30 Hz cycle);
-    with the adapter set to 1 ms (see docs/hal.md) a missing reply costs ~4 ms, so a retry fits.
-    """
-
-    def __init__(self, port_name: str, latency_timer_ms: float):
-        super().__init__(port_name)
-        self.latency_timer_ms = latency_timer_ms
-
-    def setPacketTimeout(self, packet_length):  # noqa: N802 (SDK method name)
-        """Timeout of a reply of `packet_length` bytes: wire time + 2 latency timers + 2 ms."""
-        self.packet_start_time = self.getCurrentTime()
-        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_timer_ms + 2.0
-
-
 class _Bus:
     """Runtime state of one port: SDK handles, arrays, last good values, misses per servo."""
 
@@ -60,13 +45,16 @@ class _Bus:
         self.arrays = BusArrays(bus.joints)
         self.port = LowLatencyPortHandler(port_name, bus.settings.latency_timer_ms)
         self.ph = PacketHandler(PROTOCOL_VERSION)
-        self.goal_write = GroupSyncWrite(self.port, self.ph, BY_NAME["goal_position"].address, 4)
         n = len(bus.joints)
         self.ticks = np.zeros(n, dtype=np.int64)
         self.velocity_units = np.zeros(n, dtype=np.int64)
         self.misses = np.zeros(n, dtype=np.int64)
+        self.measured_s = np.full(n, -np.inf)
+        self.stale_after_s = bus.settings.stale_after_ms / 1000.0
         self.sync_read_param = [m.id for m in bus.joints]
         self.causes: dict[int, str] = {}
+        self.watching = False
+        self.last_instruction_s = 0.0
 
     def note(self, servo_id: int, cause: str) -> None:
         """Remember why a servo's reply failed; any specific cause replaces a bare timeout."""
@@ -80,9 +68,10 @@ class _Bus:
 class DynamixelHal(Hal):
     """HAL backend for a robot whose joints all sit on Dynamixel buses."""
 
-    def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, ports: dict[str, str] | None = None):
+    def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, ports: dict[str, str] | None = None,
+                 imu_stale_after_s: float | None = None):
         """`ports` overrides bus ports by bus name (e.g. the pty of an emulator)."""
-        super().__init__(robot, imu)
+        super().__init__(robot, imu, imu_stale_after_s)
         buses = dynamixel_buses(robot)
         on_bus = {m.joint_index for b in buses for m in b.joints}
         for i, j in enumerate(robot.joints):
@@ -117,8 +106,10 @@ class DynamixelHal(Hal):
 
     def _arm(self, hold_rad: np.ndarray) -> None:
         for bus in self.buses:
+            bus.watching = False
             for m in bus.joints:
                 self._write_register(bus, m.id, "torque_enable", 0)
+                self._write_register(bus, m.id, "bus_watchdog", 0)
                 self._write_register(bus, m.id, "operating_mode", OPERATING_MODE_POSITION)
                 self._write_register(bus, m.id, "min_position_limit", m.min_ticks)
                 self._write_register(bus, m.id, "max_position_limit", m.max_ticks)
@@ -126,42 +117,52 @@ class DynamixelHal(Hal):
             self._sync_write_goals(bus, hold_rad)
             for m in bus.joints:
                 self._write_register(bus, m.id, "torque_enable", 1)
+            if bus.settings.bus_watchdog_ms:
+                for m in bus.joints:
+                    self._write_register(bus, m.id, "bus_watchdog", bus.settings.bus_watchdog_units)
+                bus.watching = True
+                bus.last_instruction_s = time.monotonic()
 
     def _read(self) -> JointState:
         start_s = time.monotonic()
-        positions = np.zeros(self.n_joints)
-        velocities = np.zeros(self.n_joints)
         for bus in self.buses:
             self._serial(bus, lambda: self._sync_read_tx(bus))
+        parts = []
         for bus in self.buses:
             budget_end_s = start_s + bus.settings.retry_budget_ms / 1000.0
             self._serial(bus, lambda: self._read_bus(bus, budget_end_s))
-            positions[bus.arrays.joint_index] = bus.arrays.joint_rad(bus.ticks)
-            velocities[bus.arrays.joint_index] = bus.arrays.joint_rad_s(bus.velocity_units)
-        return JointState(positions, velocities, self.now_s())
+            parts.append(BusReading(bus.arrays.joint_index, bus.arrays.joint_rad(bus.ticks),
+                                    bus.arrays.joint_rad_s(bus.velocity_units), bus.measured_s, bus.stale_after_s))
+        return joint_state(self.n_joints, start_s, self.now_s(), parts)
 
     def _read_bus(self, bus: _Bus, budget_end_s: float) -> None:
         good = self._sync_read_rx(bus)
-        for k, m in enumerate(bus.joints):
-            if m.id not in good:
-                bus.note(m.id, TIMEOUT_CAUSE)
-            while m.id not in good and time.monotonic() < budget_end_s:
-                self._unicast_read(bus, m.id, good)
-            if m.id in good:
-                error, data = good[m.id]
-                if error & ALERT_BIT:
-                    raise bus.fault(m.id, f"hardware error: {self._hardware_error(bus, m.id)}")
-                bus.velocity_units[k] = int.from_bytes(data[0:4], "little", signed=True)
-                bus.ticks[k] = int.from_bytes(data[4:8], "little", signed=True)
-                bus.misses[k] = 0
-                bus.causes.pop(m.id, None)
-            else:
-                bus.misses[k] += 1
-                if bus.misses[k] >= bus.settings.fault_after_cycles:
-                    raise bus.fault(m.id, f"{bus.causes[m.id]} ({bus.misses[k]} cycles in a row)")
+        if len(good) < len(bus.joints):
+            for m in bus.joints:
+                if m.id not in good:
+                    bus.note(m.id, TIMEOUT_CAUSE)
+                while m.id not in good and time.monotonic() < budget_end_s:
+                    self._unicast_read(bus, m.id, good)
+        alerts = [m.id for m in bus.joints if m.id in good and good[m.id][0] & ALERT_BIT]
+        if alerts:
+            raise bus.fault(alerts[0], f"hardware error: {self._hardware_error(bus, alerts[0])}")
+        got = np.array([servo_id in good for servo_id in bus.arrays.ids])
+        block = np.frombuffer(b"".join(good[servo_id][1] for servo_id in bus.arrays.ids if servo_id in good), dtype="<i4")
+        values = block.reshape(-1, 2)
+        bus.velocity_units[got] = values[:, 0]
+        bus.ticks[got] = values[:, 1]
+        bus.measured_s[got] = time.monotonic()
+        bus.misses = np.where(got, 0, bus.misses + 1)
+        for servo_id in good:
+            bus.causes.pop(servo_id, None)
+        worst = int(np.argmax(bus.misses))
+        if bus.misses[worst] >= bus.settings.fault_after_cycles:
+            servo_id = bus.arrays.ids[worst]
+            raise bus.fault(servo_id, f"{bus.causes[servo_id]} ({bus.misses[worst]} cycles in a row)")
 
     def _sync_read_tx(self, bus: _Bus) -> None:
         """Send one Sync Read (all buses are asked before any is collected, so they overlap)."""
+        self._check_watchdog(bus)
         result = bus.ph.syncReadTx(bus.port, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES,
                                    bus.sync_read_param, len(bus.sync_read_param), False)
         if result != COMM_SUCCESS:
@@ -214,34 +215,51 @@ class DynamixelHal(Hal):
 
     def _write(self, targets_rad: np.ndarray) -> None:
         for bus in self.buses:
+            self._check_watchdog(bus)
             self._sync_write_goals(bus, targets_rad)
+
+    def _check_watchdog(self, bus: _Bus) -> None:
+        """Fault instead of talking on after a gap that the servos' Bus Watchdog has punished (they
+        stopped and refuse goals until re-armed); the gap counts from the last instruction sent."""
+        now_s = time.monotonic()
+        if bus.watching:
+            gap_ms = 1000.0 * (now_s - bus.last_instruction_s)
+            if gap_ms > bus.settings.bus_watchdog_ms - BUS_WATCHDOG_UNIT_MS:
+                bus.watching = False
+                raise bus.fault(None, f"no instruction for {gap_ms:.0f} ms, bus watchdog {bus.settings.bus_watchdog_ms} ms: "
+                                      "the servos stopped and hold; reconnect and arm to resume")
+        bus.last_instruction_s = now_s
 
     def _sync_write_goals(self, bus: _Bus, targets_rad: np.ndarray) -> None:
         ticks = bus.arrays.ticks(targets_rad[bus.arrays.joint_index])
-        self._sync_write(bus, bus.goal_write, ticks, 4)
+        self._sync_write(bus, BY_NAME["goal_position"], ticks)
 
-    def _sync_write(self, bus: _Bus, group: GroupSyncWrite, values, size: int) -> None:
-        for servo_id, value in zip(bus.arrays.ids, values):
-            data = list(int(value).to_bytes(size, "little", signed=bool(value < 0)))
-            if not group.changeParam(servo_id, data):
-                group.addParam(servo_id, data)
-        result = self._serial(bus, group.txPacket)
+    def _sync_write(self, bus: _Bus, register: Register, values: np.ndarray) -> None:
+        """One Sync Write of `register` to every servo of the bus (framing and CRC by the SDK)."""
+        param = bus.arrays.sync_write_param(values, register.size)
+        result = self._serial(bus, lambda: bus.ph.syncWriteTxOnly(bus.port, register.address, register.size, param, len(param)))
         if result != COMM_SUCCESS:
             raise bus.fault(None, f"sync write not sent: {bus.ph.getTxRxResult(result)}")
 
     def _broadcast(self, bus: _Bus, register: str, value: int) -> None:
-        r = BY_NAME[register]
-        self._sync_write(bus, GroupSyncWrite(bus.port, bus.ph, r.address, r.size), [value] * len(bus.joints), r.size)
+        self._sync_write(bus, BY_NAME[register], np.full(len(bus.joints), value))
+
+    def _disarm(self, bus: _Bus, register: str, value: int) -> None:
+        """Damping / torque off on every servo, then the Bus Watchdog cleared (a disarmed robot may go quiet)."""
+        self._broadcast(bus, register, value)
+        if bus.settings.bus_watchdog_ms:
+            bus.watching = False
+            self._broadcast(bus, "bus_watchdog", 0)
 
     def _damp(self) -> None:
         for bus in self.buses:
             if bus.port.is_open:
-                self._broadcast(bus, "position_p_gain", 0)
+                self._disarm(bus, "position_p_gain", 0)
 
     def _torque_off(self) -> None:
         for bus in self.buses:
             if bus.port.is_open:
-                self._broadcast(bus, "torque_enable", 0)
+                self._disarm(bus, "torque_enable", 0)
 
     def _close(self) -> None:
         for bus in self.buses:

@@ -2,7 +2,10 @@
 
 Bus table `[buses.NAME]`: kind = "dynamixel", port (str), baudrate (int, default 1_000_000),
 latency_timer_ms (float, default 1: the USB adapter's latency timer, set it to 1 ms),
-retry_budget_ms (default: half a control period), fault_after_cycles (default 3).
+retry_budget_ms (default: half a control period), fault_after_cycles (default 3),
+bus_watchdog_ms (the servos' Bus Watchdog, address 98: 0 = off (default), else a multiple of 20 ms
+up to 2540 ms and at least WATCHDOG_MIN_PERIODS control periods; written on arm, cleared on disarm),
+stale_after_ms (a joint value older than this in a reading is flagged stale; default one control period).
 Joint `hardware` table: model (e.g. "XM430-W350", checked against the ping's model number),
 ticks_per_rev (default 4096), zero_ticks (ticks at motor angle 0, default ticks_per_rev / 2).
 Mapping: motor_rad = direction * joint_rad + offset_rad; ticks = zero_ticks + motor_rad * ticks_per_rev / 2 pi.
@@ -16,16 +19,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from insactor.errors import ConfigError
-from insactor.hal.dynamixel.control_table import BAUD_RATE_CODES, MODEL_NUMBERS, TICKS_PER_REV, VELOCITY_UNIT_RAD_S
+from insactor.hal.dynamixel.control_table import (BAUD_RATE_CODES, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, MODEL_NUMBERS,
+                                                  TICKS_PER_REV, VELOCITY_UNIT_RAD_S)
 from insactor.robot import JointConfig, RobotConfig
 
-_BUS_KEYS = {"port", "baudrate", "latency_timer_ms", "retry_budget_ms", "fault_after_cycles"}
+_BUS_KEYS = {"port", "baudrate", "latency_timer_ms", "retry_budget_ms", "fault_after_cycles", "bus_watchdog_ms",
+             "stale_after_ms"}
 _HARDWARE_KEYS = {"model", "ticks_per_rev", "zero_ticks"}
+WATCHDOG_MIN_PERIODS = 3
 
 
 @dataclass(frozen=True)
 class DxlBusSettings:
-    """One serial port: baud rate, USB latency timer, retry budget per cycle, fault threshold."""
+    """One serial port: baud rate, USB latency timer, retry budget per cycle, fault threshold,
+    Bus Watchdog time (0 = off) and the age past which a joint value is flagged stale."""
 
     name: str
     port: str
@@ -33,6 +40,13 @@ class DxlBusSettings:
     latency_timer_ms: float
     retry_budget_ms: float
     fault_after_cycles: int
+    bus_watchdog_ms: int
+    stale_after_ms: float
+
+    @property
+    def bus_watchdog_units(self) -> int:
+        """The Bus Watchdog register value (units of 20 ms; 0 = off)."""
+        return self.bus_watchdog_ms // BUS_WATCHDOG_UNIT_MS
 
 
 @dataclass(frozen=True)
@@ -108,7 +122,17 @@ def _bus_settings(robot: RobotConfig, name: str, raw) -> DxlBusSettings:
     cycles = raw.get("fault_after_cycles", 3)
     if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
         raise fail("fault_after_cycles", f"must be an integer >= 1, got {cycles!r}")
-    return DxlBusSettings(name, port, int(baudrate), float(latency), float(budget), cycles)
+    watchdog = raw.get("bus_watchdog_ms", 0)
+    min_watchdog_ms = WATCHDOG_MIN_PERIODS * 1000.0 * robot.control_dt_s
+    if (isinstance(watchdog, bool) or not isinstance(watchdog, int) or watchdog % BUS_WATCHDOG_UNIT_MS
+            or not (watchdog == 0 or min_watchdog_ms <= watchdog <= BUS_WATCHDOG_MAX_UNITS * BUS_WATCHDOG_UNIT_MS)):
+        raise fail("bus_watchdog_ms", f"must be 0 (off) or a multiple of {BUS_WATCHDOG_UNIT_MS} in "
+                                      f"[{min_watchdog_ms:.1f}, {BUS_WATCHDOG_MAX_UNITS * BUS_WATCHDOG_UNIT_MS}] "
+                                      f"({WATCHDOG_MIN_PERIODS} control periods at least), got {watchdog!r}")
+    stale = raw.get("stale_after_ms", 1000.0 * robot.control_dt_s)
+    if isinstance(stale, bool) or not isinstance(stale, (int, float)) or not 0 < stale < math.inf:
+        raise fail("stale_after_ms", f"must be a number > 0, got {stale!r}")
+    return DxlBusSettings(name, port, int(baudrate), float(latency), float(budget), cycles, watchdog, float(stale))
 
 
 def _tick_map(robot: RobotConfig, index: int, joint: JointConfig) -> TickMap:
@@ -143,6 +167,7 @@ class BusArrays:
     def __init__(self, joints: tuple[TickMap, ...]):
         self.joint_index = np.array([m.joint_index for m in joints])
         self.ids = [m.id for m in joints]
+        self.id_array = np.array(self.ids, dtype=np.int64)
         self.direction = np.array([m.direction for m in joints], dtype=np.float64)
         self.offset_rad = np.array([m.offset_rad for m in joints])
         self.ticks_per_rad = np.array([m.ticks_per_rad for m in joints])
@@ -154,6 +179,12 @@ class BusArrays:
         """Goal ticks (int64) of this bus's joints, clipped to their tick limits."""
         raw = self.zero_ticks + (self.direction * joint_rad + self.offset_rad) * self.ticks_per_rad
         return np.clip(np.rint(raw).astype(np.int64), self.min_ticks, self.max_ticks)
+
+    def sync_write_param(self, values: np.ndarray, size: int) -> list[int]:
+        """Sync Write parameters (id, then `size` little-endian bytes of its value, per servo)."""
+        shifts = 8 * np.arange(size)
+        data = (np.asarray(values, dtype=np.int64)[:, None] >> shifts) & 0xFF
+        return np.column_stack([self.id_array, data]).ravel().tolist()
 
     def joint_rad(self, ticks: np.ndarray) -> np.ndarray:
         """Joint angles of present positions in ticks."""

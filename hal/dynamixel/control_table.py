@@ -64,7 +64,7 @@ REGISTERS: tuple[Register, ...] = (
     Register("position_p_gain", 84, 2, True, default=800),
     Register("feedforward_2nd_gain", 88, 2, True),
     Register("feedforward_1st_gain", 90, 2, True),
-    Register("bus_watchdog", 98, 1, True),
+    Register("bus_watchdog", 98, 1, True, signed=True),
     Register("goal_pwm", 100, 2, True, signed=True, default=885),
     Register("goal_current", 102, 2, True, signed=True, default=1193),
     Register("goal_velocity", 104, 4, True, signed=True),
@@ -97,6 +97,9 @@ MODEL_NUMBERS: dict[str, int] = {
 TICKS_PER_REV = 4096
 VELOCITY_UNIT_RAD_S = 0.229 * 2.0 * math.pi / 60.0
 OPERATING_MODE_POSITION = 3
+BUS_WATCHDOG_UNIT_MS = 20
+BUS_WATCHDOG_MAX_UNITS = 127
+BUS_WATCHDOG_ERROR = -1
 
 HARDWARE_ERROR_BITS: dict[int, str] = {
     0: "input voltage error",
@@ -117,9 +120,10 @@ def describe_hardware_error(status: int) -> str:
     return ", ".join(names) if names else f"unknown hardware error 0x{status:02x}"
 
 
+_AT_ADDRESS: tuple[Register | None, ...] = tuple(
+    next((r for r in REGISTERS if r.address <= a < r.address + r.size), None) for a in range(TABLE_SIZE_BYTES))
+
+
 def register_at(address: int) -> Register | None:
-    """The register that holds byte `address`, or None for a reserved byte."""
-    for r in REGISTERS:
-        if r.address <= address < r.address + r.size:
-            return r
-    return None
+    """The register that holds byte `address`, or None for a reserved byte (or outside the table)."""
+    return _AT_ADDRESS[address] if 0 <= address < TABLE_SIZE_BYTES else None

@@ -6,7 +6,11 @@ parser resynchronises on the next header. Each servo keeps an X-series control t
 enable, EEPROM locked while torque is on, goal positions checked against the position limits,
 present position/velocity (starting at the centre tick and equal to the goal while torque is on
 when no plant is attached),
-hardware error status (any bit sets the alert bit and turns torque off).
+hardware error status (any bit sets the alert bit and turns torque off), and the Bus Watchdog
+(98): with torque on and a watchdog time set (1..127 x 20 ms), a servo that receives no instruction
+packet (addressed to its id or broadcast) for longer stops: its goal becomes its present position
+(it holds there and reports it), the register reads -1 and goal writes get the data range error
+until 0 is written to it.
 With a MuJoCo plant attached, present values come from the simulated joint and the goal position
 (through the same tick mapping as the backend) becomes the joint's position-actuator target.
 Faults for tests are set per servo in `EmulatedServo.faults`.
@@ -23,13 +27,18 @@ import tty
 from dataclasses import dataclass
 
 from insactor.hal.dynamixel.config import TickMap, dynamixel_buses
-from insactor.hal.dynamixel.control_table import (BY_NAME, REGISTERS, TABLE_SIZE_BYTES, TICKS_PER_REV,
-                                                  VELOCITY_UNIT_RAD_S, register_at)
+from insactor.hal.dynamixel.control_table import (BUS_WATCHDOG_ERROR, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, BY_NAME,
+                                                  REGISTERS, TABLE_SIZE_BYTES, TICKS_PER_REV, VELOCITY_UNIT_RAD_S,
+                                                  register_at)
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.robot import RobotConfig
 
 POLL_S = 0.05
+WATCHDOG_POLL_S = 0.002
+GOAL_REGISTERS = frozenset({"goal_pwm", "goal_current", "goal_velocity", "goal_position"})
+TORQUE_ENABLE_ADDRESS = BY_NAME["torque_enable"].address
+BUS_WATCHDOG_ADDRESS = BY_NAME["bus_watchdog"].address
 HISTORY_LEN = 4096
 DEFAULT_P_GAIN = BY_NAME["position_p_gain"].default
 
@@ -70,6 +79,7 @@ class EmulatedServo:
         self.faults = ServoFaults()
         self.limit_violations = 0
         self.goals_received: deque[int] = deque(maxlen=HISTORY_LEN)
+        self.last_instruction_s = time.monotonic()
 
     @property
     def id(self) -> int:
@@ -90,6 +100,28 @@ class EmulatedServo:
                 self._set(BY_NAME["torque_enable"].address, 1, 0)
             self._drive_plant()
 
+    @property
+    def watchdog_armed(self) -> bool:
+        """True while the Bus Watchdog watches: torque on and a watchdog time set."""
+        return self.table[TORQUE_ENABLE_ADDRESS] == 1 and 0 < self.table[BUS_WATCHDOG_ADDRESS] <= BUS_WATCHDOG_MAX_UNITS
+
+    def heard(self, now_s: float) -> None:
+        """An instruction packet for this servo arrived (it restarts the Bus Watchdog interval)."""
+        self.last_instruction_s = now_s
+
+    def check_watchdog(self, now_s: float) -> None:
+        """Stop (hold the present position) when the watchdog time passed without an instruction."""
+        if self.watchdog_armed and now_s - self.last_instruction_s > self.watchdog_s:
+            self._sense_plant()
+            self._set(BY_NAME["goal_position"].address, 4, self.value("present_position"))
+            self._set(BY_NAME["bus_watchdog"].address, 1, BUS_WATCHDOG_ERROR)
+            self._drive_plant()
+
+    @property
+    def watchdog_s(self) -> float:
+        """The Bus Watchdog time in seconds."""
+        return self.value("bus_watchdog") * BUS_WATCHDOG_UNIT_MS / 1000.0
+
     def read(self, address: int, length: int) -> tuple[int, bytes]:
         """(error code, data) of a Read of `length` bytes at `address`."""
         if length < 1 or address + length > TABLE_SIZE_BYTES:
@@ -108,9 +140,14 @@ class EmulatedServo:
                 return w.ERR_ACCESS
         new = bytearray(self.table)
         new[address:address + len(data)] = data
+        watchdog_error = self.value("bus_watchdog") == BUS_WATCHDOG_ERROR
         for r in touched:
             value = int.from_bytes(new[r.address:r.address + r.size], "little", signed=r.signed)
             if r.name == "torque_enable" and value not in (0, 1):
+                return w.ERR_DATA_RANGE
+            if r.name == "bus_watchdog" and not 0 <= value <= BUS_WATCHDOG_MAX_UNITS:
+                return w.ERR_DATA_RANGE
+            if r.name in GOAL_REGISTERS and watchdog_error:
                 return w.ERR_DATA_RANGE
             if r.name == "goal_position":
                 self.goals_received.append(value)
@@ -201,11 +238,19 @@ class DynamixelChain:
 
     def _serve(self) -> None:
         while not self._stop.is_set():
-            ready, _, _ = select.select([self._master], [], [], POLL_S)
-            if ready:
-                with self._lock:
+            watching = any(s.watchdog_armed for s in self.servos.values())
+            ready, _, _ = select.select([self._master], [], [], WATCHDOG_POLL_S if watching else POLL_S)
+            with self._lock:
+                if ready:
                     self._buffer += os.read(self._master, 4096)
                     self._drain()
+                else:
+                    self._check_watchdogs()
+
+    def _check_watchdogs(self) -> None:
+        now_s = time.monotonic()
+        for servo in self.servos.values():
+            servo.check_watchdog(now_s)
 
     def _drain(self) -> None:
         buf = self._buffer
@@ -233,6 +278,11 @@ class DynamixelChain:
             self._handle(pkt[4], w.unstuff(pkt[7:-2]))
 
     def _handle(self, servo_id: int, body: bytes) -> None:
+        self._check_watchdogs()
+        now_s = time.monotonic()
+        for servo in self.servos.values() if servo_id == w.BROADCAST_ID else [self.servos.get(servo_id)]:
+            if servo is not None:
+                servo.heard(now_s)
         inst, params = body[0], body[1:]
         if inst == w.SYNC_WRITE and servo_id == w.BROADCAST_ID and len(params) >= 4:
             self._sync_write(params)

@@ -24,7 +24,7 @@ EMULATOR_SWITCH_INTERVAL_S = 0.0005
 # the interpreter. The test robots run at 10 Hz so that reply timeouts can be long (16 ms latency
 # timer: ~34 ms per Dynamixel reply, 20 ms per CAN reply) while retries still fit the period.
 TEST_CONTROL_HZ = 10.0
-TEST_DXL_BUS_SETTINGS = {"latency_timer_ms": 16.0, "retry_budget_ms": 80.0}
+TEST_DXL_BUS_SETTINGS = {"latency_timer_ms": 16.0, "retry_budget_ms": 80.0, "bus_watchdog_ms": 1000}
 TEST_CAN_BUS_SETTINGS = {"reply_timeout_ms": 20.0, "retry_budget_ms": 80.0, "motor_timeout_ms": 300.0}
 
 
@@ -32,6 +32,12 @@ def with_bus_settings(robot, settings):
     """The robot at the test control rate with `settings` added to every bus."""
     buses = {name: dataclasses.replace(b, settings={**b.settings, **settings}) for name, b in robot.buses.items()}
     return dataclasses.replace(robot, buses=buses, control_hz=TEST_CONTROL_HZ)
+
+
+@pytest.fixture
+def bus_settings():
+    """with_bus_settings(robot, settings): the robot at the test rate with `settings` on every bus."""
+    return with_bus_settings
 
 
 @pytest.fixture(scope="session")

@@ -3,7 +3,7 @@
 import numpy as np
 
 from insactor.hal.can.backend import CanHal
-from insactor.hal.can.config import can_buses
+from insactor.hal.can.config import MotorArrays, can_buses
 from insactor.hal.can.mit import (MitCommand, MitRanges, MitReply, decode_command, decode_reply, encode_command,
                                   encode_reply, from_uint, to_uint)
 from insactor.hal.emulators.can_motors import robot_motor_buses
@@ -139,3 +139,20 @@ def test_zero_motors_makes_the_present_angle_the_motor_zero(can_robot, can_chann
         hal.close()
         for b in buses.values():
             b.stop()
+
+
+def test_vectorised_commands_equal_the_reference_encoder(can_robot):
+    bus = can_buses(can_robot)[0]
+    arrays = MotorArrays(bus.motors)
+    targets = np.array([0.5 * (can_robot.joints[m.joint_index].range_rad[0] + can_robot.joints[m.joint_index].range_rad[1])
+                        for m in bus.motors])
+    reference = [encode_command(MitCommand(m.motor_rad(q), 0.0, m.kp, m.kd, 0.0), m.ranges) for m, q in zip(bus.motors, targets)]
+    assert arrays.commands(targets, arrays.hold_tails) == reference
+
+
+def test_vectorised_reply_decoding_equals_the_reference_decoder(can_robot):
+    bus = can_buses(can_robot)[1]
+    arrays = MotorArrays(bus.motors)
+    codes = np.arange(len(bus.motors)) * 4000 + 1000
+    reference = [m.joint_rad(from_uint(int(c), *m.ranges.p_rad, 16)) for m, c in zip(bus.motors, codes)]
+    assert arrays.joint_rad(codes).tolist() == reference

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from insactor.hal.dynamixel.backend import DynamixelHal
-from insactor.hal.dynamixel.config import dynamixel_buses
+from insactor.hal.dynamixel.config import BusArrays, dynamixel_buses
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.hal.interface import ArmRefused, HalFault, HalState
@@ -128,3 +128,8 @@ def test_arm_is_refused_when_a_joint_reads_outside_its_range(dxl_hal, chains, dx
         dxl_hal.arm()
     assert str(info.value).startswith(f"joint 'right_knee' (bus {j.bus!r} id {j.id}) measured at {j.range_rad[1] + 0.2:.3f} rad")
     assert servo.value("torque_enable") == 0
+
+
+def test_sync_write_parameters_are_id_then_little_endian_twos_complement(dxl_robot):
+    arrays = BusArrays(dynamixel_buses(dxl_robot)[0].joints[:2])
+    assert arrays.sync_write_param(np.array([-1, 2048]), 4) == [1, 0xFF, 0xFF, 0xFF, 0xFF, 2, 0x00, 0x08, 0x00, 0x00]

@@ -3,7 +3,7 @@
 import pytest
 from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupSyncRead, GroupSyncWrite, PacketHandler
 
-from insactor.hal.dynamixel.backend import LowLatencyPortHandler
+from insactor.hal.dynamixel.port import LowLatencyPortHandler
 from insactor.hal.dynamixel.control_table import BY_NAME, MODEL_NUMBERS
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
