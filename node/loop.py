@@ -23,7 +23,7 @@ from insactor.node.backends import Measured
 from insactor.node.config import NodeConfig
 from insactor.node.features import PlanTargets, heading
 from insactor.node.messages import Instruction, PlanJob, PlanResult
-from insactor.node.plan_buffer import PlanBuffer, bad_frames
+from insactor.node.plan_buffer import PlanBuffer, bad_frames, frame_problems
 from insactor.node.stats import LatencyHistogram
 from insactor.robot import RobotConfig
 from insactor.sim.pacing import DeadlineClock
@@ -284,7 +284,8 @@ class Node:
                 self.stats.rejected_frames += bad
                 self.wanted = self.wanted or "retry"
                 self._plan_event(event, "rejected", bad_frames=bad)
-                self._fault(t_s, "plan_rejected", f"plan {result.plan_id}: {bad} of {result.targets.frames} frames non-finite or out of range")
+                why = ", ".join(f"{name} {n}" for name, n in frame_problems(result.targets, self.config.limits).items())
+                self._fault(t_s, "plan_rejected", f"plan {result.plan_id}: {bad} of {result.targets.frames} frames rejected ({why})")
                 continue
             due = tick + 1 if self.config.realtime else result.request_tick + self.budget_ticks
             self.buffer.offer(result, max(due, tick + 1))

@@ -13,19 +13,31 @@ from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanResult
 
 
-def bad_frames(targets: PlanTargets, limits: PlanLimits) -> int:
-    """How many frames of a plan are non-finite or out of range (root height, a body farther than
-    `max_body_distance_m` from the root, a root farther than `max_root_travel_m` from frame 0's)."""
+def _checks(targets: PlanTargets, limits: PlanLimits) -> dict[str, np.ndarray]:
     p = targets.parts
     per_frame = [p.xy, p.yaw[:, None], p.body_pos.reshape(len(p.xy), -1), p.body_quat.reshape(len(p.xy), -1),
                  p.root_linvel, p.root_angvel, p.hinges]
     finite = np.all(np.isfinite(np.concatenate(per_frame, axis=1)), axis=1)
     with np.errstate(invalid="ignore"):
         height = p.body_pos[:, 0, 2]
-        far = np.linalg.norm(p.body_pos - p.body_pos[:, :1], axis=-1).max(axis=1) > limits.max_body_distance_m
-        travel = np.linalg.norm(p.xy - p.xy[:1], axis=1) > limits.max_root_travel_m
-    bad = ~finite | (height < limits.min_root_height_m) | (height > limits.max_root_height_m) | far | travel
-    return int(np.sum(bad))
+        return {
+            "non-finite": ~finite,
+            "root height": (height < limits.min_root_height_m) | (height > limits.max_root_height_m),
+            "body distance": np.linalg.norm(p.body_pos - p.body_pos[:, :1], axis=-1).max(axis=1) > limits.max_body_distance_m,
+            "root travel": np.linalg.norm(p.xy - p.xy[:1], axis=1) > limits.max_root_travel_m,
+        }
+
+
+def frame_problems(targets: PlanTargets, limits: PlanLimits) -> dict[str, int]:
+    """Per check, how many frames of a plan fail it (only checks that some frame fails): non-finite,
+    root height outside its range, a body farther than `max_body_distance_m` from the root, the root
+    farther than `max_root_travel_m` from frame 0's."""
+    return {name: int(mask.sum()) for name, mask in _checks(targets, limits).items() if mask.any()}
+
+
+def bad_frames(targets: PlanTargets, limits: PlanLimits) -> int:
+    """How many frames of a plan fail any of the checks."""
+    return int(np.logical_or.reduce(list(_checks(targets, limits).values())).sum())
 
 
 class PlanBuffer:

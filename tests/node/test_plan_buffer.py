@@ -8,7 +8,7 @@ from insactor.controller.reference import TargetParts
 from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanResult
 from insactor.node.plan_parts import plan_parts
-from insactor.node.plan_buffer import PlanBuffer, bad_frames
+from insactor.node.plan_buffer import PlanBuffer, bad_frames, frame_problems
 from insactor.sim.world import World
 
 
@@ -26,10 +26,11 @@ def test_a_clean_plan_has_no_bad_frames(targets):
 def test_nan_and_out_of_range_frames_are_counted_one_each(targets):
     p = targets.parts
     p.hinges[2, 5] = np.nan
-    p.body_pos[5, 0, 2] = 3.0
+    p.body_pos[5, 0, 2] = -0.3
     p.xy[7] = (40.0, 0.0)
     p.body_pos[8, 4] = (0.0, 2.5, 1.0)
     assert bad_frames(targets, PlanLimits()) == 4
+    assert frame_problems(targets, PlanLimits()) == {"non-finite": 1, "root height": 1, "body distance": 1, "root travel": 1}
 
 
 def _result(request_tick, history_frames, frames=20):
