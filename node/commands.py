@@ -230,6 +230,34 @@ def run_deploy(args: argparse.Namespace) -> int:
         return 1
 
 
+def _connect_and_report(safety, robot, log) -> list[str]:
+    """Connect (every servo checked, torque off) and report the pose; the bus kinds."""
+    safety.connect()
+    kinds = sorted({b.kind for b in robot.buses.values()})
+    log(f"connected: {len(robot.joints)} servos answered on {len(robot.buses)} {'/'.join(kinds)} buses ({', '.join(robot.buses)})")
+    log(_pose_line(safety.hal.read(), safety.hal.read_imu(), robot))
+    return kinds
+
+
+def _check_hardware(robot, log) -> int:
+    """Real buses: connect, check every servo and report the pose, then stop before arming: the state
+    estimator needs an IMU and insactor has no IMU driver yet."""
+    from insactor.hal.can.backend import CanHal
+    from insactor.hal.dynamixel.backend import DynamixelHal
+    from insactor.hal.safety import SafetyLayer
+
+    kinds = {b.kind for b in robot.buses.values()}
+    if kinds not in ({"dynamixel"}, {"can"}):
+        raise UserError(f"{robot.path}: buses: all of one kind (dynamixel or can) are supported, got {sorted(kinds)}")
+    safety = SafetyLayer(DynamixelHal(robot) if kinds == {"dynamixel"} else CanHal(robot))
+    try:
+        _connect_and_report(safety, robot, log)
+    finally:
+        safety.shutdown("hardware check finished")
+    raise UserError("not armed: the state estimator needs an IMU source and insactor has no IMU driver yet; "
+                    "the buses check out (above); run with --emulate to run the node")
+
+
 def _deploy(args: argparse.Namespace, robot) -> int:
     from insactor.hal.dry_run import emulated_hardware
     from insactor.hal.emulators.plant import MujocoPlant
@@ -242,8 +270,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
     config = node_config(args, robot)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     if not args.emulate:
-        raise UserError("deploy on hardware needs an IMU source for the state estimator, and insactor has no IMU driver yet; "
-                        "run with --emulate")
+        return _check_hardware(robot, log)
     run_options = RunOptions(seconds=options.seconds, realtime=config.realtime, seed=options.seed, perturb=options.perturb,
                              render_path=options.render_path, viewer=options.viewer)
     sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
@@ -268,10 +295,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
     telemetry = open_telemetry(options.log_path)
     node, result = None, None
     try:
-        safety.connect()
-        kinds = sorted({b.kind for b in robot.buses.values()})
-        log(f"connected: {len(robot.joints)} servos answered on {len(robot.buses)} {'/'.join(kinds)} buses ({', '.join(robot.buses)})")
-        log(_pose_line(hal.read(), hal.read_imu(), robot))
+        kinds = _connect_and_report(safety, robot, log)
         _ask_to_arm(args)
         typed = _interactive(options)
         on_tick = frame_hook(world, video, viewer, typed)

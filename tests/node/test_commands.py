@@ -86,3 +86,30 @@ def test_interactive_lines_become_instructions_and_waypoints():
     assert parse_line("quit") is None
     with pytest.raises(ValueError):
         parse_line("wp 2")
+
+
+def test_deploy_on_real_buses_checks_every_servo_then_refuses_to_arm_without_an_imu(tmp_path, capsys):
+    import shutil
+
+    from insactor.hal.emulators.dynamixel_chain import robot_chains
+    from insactor.robot import builtin_robot_path, load_robot
+
+    source = builtin_robot_path("humanoid_dynamixel")
+    chains = robot_chains(load_robot(source))
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(0.0005)
+    for chain in chains.values():
+        chain.start()
+    try:
+        text = source.read_text().replace("/dev/ttyUSB0", chains["upper"].port).replace("/dev/ttyUSB1", chains["lower"].port)
+        (tmp_path / "robot.toml").write_text(text)
+        shutil.copy(source.parent / "humanoid.xml", tmp_path / "humanoid.xml")
+        code = main(["deploy", "walk", "--robot", str(tmp_path / "robot.toml")])
+    finally:
+        for chain in chains.values():
+            chain.stop()
+        sys.setswitchinterval(previous)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err[0] == "connected: 28 servos answered on 2 dynamixel buses (upper, lower)"
+    assert err[-1].startswith("insactor: error: not armed: the state estimator needs an IMU source")
