@@ -17,12 +17,15 @@ Figures per path:
   virtual bus (deep copies and queues that stand in for the wire; a socketcan send is a system call),
   from a second pass with those calls timed.
 load_avg_1m_start/_end: the machine's load around the run (this VM is shared); cpus: the affinity.
+The bus settings tolerate VM stalls (fault_after_cycles 1000, CAN motor timeout 1 s): a stall shows
+as slow cycles in p99/max instead of ending the run; a normal cycle's work is the same.
 Run: taskset -c 1 python benchmarks/hal_cycle.py [--cycles N]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import multiprocessing as mp
 import os
@@ -36,7 +39,17 @@ from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.emulators.can_motors import robot_motor_buses
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.interface import Hal
-from insactor.robot import builtin_robot_path, load_robot
+from insactor.robot import RobotConfig, builtin_robot_path, load_robot
+
+SILENT_CYCLES = 2  # a silent servo is held this long before the default fault_after_cycles (3) faults
+STALL_TOLERANT_DXL = {"fault_after_cycles": 1000}
+STALL_TOLERANT_CAN = {"fault_after_cycles": 1000, "motor_timeout_ms": 1000.0}
+
+
+def _stall_tolerant(robot: RobotConfig, settings: dict) -> RobotConfig:
+    """The robot with `settings` on every bus: a VM stall then costs slow cycles (in p99/max), not a fault."""
+    buses = {name: dataclasses.replace(b, settings={**b.settings, **settings}) for name, b in robot.buses.items()}
+    return dataclasses.replace(robot, buses=buses)
 
 
 def _percentiles_ms(samples_s: list[float]) -> dict[str, float]:
@@ -81,7 +94,7 @@ def _serve_chains(robot_path: str, conn) -> None:
 
 def bench_dynamixel(n: int) -> dict:
     path = str(builtin_robot_path("humanoid_dynamixel"))
-    robot = load_robot(path)
+    robot = _stall_tolerant(load_robot(path), STALL_TOLERANT_DXL)
     parent, child = mp.Pipe()
     proc = mp.get_context("spawn").Process(target=_serve_chains, args=(path, child), daemon=True)
     proc.start()
@@ -97,8 +110,7 @@ def bench_dynamixel(n: int) -> dict:
         j = robot.joint("right_knee")
         parent.send((j.bus, j.id))
         parent.recv()
-        faulty = max(robot.buses[j.bus].settings.get("fault_after_cycles", 3) - 1, 1)
-        result["one_silent_servo"] = {"cycles": faulty, **_cycles(hal, faulty),
+        result["one_silent_servo"] = {"cycles": SILENT_CYCLES, **_cycles(hal, SILENT_CYCLES),
                                       "control_period_ms": round(1000.0 * robot.control_dt_s, 3)}
         return result
     finally:
@@ -108,7 +120,7 @@ def bench_dynamixel(n: int) -> dict:
 
 
 def bench_can(n: int) -> dict:
-    robot = load_robot(builtin_robot_path("humanoid_can"))
+    robot = _stall_tolerant(load_robot(builtin_robot_path("humanoid_can")), STALL_TOLERANT_CAN)
     channels = {name: f"bench-{name}" for name in robot.buses}
     motors = robot_motor_buses(robot, channels=channels)
     for m in motors.values():
@@ -121,7 +133,7 @@ def bench_can(n: int) -> dict:
         result = {"joints": hal.n_joints, "buses": len(hal.buses), "cycles": n, **_cycles(hal, n)}
         emulator_s = (time.process_time() - process0_s) - (time.thread_time() - thread0_s)
         result["emulator_cpu_ms_per_cycle"] = round(1000.0 * emulator_s / n, 3)
-        result["python_can_cpu_ms_per_cycle"] = round(_python_can_share_ms(hal, n), 3)
+        result["python_can_cpu_ms_per_cycle"] = round(_python_can_share_ms(hal, max(n // 4, 1)), 3)
         return result
     finally:
         hal.close()
@@ -130,7 +142,7 @@ def bench_can(n: int) -> dict:
 
 
 def _python_can_share_ms(hal: CanHal, n: int) -> float:
-    """Mean calling-thread CPU per cycle inside python-can's send/recv (a second pass, those calls timed)."""
+    """Mean calling-thread CPU per cycle inside python-can's send/recv (a second pass of n cycles, those calls timed)."""
     spent_s = [0.0]
 
     def timed(call):
