@@ -69,11 +69,6 @@ class SimBackend:
         self.passing = False
         self.reason = reason
 
-    @property
-    def sim_time_s(self) -> float:
-        """Simulated time."""
-        return float(self.world.data.time)
-
     def close(self) -> None:
         """Nothing to release."""
 
@@ -83,13 +78,10 @@ class HalBackend:
 
     estimated = True
 
-    def __init__(self, safety: SafetyLayer, estimator: StateEstimator, plant_step: Callable[[int], None] | None = None,
-                 sim_time: Callable[[], float] | None = None):
+    def __init__(self, safety: SafetyLayer, estimator: StateEstimator, plant_step: Callable[[int], None] | None = None):
         self.safety = safety
         self.estimator = estimator
         self.plant_step = plant_step
-        self._sim_time = sim_time
-        self._measured: Measured | None = None
 
     @property
     def passing(self) -> bool:
@@ -129,11 +121,6 @@ class HalBackend:
     def safe(self, reason: str) -> None:
         """Damp through the safety layer."""
         self.safety.damp(reason)
-
-    @property
-    def sim_time_s(self) -> float | None:
-        """The emulated plant's time (None on hardware)."""
-        return self._sim_time() if self._sim_time is not None else None
 
     def close(self) -> None:
         """Damp, torque off and close the buses."""

@@ -288,7 +288,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             world.thrower.maybe_throw(world.data)
         plant.step(substeps)
 
-    backend = HalBackend(safety, StateEstimator(robot, robot.control_dt_s), plant_step, sim_time=lambda: float(world.data.time))
+    backend = HalBackend(safety, StateEstimator(robot, robot.control_dt_s), plant_step)
     skill = _skill_model(args, robot)
     video = open_video(world, run_options, robot, log)
     viewer = open_viewer(world) if options.viewer else None

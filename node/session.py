@@ -116,6 +116,7 @@ def summary_json(node: Node, stats: NodeStats, controller: str, final_xy: np.nda
         "replans": stats.replans,
         "plans_installed": stats.plans_installed,
         "plans_rejected": stats.plans_rejected,
+        "plans_superseded": stats.plans_superseded,
         "plan_errors": stats.plan_errors,
         "planner_restarts": stats.planner_restarts,
         "planner_mode": config.planner_mode,
