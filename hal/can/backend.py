@@ -7,7 +7,9 @@ for replies still missing, at most reply_timeout_ms each, resending their frame 
 retry budget lasts. A motor without a good reply holds its last value; after fault_after_cycles
 cycles in a row the HAL faults, naming bus, id and cause. Error frames on a bus for that many reads
 in a row, or a failed send, fault the bus. A gap between commands longer than the motors'
-firmware timeout (they went limp) faults instead of resuming at full stiffness.
+firmware timeout (they went limp) faults instead of resuming at full stiffness. Each reading
+carries every joint's data age and a stale flag (age past `stale_after_ms`): a motor answers only
+to frames, so a read without a write since the last one returns held, ageing values.
 """
 
 from __future__ import annotations

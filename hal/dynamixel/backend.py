@@ -8,7 +8,10 @@ A servo whose reply is missing, corrupt or from the wrong id is retried with a u
 the cycle's retry budget lasts; its last good value is held, and after `fault_after_cycles`
 cycles in a row without a good reply the HAL faults, naming bus, id and the most specific cause seen in those cycles.
 Connect pings every id and checks its model number (read only); arm sets position mode and the
-position limits (EEPROM, torque off), writes the hold pose as goal, then enables torque.
+position limits (EEPROM, torque off), writes the hold pose as goal, enables torque, then sets the
+Bus Watchdog (98) when the bus configures one; damping and torque off clear it. A gap since the
+last instruction that the watchdog has punished faults instead of talking on. Each reading carries
+every joint's data age (held values grow old) and a stale flag (age past `stale_after_ms`).
 """
 
 from __future__ import annotations
