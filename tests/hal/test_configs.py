@@ -96,3 +96,10 @@ def test_unknown_can_interface_names_the_field():
     with pytest.raises(ConfigError) as info:
         can_buses(robot)
     assert info.value.field == "buses.can_upper.interface"
+
+
+def test_stale_age_of_zero_is_refused_naming_the_field():
+    robot = with_bus_setting(load_robot(builtin_robot_path("humanoid_can")), "can_lower", stale_after_ms=0)
+    with pytest.raises(ConfigError) as info:
+        can_buses(robot)
+    assert str(info.value).endswith("buses.can_lower.stale_after_ms: must be a number > 0, got 0")
