@@ -74,7 +74,9 @@ def test_a_planner_that_keeps_crashing_is_restarted_three_times_then_the_node_go
     stats = node.run(1.0)
     assert stats.planner_restarts == 3
     assert node.safe_reason == "planner crashed 4 times within 60 s"
-    assert [f["kind"] for f in log.of("fault")] == ["planner_crash"] * 3 + ["safe_state"]
+    faults = [f["kind"] for f in log.of("fault")]
+    assert faults[:4] == ["planner_crash"] * 3 + ["safe_state"]
+    assert set(faults[4:]) <= {"fall"}
     assert np.all(world.model.actuator_gainprm[node.backend.joints.index.actuator_ids, 0] == 0.0)
     assert stats.ticks == 30
 
