@@ -53,6 +53,8 @@ def run_train_skills(args: argparse.Namespace) -> int:
         raise UserError(f"training needs torch: pip install 'insactor[train]' ({exc})") from None
     if args.kl_weight < 0:
         raise UserError(f"--kl-weight must be >= 0, got {args.kl_weight}")
+    if args.warm_start_steps < 0:
+        raise UserError(f"--warm-start-steps must be >= 0, got {args.warm_start_steps}")
     config = SkillTrainConfig(
         clips=tuple(args.clips), variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
         rounds=args.rounds, worlds=args.worlds, ticks_per_round=args.ticks_per_round, wm_steps=args.wm_steps,
