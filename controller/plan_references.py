@@ -1,9 +1,11 @@
-"""Diffused plans as reference motions: what the skill controller is evaluated on and trained on.
+"""Diffused plans (and the corpus's errands) as reference motions: what the skill controller is
+evaluated on and trained on.
 
 Evaluation plans (`source plans`) alternate a training caption and a held-out paraphrase of each
 clip and start wherever the planner puts frame 0. Training plans use training captions only, start
 from the standing pose (as the node's first plan does) and half of them walk to a waypoint drawn
-uniformly in a square around the start (the paper's waypoint task).
+uniformly in a square around the start (the paper's waypoint task). Errands are the corpus's walks
+that start and stop standing (planners.errands): what waypoint plans are trained to look like.
 """
 
 from __future__ import annotations
@@ -14,12 +16,14 @@ import mujoco
 import numpy as np
 
 from insactor.controller.reference import ReferenceMotion, reference_from_states
-from insactor.planners.corpus import load_captions
+from insactor.datasets.deepmimic import clip_states, import_clip
+from insactor.planners.corpus import WALKER_CLIPS, CorpusConfig, load_captions
+from insactor.planners.errands import draw_errand
 from insactor.planners.sampler import Planner, PlanRequest
 from insactor.robot import RobotConfig
 from insactor.sim.model import model_index
-from insactor.sim.standing import standing_qpos
-from insactor.sim.state import state_from_data
+from insactor.sim.standing import standing_state
+from insactor.sim.state import StateLayout
 
 WAYPOINT_SQUARE_M = 6.0
 
@@ -37,15 +41,6 @@ def caption_texts(clips: list[str], count: int, heldout: bool) -> list[str]:
             pool = captions[clips[k % len(clips)]].train
             texts.append(pool[(k // len(clips)) % len(pool)])
     return texts
-
-
-def standing_state(robot: RobotConfig, model: mujoco.MjModel) -> np.ndarray:
-    """The standing pose as a character state (sim/state.py layout)."""
-    data = mujoco.MjData(model)
-    qpos = standing_qpos(robot)
-    data.qpos[: len(qpos)] = qpos
-    mujoco.mj_forward(model, data)
-    return state_from_data(model, data, model_index(model, robot))
 
 
 def evaluation_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], count: int, seed: int,
@@ -71,4 +66,18 @@ def training_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], 
         waypoints = (tuple(float(v) for v in goal),) if k % 2 else ()
         plan = planner.plan(PlanRequest(text=text, waypoints_xy=waypoints, history=start, seed=seed + k))
         refs.append(reference_from_states(f"plan:{text}", plan.states, robot, model=model))
+    return refs
+
+
+def training_errands(robot: RobotConfig, model: mujoco.MjModel, count: int, seed: int) -> list[ReferenceMotion]:
+    """`count` errands drawn as the planner's corpus draws them, from the standing pose."""
+    cfg = CorpusConfig()
+    walkers = {n: np.asarray(clip_states(import_clip(n, robot), robot), dtype=float) for n in WALKER_CLIPS}
+    standing = standing_state(robot, model)
+    layout = StateLayout(model_index(model, robot).body_names)
+    rng = np.random.default_rng([seed, 2])
+    refs = []
+    for k in range(count):
+        errand = draw_errand(walkers, standing, layout, cfg.plan_frames, robot.control_hz, cfg.errands, rng)
+        refs.append(reference_from_states(f"errand:{k}:" + "+".join(errand.order), errand.states, robot, model=model))
     return refs

@@ -33,6 +33,7 @@ import numpy as np
 
 from insactor.errors import ConfigError
 from insactor.planners import motion
+from insactor.planners.errands import ErrandConfig, draw_errand, shortest_window_frames
 from insactor.planners.text_encoder import words
 from insactor.sim.state import StateLayout
 
@@ -40,6 +41,7 @@ CAPTIONS_PATH = Path(__file__).with_name("captions.toml")
 PLAN_FPS = 30.0
 WALKER_CLIPS = ("walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1")
 _SWAPS = {"left": "right", "right": "left", "clockwise": "counterclockwise", "counterclockwise": "clockwise"}
+_PATH_GROUPS = ("chain", "errand")
 _SWAP_RE = re.compile(r"\b(" + "|".join(sorted(_SWAPS, key=len, reverse=True)) + r")\b")
 
 
@@ -64,6 +66,7 @@ class CorpusConfig:
     chain_count: int = 240
     chain_blend_frames: int = 6
     chain_cycles: tuple[int, int] = (1, 3)
+    errands: ErrandConfig = field(default_factory=ErrandConfig)
     seed: int = 0
 
 
@@ -77,10 +80,14 @@ class CaptionSet:
 
 @dataclass(frozen=True)
 class ChainCaptions:
-    """Templates and per-clip phrases that caption chained walker paths."""
+    """Templates and per-clip phrases that caption chained walker paths, and the templates of
+    errands (walks that stop): one clip ({a}), two clips ({a}, {b}), and captions for any errand."""
 
     templates: tuple[str, ...]
     phrases: dict[str, tuple[str, ...]]
+    stop_templates: tuple[str, ...] = ()
+    stop_pair_templates: tuple[str, ...] = ()
+    stop_any: tuple[str, ...] = ()
 
 
 @dataclass
@@ -96,19 +103,22 @@ class Corpus:
     vocabulary: frozenset[str] = field(default_factory=frozenset)
 
     def groups(self) -> list[str]:
-        """The clip each window comes from, mirroring and speed left out ("chain" for chained walks)."""
-        return ["chain" if "chain:" in s else s.split("@")[0].removeprefix("mirror:") for s in self.sources]
+        """The clip each window comes from, mirroring and speed left out ("chain" for chained walks,
+        "errand" for walks that stop)."""
+        return [next((g for g in _PATH_GROUPS if g + ":" in s), s.split("@")[0].removeprefix("mirror:")) for s in self.sources]
 
-    def sampling_weights(self, chain_share: float = 0.2) -> np.ndarray:
-        """Probabilities that give every clip the same share and the chained walks `chain_share` in all."""
+    def sampling_weights(self, chain_share: float = 0.2, errand_share: float = 0.2) -> np.ndarray:
+        """Probabilities that give the chained walks `chain_share` in all, the errands `errand_share`,
+        and every clip the same share of the rest."""
         groups = self.groups()
         counts: dict[str, int] = {}
         for g in groups:
             counts[g] = counts.get(g, 0) + 1
-        clip_groups = [g for g in counts if g != "chain"]
-        share = {g: (1.0 - chain_share) / max(len(clip_groups), 1) for g in clip_groups}
-        if "chain" in counts:
-            share["chain"] = chain_share if clip_groups else 1.0
+        path_share = {"chain": chain_share, "errand": errand_share}
+        fixed = {g: path_share[g] for g in _PATH_GROUPS if g in counts}
+        clip_groups = [g for g in counts if g not in fixed]
+        rest = 1.0 - sum(fixed.values()) if clip_groups else 0.0
+        share = {**fixed, **{g: rest / len(clip_groups) for g in clip_groups}}
         w = np.array([share[g] / counts[g] for g in groups])
         return w / w.sum()
 
@@ -142,6 +152,9 @@ def load_captions(path: Path = CAPTIONS_PATH) -> tuple[dict[str, CaptionSet], Ch
     chains = ChainCaptions(
         templates=tuple(chains_raw.get("templates", ())),
         phrases={k: tuple(v) for k, v in chains_raw.get("phrases", {}).items()},
+        stop_templates=tuple(chains_raw.get("stop_templates", ())),
+        stop_pair_templates=tuple(chains_raw.get("stop_pair_templates", ())),
+        stop_any=tuple(chains_raw.get("stop_any", ())),
     )
     return clips, chains
 
@@ -207,16 +220,54 @@ def _chain_windows(
     return windows, captions, sources
 
 
+def _errand_windows(
+    clips: dict[str, ClipStates], chains: ChainCaptions, layout: StateLayout, cfg: CorpusConfig, standing: np.ndarray | None
+) -> tuple[list[np.ndarray], list[tuple[str, ...]], list[str]]:
+    """Errands (`planners.errands`) over the walker clips, captioned with the stop templates."""
+    names = [n for n in WALKER_CLIPS if n in clips]
+    if not names or cfg.errands.count <= 0 or cfg.plan_frames < shortest_window_frames(cfg.errands):
+        return [], [], []
+    if standing is None:
+        from insactor.robot import load_robot
+        from insactor.sim.standing import standing_state
+
+        standing = standing_state(load_robot())
+    rng = np.random.default_rng([cfg.seed, 1])
+    walkers = {n: clips[n].states for n in names}
+    windows, captions, sources = [], [], []
+    for _ in range(cfg.errands.count):
+        errand = draw_errand(walkers, standing, layout, cfg.plan_frames, PLAN_FPS, cfg.errands, rng)
+        w, order = errand.states, errand.order
+        a = chains.phrases.get(order[0], ())
+        if len(order) == 1:
+            texts = tuple(t.format(a=pa) for t in chains.stop_templates for pa in a[:2])
+        else:
+            b = chains.phrases.get(order[1], ())
+            texts = tuple(t.format(a=pa, b=pb) for t in chains.stop_pair_templates for pa in a[:2] for pb in b[:2])
+        texts += chains.stop_any
+        mirrored = cfg.mirror and bool(rng.integers(2))
+        if mirrored:
+            w = motion.continuous_quats(motion.mirror(w, layout), layout)
+            texts = tuple(mirror_caption(t) for t in texts)
+        if texts:
+            windows.append(w)
+            captions.append(texts)
+            sources.append(("mirror:" if mirrored else "") + "errand:" + "+".join(order))
+    return windows, captions, sources
+
+
 def build_corpus(
     clips: dict[str, ClipStates],
     layout: StateLayout,
     cfg: CorpusConfig = CorpusConfig(),
     captions_path: Path = CAPTIONS_PATH,
     captions: dict[str, CaptionSet] | None = None,
+    standing: np.ndarray | None = None,
 ) -> Corpus:
     """All captioned windows of the clips that have captions, plus their augmentations, and the corpus hash.
 
     Captions come from `captions_path`, or from `captions` (e.g. an imported dataset's texts).
+    Errands start and stop in `standing` (default: the built-in humanoid's standing pose).
     """
     caps, chains = load_captions(captions_path)
     if captions is not None:
@@ -240,10 +291,10 @@ def build_corpus(
                     windows.append(w)
                     captions.append(tuple(texts))
                     sources.append(f"{source}@{factor:g}")
-    cw, cc, cs = _chain_windows(clips, chains, caps, layout, cfg)
-    windows += cw
-    captions += cc
-    sources += cs
+    for cw, cc, cs in (_chain_windows(clips, chains, caps, layout, cfg), _errand_windows(clips, chains, layout, cfg, standing)):
+        windows += cw
+        captions += cc
+        sources += cs
     if not windows:
         raise ConfigError(captions_path, "clips", "no clip has captions; nothing to train on")
     stacked = np.stack(windows).astype(np.float32)

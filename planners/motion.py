@@ -142,8 +142,16 @@ def hold_to_length(states: np.ndarray, layout: StateLayout, n_frames: int) -> np
 
 def change_speed(states: np.ndarray, layout: StateLayout, factor: float) -> np.ndarray:
     """The sequence played `factor` times as fast (same frame rate): resampled, velocities scaled."""
+    times = np.arange(0.0, len(states) - 1 + 1e-9, factor)
+    return resample(states, layout, times, np.full(len(times), float(factor)))
+
+
+def resample(states: np.ndarray, layout: StateLayout, times: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """The sequence read at fractional frame `times` (increasing, within the sequence), playing at
+    `rates` source frames per output frame there: positions interpolated, orientations slerped,
+    velocities scaled by the rate."""
     states = continuous_quats(np.asarray(states, dtype=float), layout)
-    t = np.arange(0.0, len(states) - 1 + 1e-9, factor)
+    t = np.asarray(times, dtype=float)
     i = np.minimum(np.floor(t).astype(int), len(states) - 2)
     w = (t - i)[:, None]
     out = (1 - w) * states[i] + w * states[i + 1]
@@ -151,8 +159,9 @@ def change_speed(states: np.ndarray, layout: StateLayout, factor: float) -> np.n
         qa = states[i][:, sl].reshape(len(t), n, 4)
         qb = states[i + 1][:, sl].reshape(len(t), n, 4)
         out[:, sl] = quat_slerp(qa, qb, np.broadcast_to(w, (len(t), n))).reshape(len(t), 4 * n)
-    out[:, layout.body_linvel] *= factor
-    out[:, layout.body_angvel] *= factor
+    rate = np.asarray(rates, dtype=float)[:, None]
+    out[:, layout.body_linvel] *= rate
+    out[:, layout.body_angvel] *= rate
     return out
 
 

@@ -10,6 +10,7 @@ import numpy as np
 
 from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
+from insactor.sim.state import state_from_data
 
 _SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
 
@@ -36,3 +37,13 @@ def standing_qpos(robot: RobotConfig) -> np.ndarray:
     robot_geoms = np.flatnonzero(np.isin(model.geom_bodyid, index.body_ids))
     qpos[2] = -lowest_point_z(model, data, robot_geoms)
     return qpos
+
+
+def standing_state(robot: RobotConfig, model: mujoco.MjModel | None = None) -> np.ndarray:
+    """The standing pose as a character state (sim/state.py layout), still."""
+    model = model if model is not None else build_model(robot)
+    data = mujoco.MjData(model)
+    qpos = standing_qpos(robot)
+    data.qpos[: len(qpos)] = qpos
+    mujoco.mj_forward(model, data)
+    return state_from_data(model, data, model_index(model, robot))

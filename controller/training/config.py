@@ -18,6 +18,7 @@ class SkillTrainConfig:
 
     clips: tuple[str, ...] = UPRIGHT_CLIPS
     plans: int = 0
+    errands: int = 0
     variant: str = "full"
     kl_weight: float = 0.01
     latent_dim: int = 32

@@ -1,7 +1,8 @@
 """Training of the skill CVAE through a learned world model of MuJoCo (SuperTrack / ControlVAE style).
 
 References: the clips, plus `plans` diffused plans of their training captions from the standing
-pose (controller.plan_references; the planner is the default one, or $INSACTOR_PLANNER_MODEL).
+pose (controller.plan_references; the planner is the default one, or $INSACTOR_PLANNER_MODEL), plus
+`errands` walks from the planner's corpus that start and stop standing.
 Each round: (1) collect MuJoCo rollouts with the current policy (reference PD tracking in round 0)
 with demo replay; (2) fit the world model to all recorded ticks with a multi-step loss; (3) train
 the CVAE by backpropagating the paper's objective, trajectory reconstruction against the reference
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from insactor.controller.plan_references import training_plans
+from insactor.controller.plan_references import training_errands, training_plans
 from insactor.controller.reference import ReferenceMotion, TargetParts, reference_from_clip
 from insactor.controller.skill_features import N_HINGES, qstate
 from insactor.controller.training.collect import Collector, Transitions
@@ -77,6 +78,8 @@ class SkillTrainer:
         self.refs = [reference_from_clip(import_clip(c, self.robot), self.robot, model=self.model) for c in config.clips]
         if config.plans:
             self.refs += training_plans(self.robot, self.model, list(config.clips), config.plans, config.seed)
+        if config.errands:
+            self.refs += training_errands(self.robot, self.model, config.errands, config.seed)
         self.fk = HumanoidFK(self.model, self.index)
         self.collector = Collector(self.robot, self.refs, config.worlds, config.seed, config.noise_rad, config.reset_error_m)
         self.ref = RefTensors(self.refs, self.collector.worlds[0].layout)

@@ -4,7 +4,8 @@ and every other one walks to a waypoint in the 6 x 6 m square."""
 import numpy as np
 import pytest
 
-from insactor.controller.plan_references import caption_texts, standing_state, training_plans
+from insactor.controller.plan_references import caption_texts, training_errands, training_plans
+from insactor.sim.standing import standing_state
 from insactor.planners.corpus import load_captions
 from insactor.robot import load_robot
 from insactor.sim.model import build_model
@@ -37,6 +38,14 @@ def test_training_plans_start_standing_and_every_other_one_has_a_waypoint(robot_
     goal = np.random.default_rng(0).uniform(-3.0, 3.0, size=(2, 2))[1]
     assert np.allclose(refs[1].states[-1, :2], goal, atol=1e-5)
     assert not np.allclose(refs[0].states[-1, :2], goal, atol=0.1)
+
+
+def test_training_errands_start_and_end_in_the_standing_pose(robot_model):
+    robot, model = robot_model
+    stand = standing_state(robot, model)
+    refs = training_errands(robot, model, 2, seed=0)
+    assert [r.name.split(":")[0] for r in refs] == ["errand", "errand"]
+    assert all(np.allclose(r.states[[0, -1], 7:46], stand[7:46], atol=1e-9) for r in refs)
 
 
 def test_a_run_with_plans_trains_on_the_clips_then_the_plans(tiny_skill):

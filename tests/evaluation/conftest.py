@@ -21,6 +21,7 @@ def scorer():
     pytest.importorskip("torch")
     from insactor.evaluation.fidelity import FidelityScorer
     from insactor.planners.corpus import CorpusConfig
+    from insactor.planners.errands import ErrandConfig
     from insactor.planners.evaluator import EvaluatorConfig
 
-    return FidelityScorer.train(196, EvaluatorConfig(steps=3), corpus_config=CorpusConfig(chain_count=0, speed_factors=(1.0,), mirror=False))
+    return FidelityScorer.train(196, EvaluatorConfig(steps=3), corpus_config=CorpusConfig(chain_count=0, speed_factors=(1.0,), mirror=False, errands=ErrandConfig(count=0)))
