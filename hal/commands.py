@@ -1,8 +1,12 @@
-"""`insactor emulate dynamixel --robot FILE`: serve a robot's Dynamixel chains on pseudo-terminals.
+"""`insactor emulate dynamixel --robot FILE [--config-out FILE]`: serve a robot's Dynamixel chains
+(and its WitMotion IMU, when the config has an `[imu]` table) on pseudo-terminals.
 
 Each Dynamixel bus of the robot becomes one pty, driven by a MuJoCo simulation of the robot that
-steps in real time from the first torque-on (until then the robot is held, as on a stand). stdout: one `port: /dev/pts/N` line per bus in config order (the first line is
-the first bus), then `ports: NAME=/dev/pts/N ...`, flushed; then it serves until SIGINT or SIGTERM.
+steps in real time from the first torque-on (until then the robot is held, as on a stand); the IMU
+streams that simulation's IMU sensors. stdout: one `port: /dev/pts/N` line per bus in config order
+(the first line is the first bus), `imu: /dev/pts/N` when there is one, then `ports: NAME=/dev/pts/N
+... [imu=/dev/pts/N]`, flushed; then it serves until SIGINT or SIGTERM. `--config-out` writes a copy
+of the robot config with those ports, which `insactor deploy --robot` runs on as on the real robot.
 """
 
 from __future__ import annotations
@@ -11,10 +15,15 @@ import argparse
 import signal
 import sys
 import threading
+import tomllib
+from pathlib import Path
 
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
-from insactor.robot import builtin_robot_path, load_robot
+from insactor.hal.emulators.witmotion_imu import WitMotionEmulator
+from insactor.hal.hardware_configs import to_toml
+from insactor.hal.imu import robot_imu
+from insactor.robot import RobotConfig, builtin_robot_path, load_robot
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -22,7 +31,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("emulate", help="serve emulated servo buses driven by MuJoCo")
     p.add_argument("bus", choices=["dynamixel"], help="bus kind to emulate")
     p.add_argument("--robot", default=str(builtin_robot_path("humanoid_dynamixel")), help="robot config (TOML)")
+    p.add_argument("--config-out", type=Path, metavar="FILE.toml", help="write the robot config with the emulated ports here")
     p.set_defaults(func=run_emulate)
+
+
+def emulated_config_text(robot: RobotConfig, ports: dict[str, str], imu_port: str | None) -> str:
+    """The robot config's TOML with the buses' and the IMU's ports replaced (and its MJCF path absolute)."""
+    raw = tomllib.loads(robot.path.read_text())
+    raw["robot"]["mjcf"] = str(robot.mjcf_path)
+    for name, port in ports.items():
+        raw["buses"][name]["port"] = port
+    if imu_port is not None:
+        raw["imu"]["port"] = imu_port
+    return to_toml(raw, f"{robot.path.name} on the ports of `insactor emulate dynamixel` (generated; valid while it runs).")
 
 
 def run_emulate(args: argparse.Namespace) -> int:
@@ -33,15 +54,27 @@ def run_emulate(args: argparse.Namespace) -> int:
     if not chains:
         print(f"{args.robot}: no dynamixel bus in this robot config", file=sys.stderr)
         return 2
+    driver = robot_imu(robot)
+    imu = WitMotionEmulator(plant, driver.config.mount_quat_wxyz) if driver is not None else None
+    if imu is not None:
+        plant.after_step.append(imu.publish)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     physics = threading.Thread(target=plant.run_realtime, args=(stop,), name="physics", daemon=True)
     try:
         for chain in chains.values():
             chain.start()
-        for chain in chains.values():
-            print(f"port: {chain.port}")
-        print("ports: " + " ".join(f"{name}={c.port}" for name, c in chains.items()), flush=True)
+        if imu is not None:
+            imu.start()
+        ports = {name: c.port for name, c in chains.items()}
+        if args.config_out is not None:
+            args.config_out.write_text(emulated_config_text(robot, ports, imu.port if imu is not None else None))
+        for port in ports.values():
+            print(f"port: {port}")
+        if imu is not None:
+            print(f"imu: {imu.port}")
+        print("ports: " + " ".join(f"{name}={port}" for name, port in ports.items()) + (f" imu={imu.port}" if imu is not None else ""),
+              flush=True)
         physics.start()
         while not stop.wait(0.5):
             pass
@@ -51,6 +84,8 @@ def run_emulate(args: argparse.Namespace) -> int:
             physics.join()
         for chain in chains.values():
             chain.stop()
+        if imu is not None:
+            imu.stop()
         for s, handler in previous.items():
             signal.signal(s, handler)
     return 0

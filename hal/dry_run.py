@@ -18,12 +18,9 @@ import numpy as np
 
 from insactor.datasets.deepmimic import import_clip
 from insactor.errors import UserError
-from insactor.hal.can.backend import CanHal
-from insactor.hal.dynamixel.backend import DynamixelHal
-from insactor.hal.emulators.can_motors import robot_motor_buses
-from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
-from insactor.hal.interface import Hal, HalFault
+from insactor.hal.interface import HalFault
+from insactor.hal.rig import emulated_rig
 from insactor.hal.safety import SafetyConfig, SafetyLayer
 from insactor.robot import RobotConfig, builtin_robot_path, load_robot
 from insactor.sim.clip_baseline import ClipTrackingBaseline
@@ -53,29 +50,15 @@ class HalPathWorld:
         return getattr(self.world, name)
 
 
-def emulated_hardware(robot: RobotConfig, plant: MujocoPlant) -> tuple[Hal, list]:
-    """The HAL for the robot's bus kind and its (unstarted) emulators, driving `plant`."""
-    kinds = {b.kind for b in robot.buses.values()}
-    if kinds == {"dynamixel"}:
-        chains = robot_chains(robot, plant)
-        return DynamixelHal(robot, imu=plant, ports={name: c.port for name, c in chains.items()}), list(chains.values())
-    if kinds == {"can"}:
-        channels = {name: f"dry-run-{name}" for name in robot.buses}
-        motors = robot_motor_buses(robot, plant, channels)
-        return CanHal(robot, imu=plant, channels=channels, interface="virtual"), list(motors.values())
-    raise UserError(f"{robot.path}: a dry run needs all buses of one kind (dynamixel or can), got {sorted(kinds)}")
-
-
 def dry_run(robot: RobotConfig, clip_name: str, options: RunOptions, safety_config: SafetyConfig = DRY_RUN_SAFETY) -> RunSummary:
     """Run the clip baseline through the emulated bus bytes; the summary of `insactor sim`."""
     clip = import_clip(clip_name, robot)
     world = make_world(robot, options)
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
     plant = MujocoPlant(robot, world.model, world.data)
-    hal, emulators = emulated_hardware(robot, plant)
-    for emulator in emulators:
-        emulator.start()
-    safety = SafetyLayer(hal, safety_config)
+    rig = emulated_rig(robot, plant)
+    rig.start()
+    safety = SafetyLayer(rig.hal, safety_config)
     try:
         safety.connect()
         safety.arm()
@@ -83,8 +66,7 @@ def dry_run(robot: RobotConfig, clip_name: str, options: RunOptions, safety_conf
         return run(robot, HalPathWorld(world, safety, plant), source, options, log=lambda m: print(m, file=sys.stderr))
     finally:
         safety.shutdown("dry run finished")
-        for emulator in emulators:
-            emulator.stop()
+        rig.stop()
 
 
 def main(argv: list[str] | None = None) -> int:

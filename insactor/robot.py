@@ -59,7 +59,8 @@ class FallConfig:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """A whole robot: MJCF path, rates, joints in canonical order, buses and fall thresholds."""
+    """A whole robot: MJCF path, rates, joints in canonical order, buses, fall thresholds and the
+    real robot's IMU settings (the raw `[imu]` table, read by `hal.imu`; empty: none)."""
 
     name: str
     path: Path
@@ -72,6 +73,7 @@ class RobotConfig:
     joints: tuple[JointConfig, ...]
     buses: Mapping[str, BusConfig]
     fall: FallConfig
+    imu: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -215,7 +217,7 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
 def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     """Validate a raw TOML mapping as a robot config read from `path`."""
     top = _Reader(path, raw, "")
-    top.unknown_keys({"robot", "fall", "buses", "joints"})
+    top.unknown_keys({"robot", "fall", "buses", "joints", "imu"})
     robot = _Reader(path, top.get("robot", ..., dict), "robot.")
     robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "control_hz", "physics_substeps"})
     mjcf_path = (path.parent / robot.get("mjcf", ..., str)).resolve()
@@ -269,4 +271,5 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         joints=joints,
         buses=buses,
         fall=fall,
+        imu=dict(top.get("imu", {}, dict)),
     )

@@ -248,65 +248,85 @@ def _connect_and_report(safety, robot, log) -> list[str]:
 
 
 def _check_hardware(robot, log) -> int:
-    """Real buses: connect, check every servo and report the pose, then stop before arming: the state
-    estimator needs an IMU and insactor has no IMU driver yet."""
-    from insactor.hal.can.backend import CanHal
-    from insactor.hal.dynamixel.backend import DynamixelHal
+    """Real buses without an IMU: connect, check every servo and report the pose, then stop before
+    arming, since the state estimator needs an IMU."""
+    from insactor.hal.rig import hardware_rig
     from insactor.hal.safety import SafetyLayer
 
-    kinds = {b.kind for b in robot.buses.values()}
-    if kinds not in ({"dynamixel"}, {"can"}):
-        raise UserError(f"{robot.path}: buses: all of one kind (dynamixel or can) are supported, got {sorted(kinds)}")
-    safety = SafetyLayer(DynamixelHal(robot) if kinds == {"dynamixel"} else CanHal(robot))
+    safety = SafetyLayer(hardware_rig(robot).hal)
     try:
         _connect_and_report(safety, robot, log)
     finally:
         safety.shutdown("hardware check finished")
-    raise UserError("not armed: the state estimator needs an IMU source and insactor has no IMU driver yet; "
-                    "the buses check out (above); run with --emulate to run the node")
+    raise UserError(f"not armed: {robot.path} has no [imu] table and the state estimator needs an IMU; the buses check "
+                    "out (above). Add one (see configs/robots/humanoid_dynamixel.toml), or run with --emulate")
+
+
+_SIMULATOR_OPTIONS = (("render", "--render"), ("viewer", "--viewer"), ("perturb", "--perturb"))
+
+
+class _Plant:
+    """The simulated side of an emulated deploy: the world, the plant the emulators drive, the
+    video and the viewer (either may be None)."""
+
+    def __init__(self, robot, options: NodeOptions, realtime: bool, log):
+        from insactor.hal.emulators.plant import MujocoPlant
+        from insactor.sim.runner import RunOptions, make_world, open_video, open_viewer
+
+        self.run_options = RunOptions(seconds=options.seconds, realtime=realtime, seed=options.seed, perturb=options.perturb,
+                                      render_path=options.render_path, viewer=options.viewer)
+        self.world = make_world(robot, self.run_options)
+        self.world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+        self.plant = MujocoPlant(robot, self.world.model, self.world.data)
+        self.video = open_video(self.world, self.run_options, robot, log)
+        self.viewer = open_viewer(self.world) if options.viewer else None
+
+    def step(self, substeps: int) -> None:
+        """One control tick of physics (the box thrown first when it is due)."""
+        if self.world.thrower is not None:
+            self.world.thrower.maybe_throw(self.world.data)
+        self.plant.step(substeps)
+
+    def close(self) -> None:
+        if self.video is not None:
+            self.video.close()
+        if self.viewer is not None:
+            self.viewer.close()
 
 
 def _deploy(args: argparse.Namespace, robot) -> int:
-    from insactor.hal.dry_run import emulated_hardware
-    from insactor.hal.emulators.plant import MujocoPlant
+    from insactor.hal.rig import emulated_rig, hardware_rig
     from insactor.hal.safety import SafetyConfig, SafetyLayer
     from insactor.node.backends import HalBackend
     from insactor.node.estimator import StateEstimator
-    from insactor.sim.runner import RunOptions, make_world, open_video, open_viewer
 
     options = node_options(args)
     config = node_config(args, robot)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     if not args.emulate:
-        return _check_hardware(robot, log)
-    run_options = RunOptions(seconds=options.seconds, realtime=config.realtime, seed=options.seed, perturb=options.perturb,
-                             render_path=options.render_path, viewer=options.viewer)
-    sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
-    world = make_world(robot, run_options)
-    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
-    plant = MujocoPlant(robot, world.model, world.data)
-    hal, emulators = emulated_hardware(robot, plant)
-    for emulator in emulators:
-        emulator.start()
-    clock = time.monotonic if config.realtime else (lambda: float(world.data.time))
-    safety = SafetyLayer(hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock)
-
-    def plant_step(substeps: int) -> None:
-        if world.thrower is not None:
-            world.thrower.maybe_throw(world.data)
-        plant.step(substeps)
-
-    backend = HalBackend(safety, StateEstimator(robot, robot.control_dt_s), plant_step)
+        for attr, flag in _SIMULATOR_OPTIONS:
+            if getattr(args, attr):
+                raise UserError(f"{flag} needs --emulate: there is no simulator behind the real robot")
+        if not robot.imu:
+            return _check_hardware(robot, log)
+    sim = _Plant(robot, options, config.realtime, log) if args.emulate else None
+    if sim is not None:
+        sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
+        rig = emulated_rig(robot, sim.plant)
+    else:
+        rig = hardware_rig(robot)
+    clock = time.monotonic if config.realtime else (lambda: float(sim.world.data.time))
+    safety = SafetyLayer(rig.hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock)
+    backend = HalBackend(safety, StateEstimator(robot, robot.control_dt_s), sim.step if sim is not None else None)
     skill = _skill_model(args, robot)
-    video = open_video(world, run_options, robot, log)
-    viewer = open_viewer(world) if options.viewer else None
     telemetry = open_telemetry(options.log_path)
     node, result = None, None
     try:
+        rig.start()
         kinds = _connect_and_report(safety, robot, log)
         _ask_to_arm(args)
         typed = _interactive(options)
-        on_tick = frame_hook(world, video, viewer, typed)
+        on_tick = frame_hook(*((sim.world, sim.video, sim.viewer) if sim is not None else (None, None, None)), typed)
         node = build_node(robot, backend, options, config, skill, telemetry, log=log, on_tick=on_tick,
                           inputs=typed.queue if typed else None)
         with safety.signal_guard():
@@ -315,16 +335,18 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             safety.arm()
             soft_ticks = node.soft_start(args.soft_start_s, first.targets.parts.hinges[0])
             log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
-            if not args.emulate:
+            if sim is None:
                 _realtime_notes(args, config)
             started = time.perf_counter()
             stats = node.run(options.seconds)
             wall_s = time.perf_counter() - started
-        result = summary_json(node, stats, skill.name, world.root_xy(), stats.ticks * robot.control_dt_s, wall_s, options, config,
-                              world.thrower.throws if world.thrower else 0,
-                              str(options.render_path) if video is not None else None)
-        result.update({"buses": kinds, "soft_start_ticks": soft_ticks,
-                       "estimated_final_root_xy": [float(v) for v in backend.estimator.data.qpos[:2]]})
+        estimated_xy = backend.estimator.data.qpos[:2]
+        result = summary_json(node, stats, skill.name, sim.world.root_xy() if sim is not None else estimated_xy,
+                              stats.ticks * robot.control_dt_s, wall_s, options, config,
+                              sim.world.thrower.throws if sim is not None and sim.world.thrower else 0,
+                              str(options.render_path) if sim is not None and sim.video is not None else None)
+        result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "imu": "witmotion" if rig.imu is not None else "mujoco",
+                       "estimated_final_root_xy": [float(v) for v in estimated_xy]})
     finally:
         if node is not None:
             node.planner.close()
@@ -332,12 +354,9 @@ def _deploy(args: argparse.Namespace, robot) -> int:
         if result is not None:
             result["safety_state"] = safety.state.value
             telemetry.write("summary", {"t_s": result["sim_seconds"], **result})
-        for emulator in emulators:
-            emulator.stop()
-        if video is not None:
-            video.close()
-        if viewer is not None:
-            viewer.close()
+        rig.stop()
+        if sim is not None:
+            sim.close()
         telemetry.close()
     log(f"safety: {safety.state.value} ({safety.reason})")
     _report(result, args.json)

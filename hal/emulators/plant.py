@@ -3,12 +3,15 @@
 The emulated servos read present positions and velocities from it and put their goals and PD
 commands into it; whoever owns time steps it: a test calls `step()`, the `emulate` command runs
 `run_realtime()`. Every access holds one lock, so emulator threads and the stepping thread agree.
+`after_step` callables run after each `step()` (outside the lock): a streaming device such as the
+emulated IMU publishes the new state there.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -28,6 +31,7 @@ class MujocoPlant:
         self.joints = MujocoJoints(robot, model, data)
         self.lock = threading.Lock()
         self.powered = threading.Event()
+        self.after_step: list[Callable[[], None]] = []
         self.joints.set_gains(0.0, 0.0)
         mujoco.mj_forward(model, data)
 
@@ -61,6 +65,8 @@ class MujocoPlant:
         with self.lock:
             for _ in range(substeps):
                 mujoco.mj_step(self.joints.model, self.joints.data)
+        for listener in self.after_step:
+            listener()
 
     def run_realtime(self, stop: threading.Event) -> None:
         """Step in wall-clock time (one control tick of substeps per tick) until `stop` is set.

@@ -25,10 +25,12 @@ def test_emulate_prints_the_port_first_serves_the_robot_and_exits_on_signal(dxl_
     try:
         first = proc.stdout.readline().strip()
         second = proc.stdout.readline().strip()
+        imu = proc.stdout.readline().strip()
         mapping = proc.stdout.readline().strip()
-        assert first.startswith("port: /dev/pts/") and second.startswith("port: /dev/pts/")
+        assert first.startswith("port: /dev/pts/") and second.startswith("port: /dev/pts/") and imu.startswith("imu: /dev/pts/")
         ports = dict(item.split("=") for item in mapping.removeprefix("ports: ").split())
-        assert ports == {"upper": first.removeprefix("port: "), "lower": second.removeprefix("port: ")}
+        assert ports == {"upper": first.removeprefix("port: "), "lower": second.removeprefix("port: "), "imu": imu.removeprefix("imu: ")}
+        del ports["imu"]
         hal = DynamixelHal(dxl_robot, ports=ports)
         hal.connect()
         hal.arm()

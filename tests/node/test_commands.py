@@ -1,4 +1,5 @@
-"""`insactor sim "INSTRUCTION"` and `insactor deploy --emulate` end to end, and their bad input."""
+"""`insactor sim "INSTRUCTION"` and `insactor deploy` end to end (emulated in-process, and on the
+ptys of `insactor emulate` as on a real robot), and their bad input."""
 
 import json
 import os
@@ -39,6 +40,8 @@ def test_sim_with_an_instruction_runs_the_node_and_prints_the_issue_fields(capsy
     (["sim", "walk", "--clip", "humanoid3d_walk"], "--clip and --controller are for following a clip"),
     (["sim", "walk", "--inner-hz", "500"], "--inner-hz must be a whole multiple of the 30 Hz skill rate, got 500"),
     (["deploy", "walk", "--robot", "configs/robots/humanoid.toml", "--emulate"], "buses: none configured"),
+    (["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--render", "x.mp4"],
+     "--render needs --emulate: there is no simulator behind the real robot"),
 ])
 def test_bad_node_input_is_one_line_and_exit_2(argv, message, capsys):
     assert main(argv) == 2
@@ -119,21 +122,25 @@ def test_interactive_lines_become_instructions_and_waypoints():
 
 
 def test_deploy_on_real_buses_checks_every_servo_then_refuses_to_arm_without_an_imu(tmp_path, capsys):
-    import shutil
+    import tomllib
 
     from insactor.hal.emulators.dynamixel_chain import robot_chains
+    from insactor.hal.hardware_configs import to_toml
     from insactor.robot import builtin_robot_path, load_robot
 
     source = builtin_robot_path("humanoid_dynamixel")
     chains = robot_chains(load_robot(source))
+    raw = tomllib.loads(source.read_text())
+    del raw["imu"]
+    raw["robot"]["mjcf"] = str(source.parent / "humanoid.xml")
+    for name, chain in chains.items():
+        raw["buses"][name]["port"] = chain.port
+    (tmp_path / "robot.toml").write_text(to_toml(raw, "no IMU"))
     previous = sys.getswitchinterval()
     sys.setswitchinterval(0.0005)
     for chain in chains.values():
         chain.start()
     try:
-        text = source.read_text().replace("/dev/ttyUSB0", chains["upper"].port).replace("/dev/ttyUSB1", chains["lower"].port)
-        (tmp_path / "robot.toml").write_text(text)
-        shutil.copy(source.parent / "humanoid.xml", tmp_path / "humanoid.xml")
         code = main(["deploy", "walk", "--robot", str(tmp_path / "robot.toml")])
     finally:
         for chain in chains.values():
@@ -142,4 +149,22 @@ def test_deploy_on_real_buses_checks_every_servo_then_refuses_to_arm_without_an_
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert err[0] == "connected: 28 servos answered on 2 dynamixel buses (upper, lower)"
-    assert err[-1].startswith("insactor: error: not armed: the state estimator needs an IMU source")
+    assert err[-1].startswith(f"insactor: error: not armed: {tmp_path / 'robot.toml'} has no [imu] table")
+
+
+def test_deploy_runs_on_the_ports_of_insactor_emulate_as_on_a_real_robot(tmp_path, capsys):
+    config = tmp_path / "emulated.toml"
+    proc = subprocess.Popen([sys.executable, "-m", "insactor.cli", "emulate", "dynamixel", "--config-out", str(config)],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        while not proc.stdout.readline().startswith("ports:"):
+            pass
+        argv = ["deploy", "a person walks forward", "--robot", str(config), "--arm", "--soft-start-s", "0.2",
+                "--seconds", "1", "--json"]
+        assert main(argv) == 0
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 0
+    out = _json(capsys)
+    assert (out["imu"], out["buses"], out["ticks"], out["safety_state"]) == ("witmotion", ["dynamixel"], 30, "closed")
+    assert out["realtime_factor"] == pytest.approx(1.0, abs=0.1)

@@ -1,0 +1,104 @@
+"""An emulated WitMotion IMU on a pty: what `hal.imu.witmotion.WitMotionImu` reads on a real robot.
+
+Like the device, it streams: once started, a thread writes the source's reading (the MuJoCo IMU
+sensors, turned into the sensor's mounting) as acceleration, angular velocity and quaternion packets
+every `period_s`. Whoever steps the plant also calls `publish()` after each step, so the newest
+packets always describe the newest state, also when the physics runs faster than real time; the
+thread then only fills the gaps (the state it sends there is the same one). A full pty drops
+packets as a real device overruns, instead of blocking the physics. `publish()` returns once the
+bytes are readable on the port's side (the pty hands them over asynchronously), so a read after
+a step sees that step. `corrupt_next()` flips a byte of the next packet set, for tests.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import struct
+import termios
+import threading
+import time
+import tty
+
+import numpy as np
+
+from insactor.hal.imu.witmotion import encode_reading
+from insactor.hal.interface import ImuReading, ImuSource
+from insactor.sim.rotations import quat_conj, quat_mul, rotate
+
+
+HANDOVER_TIMEOUT_S = 0.05
+
+
+def _readable_bytes(fd: int) -> int:
+    return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
+
+
+class WitMotionEmulator:
+    """A WitMotion IMU mounted `mount_quat_wxyz` (body to sensor) on the body that `source` measures."""
+
+    def __init__(self, source: ImuSource, mount_quat_wxyz: np.ndarray = np.array([1.0, 0.0, 0.0, 0.0]), period_s: float = 0.005):
+        self.source = source
+        self.period_s = period_s
+        self.mount = np.asarray(mount_quat_wxyz, dtype=float)
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        os.set_blocking(self._master, False)
+        self.port = os.ttyname(self._slave)
+        self.published = 0
+        self.dropped = 0
+        self._corrupt = False
+        self._last_s = -np.inf
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._stream, name="witmotion-imu", daemon=True)
+
+    def publish(self) -> None:
+        """Write one packet set of the source's current reading."""
+        with self._lock:
+            self._publish()
+
+    def _publish(self) -> None:
+        self._last_s = time.monotonic()
+        body = self.source.read_imu()
+        inverse = quat_conj(self.mount)
+        sensor = ImuReading(quat_mul(body.quat_wxyz, self.mount), rotate(inverse, body.gyro_rad_s),
+                            rotate(inverse, body.accel_m_s2), body.stamp_s)
+        data = bytearray(encode_reading(sensor))
+        if self._corrupt:
+            data[5] ^= 0xFF
+            self._corrupt = False
+        before = _readable_bytes(self._slave)
+        try:
+            os.write(self._master, bytes(data))
+        except BlockingIOError:
+            self.dropped += 1
+            return
+        self.published += 1
+        deadline_s = time.monotonic() + HANDOVER_TIMEOUT_S
+        while _readable_bytes(self._slave) < before + len(data) and time.monotonic() < deadline_s:
+            time.sleep(0)
+
+    def corrupt_next(self) -> None:
+        """Flip a data byte of the next packet set (its checksum then fails)."""
+        self._corrupt = True
+
+    def _stream(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                if time.monotonic() - self._last_s >= self.period_s:
+                    self._publish()
+            self._stop.wait(self.period_s / 2)
+
+    def start(self) -> WitMotionEmulator:
+        """Start streaming (in a daemon thread)."""
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Stop streaming and close the pty."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+        os.close(self._master)
+        os.close(self._slave)

@@ -1,0 +1,85 @@
+"""A robot's HAL together with what must start and stop around it: the bus emulators of an
+emulated run and the IMU driver of the robot config's `[imu]` table.
+
+`hardware_rig` is the real robot (dynamixel-sdk or python-can on the configured ports, the IMU on
+its serial port); `emulated_rig` is the same HAL on emulated wires driven by a MuJoCo plant (the
+Dynamixel chains on ptys, the MIT motors on a python-can virtual bus, and, when the config names
+an IMU, an emulated WitMotion on a pty that the plant publishes to after every step).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from insactor.errors import UserError
+from insactor.hal.can.backend import CanHal
+from insactor.hal.dynamixel.backend import DynamixelHal
+from insactor.hal.emulators.can_motors import robot_motor_buses
+from insactor.hal.emulators.dynamixel_chain import robot_chains
+from insactor.hal.emulators.plant import MujocoPlant
+from insactor.hal.emulators.witmotion_imu import WitMotionEmulator
+from insactor.hal.imu import robot_imu
+from insactor.hal.imu.witmotion import WitMotionImu
+from insactor.hal.interface import Hal, ImuSource
+from insactor.robot import RobotConfig
+
+
+@dataclass
+class Rig:
+    """The HAL, the emulators behind it (none on hardware) and the IMU driver (None: the HAL's IMU
+    source needs no opening, or the robot has none)."""
+
+    hal: Hal
+    emulators: list = field(default_factory=list)
+    imu: WitMotionImu | None = None
+
+    def start(self) -> None:
+        """Start the emulators, then open the IMU (which waits for its first reading)."""
+        for emulator in self.emulators:
+            emulator.start()
+        if self.imu is not None:
+            self.imu.open()
+
+    def stop(self) -> None:
+        """Close the IMU and stop the emulators (the HAL is closed by its owner)."""
+        if self.imu is not None:
+            self.imu.close()
+        for emulator in self.emulators:
+            emulator.stop()
+
+
+def _bus_kind(robot: RobotConfig) -> str:
+    kinds = sorted({b.kind for b in robot.buses.values()})
+    if kinds not in (["dynamixel"], ["can"]):
+        raise UserError(f"{robot.path}: buses: all of one kind (dynamixel or can) are supported, got {kinds}")
+    return kinds[0]
+
+
+def hardware_rig(robot: RobotConfig) -> Rig:
+    """The real robot's HAL on its configured ports, with its IMU driver (None without `[imu]`)."""
+    imu = robot_imu(robot)
+    hal = DynamixelHal(robot, imu=imu) if _bus_kind(robot) == "dynamixel" else CanHal(robot, imu=imu)
+    return Rig(hal, [], imu)
+
+
+def emulated_rig(robot: RobotConfig, plant: MujocoPlant) -> Rig:
+    """The HAL for the robot's bus kind on emulated wires driving `plant` (nothing started yet)."""
+    emulators: list = []
+    imu_source: ImuSource = plant
+    driver = robot_imu(robot)
+    if driver is not None:
+        device = WitMotionEmulator(plant, driver.config.mount_quat_wxyz)
+        plant.after_step.append(device.publish)
+        driver = WitMotionImu(dataclasses.replace(driver.config, port=device.port))
+        imu_source = driver
+        emulators.append(device)
+    if _bus_kind(robot) == "dynamixel":
+        chains = robot_chains(robot, plant)
+        hal: Hal = DynamixelHal(robot, imu=imu_source, ports={name: c.port for name, c in chains.items()})
+        emulators += list(chains.values())
+    else:
+        channels = {name: f"emulated-{name}" for name in robot.buses}
+        hal = CanHal(robot, imu=imu_source, channels=channels, interface="virtual")
+        emulators += list(robot_motor_buses(robot, plant, channels).values())
+    return Rig(hal, emulators, driver)
