@@ -35,7 +35,7 @@ class FidelityScorer:
         torch.set_num_threads(1)
         corpus = build_corpus(deepmimic_clips(), motion.humanoid_layout(), corpus_config or CorpusConfig(plan_frames=plan_frames))
         evaluator = train_evaluator(corpus, config)
-        reference = evaluator.embed_motion(corpus.windows[plain_windows(corpus) & (np.array(corpus.groups()) != "chain")])
+        reference = evaluator.embed_motion(corpus.windows[corpus.recorded()])
         return cls(evaluator, corpus, reference, seed)
 
     @property
@@ -58,13 +58,8 @@ class FidelityScorer:
     def score_real(self, texts: list[str], clips: list[str]) -> dict[str, float]:
         """The same figures for real motion: for each caption, a seeded random unmirrored window of its clip."""
         groups = np.array(self.corpus.groups())
-        plain = plain_windows(self.corpus)
+        recorded = self.corpus.recorded()
         rng = np.random.default_rng(self.seed)
-        idx = [int(rng.choice(np.flatnonzero((groups == c) & plain))) for c in clips]
+        idx = [int(rng.choice(np.flatnonzero((groups == c) & recorded))) for c in clips]
         emb = self.evaluator.embed_motion(self.corpus.windows[idx])
         return fidelity(emb, self.evaluator.embed_text(texts), clips, self.reference, np.random.default_rng(self.seed))
-
-
-def plain_windows(corpus: Corpus) -> np.ndarray:
-    """Which corpus windows are the clips as recorded (not mirrored)."""
-    return np.array([not s.startswith("mirror:") for s in corpus.sources])

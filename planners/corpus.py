@@ -41,7 +41,7 @@ CAPTIONS_PATH = Path(__file__).with_name("captions.toml")
 PLAN_FPS = 30.0
 WALKER_CLIPS = ("walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1")
 _SWAPS = {"left": "right", "right": "left", "clockwise": "counterclockwise", "counterclockwise": "clockwise"}
-_PATH_GROUPS = ("chain", "errand")
+PATH_GROUPS = ("chain", "errand")
 _SWAP_RE = re.compile(r"\b(" + "|".join(sorted(_SWAPS, key=len, reverse=True)) + r")\b")
 
 
@@ -105,7 +105,13 @@ class Corpus:
     def groups(self) -> list[str]:
         """The clip each window comes from, mirroring and speed left out ("chain" for chained walks,
         "errand" for walks that stop)."""
-        return [next((g for g in _PATH_GROUPS if g + ":" in s), s.split("@")[0].removeprefix("mirror:")) for s in self.sources]
+        return [next((g for g in PATH_GROUPS if g + ":" in s), s.split("@")[0].removeprefix("mirror:")) for s in self.sources]
+
+    def recorded(self) -> np.ndarray:
+        """Which windows are cut from a clip as recorded (not mirrored, not a chain or an errand): the
+        real motions that fidelity figures compare against."""
+        groups = self.groups()
+        return np.array([not s.startswith("mirror:") and g not in PATH_GROUPS for s, g in zip(self.sources, groups)])
 
     def sampling_weights(self, chain_share: float = 0.2, errand_share: float = 0.2) -> np.ndarray:
         """Probabilities that give the chained walks `chain_share` in all, the errands `errand_share`,
@@ -115,7 +121,7 @@ class Corpus:
         for g in groups:
             counts[g] = counts.get(g, 0) + 1
         path_share = {"chain": chain_share, "errand": errand_share}
-        fixed = {g: path_share[g] for g in _PATH_GROUPS if g in counts}
+        fixed = {g: path_share[g] for g in PATH_GROUPS if g in counts}
         clip_groups = [g for g in counts if g not in fixed]
         rest = 1.0 - sum(fixed.values()) if clip_groups else 0.0
         share = {**fixed, **{g: rest / len(clip_groups) for g in clip_groups}}

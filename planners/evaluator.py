@@ -161,11 +161,11 @@ def evaluate_plans(planner, corpus: Corpus, heldout: dict[str, tuple[str, ...]],
     text_clip = [clip for clip in sorted(heldout) for _ in heldout[clip]]
     text_emb = evaluator.embed_text(texts)
     groups = np.array(corpus.groups())
-    plain = np.array([not s.startswith("mirror:") for s in corpus.sources])
+    recorded = corpus.recorded()
     rng = np.random.default_rng(seed)
-    real_idx = [int(rng.choice(np.flatnonzero((groups == c) & plain))) for c in text_clip]
+    real_idx = [int(rng.choice(np.flatnonzero((groups == c) & recorded))) for c in text_clip]
     real_emb = evaluator.embed_motion(corpus.windows[real_idx])
-    reference = evaluator.embed_motion(corpus.windows[np.flatnonzero(plain & (groups != "chain"))])
+    reference = evaluator.embed_motion(corpus.windows[recorded])
     out = {"texts": len(texts), "candidates": CANDIDATES, "real": fidelity(real_emb, text_emb, text_clip, reference, np.random.default_rng(seed))}
     for steps in steps_list:
         plans, ms = [], []

@@ -64,3 +64,10 @@ def test_errands_get_their_share_of_the_training_draws(standing):
 def test_windows_too_short_for_an_errand_get_none(standing):
     corpus = build_corpus(synthetic_clips(), L, CorpusConfig(plan_frames=32, chain_count=0, speed_factors=(1.0,), errands=CFG), standing=standing)
     assert "errand" not in corpus.groups()
+
+
+def test_errands_are_not_recorded_motion(standing):
+    corpus = build_corpus(synthetic_clips(), L, CorpusConfig(chain_count=4, speed_factors=(1.0,), errands=CFG), standing=standing)
+    groups = np.array(corpus.groups())
+    assert not corpus.recorded()[groups == "errand"].any()
+    assert corpus.recorded()[groups == "humanoid3d_walk"].any()
