@@ -30,50 +30,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
-import time
 
-from insactor.evaluation.bench_hal import STALL_TOLERANT_DXL, _percentiles_ms, _serve_chains, _stall_tolerant, hal_cycle
-from insactor.hal.dynamixel.backend import DynamixelHal
-from insactor.robot import builtin_robot_path, load_robot
-
-
-def read_mode_figures(n: int) -> dict:
-    """cpu_ms of n Fast Sync Read and n plain Sync Read cycles, alternating on one HAL, and their ratio."""
-    path = str(builtin_robot_path("humanoid_dynamixel"))
-    conn, child = mp.Pipe()
-    emulator = mp.get_context("spawn").Process(target=_serve_chains, args=(path, child), daemon=True)
-    emulator.start()
-    hal = DynamixelHal(_stall_tolerant(load_robot(path), STALL_TOLERANT_DXL), ports=conn.recv())
-    cpu_s: dict[bool, list[float]] = {True: [], False: []}
-    try:
-        hal.connect()
-        hal.arm()
-        if not all(bus.fast for bus in hal.buses):
-            raise RuntimeError("a bus fell back to plain Sync Read at connect")
-        targets = hal.last_targets_rad.copy()
-        for k in range(2 * n):
-            fast = k % 2 == 0
-            for bus in hal.buses:
-                bus.fast = fast
-            c0_s = time.thread_time()
-            hal.read()
-            hal.write(targets)
-            cpu_s[fast].append(time.thread_time() - c0_s)
-    finally:
-        hal.close()
-        conn.send("stop")
-        emulator.join(timeout=10)
-    fast_ms, plain_ms = _percentiles_ms(cpu_s[True]), _percentiles_ms(cpu_s[False])
-    return {"cycles_each": n, "fast_sync_read": {"cpu_ms": fast_ms}, "sync_read": {"cpu_ms": plain_ms},
-            "fast_vs_sync_read_cpu": {p: round(fast_ms[p] / plain_ms[p], 3) for p in ("p50", "p99")}}
+from insactor.evaluation.bench_hal import hal_cycle
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=2000)
     args = parser.parse_args()
-    print(json.dumps({"benchmark": "hal_cycle", **hal_cycle(args.cycles), "dynamixel_read_modes": read_mode_figures(args.cycles)}))
+    print(json.dumps({"benchmark": "hal_cycle", **hal_cycle(args.cycles)}))
 
 
 if __name__ == "__main__":

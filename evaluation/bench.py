@@ -59,4 +59,6 @@ def bench_lines(result: dict) -> list[str]:
         c = result["hal_cycle"][bus]
         lines.append(f"HAL cycle {bus}: wall p50 {c['wall_ms']['p50']:.2f} ms, p99 {c['wall_ms']['p99']:.2f} ms; "
                      f"cpu p50 {c['cpu_ms']['p50']:.2f} ms, p99 {c['cpu_ms']['p99']:.2f} ms")
+    ratio = result["hal_cycle"]["dynamixel_read_modes"]["fast_vs_sync_read_cpu"]
+    lines.append(f"Fast Sync Read / plain Sync Read cpu: p50 {ratio['p50']:.3f}, p99 {ratio['p99']:.3f}")
     return lines

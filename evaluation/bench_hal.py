@@ -97,6 +97,37 @@ def bench_dynamixel(n: int) -> dict:
         proc.join(timeout=10)
 
 
+def bench_read_modes(n: int) -> dict:
+    """cpu_ms of n Fast Sync Read and n plain Sync Read cycles, alternating on one HAL, and their ratio."""
+    path = str(builtin_robot_path("humanoid_dynamixel"))
+    conn, child = mp.Pipe()
+    emulator = mp.get_context("spawn").Process(target=_serve_chains, args=(path, child), daemon=True)
+    emulator.start()
+    hal = DynamixelHal(_stall_tolerant(load_robot(path), STALL_TOLERANT_DXL), ports=conn.recv())
+    cpu_s: dict[bool, list[float]] = {True: [], False: []}
+    try:
+        hal.connect()
+        hal.arm()
+        if not all(bus.fast for bus in hal.buses):
+            raise RuntimeError("a bus fell back to plain Sync Read at connect")
+        targets = hal.last_targets_rad.copy()
+        for k in range(2 * n):
+            fast = k % 2 == 0
+            for bus in hal.buses:
+                bus.fast = fast
+            c0_s = time.thread_time()
+            hal.read()
+            hal.write(targets)
+            cpu_s[fast].append(time.thread_time() - c0_s)
+    finally:
+        hal.close()
+        conn.send("stop")
+        emulator.join(timeout=10)
+    fast_ms, plain_ms = _percentiles_ms(cpu_s[True]), _percentiles_ms(cpu_s[False])
+    return {"cycles_each": n, "fast_sync_read": {"cpu_ms": fast_ms}, "sync_read": {"cpu_ms": plain_ms},
+            "fast_vs_sync_read_cpu": {p: round(fast_ms[p] / plain_ms[p], 3) for p in ("p50", "p99")}}
+
+
 def bench_can(n: int) -> dict:
     """n cycles of CanHal on virtual CAN with emulated motors, and the share spent in python-can."""
     robot = _stall_tolerant(load_robot(builtin_robot_path("humanoid_can")), STALL_TOLERANT_CAN)
@@ -140,8 +171,9 @@ def _python_can_share_ms(hal: CanHal, n: int) -> float:
 
 
 def hal_cycle(cycles: int = 2000) -> dict:
-    """Both buses' cycle figures, with the machine's load around the run."""
+    """Both buses' cycle figures and the Fast Sync Read / plain Sync Read comparison, with the machine's load around the run."""
     result = {"machine": f"{platform.machine()} {mp.cpu_count()} cpus", "cpus": sorted(os.sched_getaffinity(0)),
-              "load_avg_1m_start": round(os.getloadavg()[0], 2), "dynamixel": bench_dynamixel(cycles), "can": bench_can(cycles)}
+              "load_avg_1m_start": round(os.getloadavg()[0], 2), "dynamixel": bench_dynamixel(cycles),
+              "dynamixel_read_modes": bench_read_modes(cycles), "can": bench_can(cycles)}
     result["load_avg_1m_end"] = round(os.getloadavg()[0], 2)
     return result

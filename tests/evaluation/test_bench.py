@@ -16,4 +16,6 @@ def test_bench_prints_one_json_object_with_medians_and_p99s(capsys):
     assert out["node_headless"]["realtime_factor"] > 0
     for bus in ("dynamixel", "can"):
         assert out["hal_cycle"][bus]["cycles"] == 10 and {"p50", "p99"} <= set(out["hal_cycle"][bus]["wall_ms"])
+    modes = out["hal_cycle"]["dynamixel_read_modes"]
+    assert modes["cycles_each"] == 10 and {"p50", "p99"} == set(modes["fast_vs_sync_read_cpu"])
     assert sum(out["loop_late_histogram"]["counts"]) == 30
