@@ -84,6 +84,7 @@ class Node:
         self.text = instruction.text or ""
         self.waypoints: list[tuple[float, float]] = list(instruction.waypoints_xy)
         self.last_waypoint = self.waypoints[-1] if self.waypoints else None
+        self.last_waypoint_reached = False
         self.generation = 0
         self.next_plan_id = 1
         self.inflight: PlanJob | None = None
@@ -234,8 +235,7 @@ class Node:
         if measured.fall.fallen:
             self._fell(tick, t_s, measured)
         if self.waypoints and np.hypot(*(measured.qpos[:2] - self.waypoints[0])) < self.config.waypoint_reach_m:
-            self.stats.waypoints_reached += 1
-            self.waypoints.pop(0)
+            self._reached()
         self._read_inputs(t_s)
         if self.safe_reason is not None:
             return
@@ -287,6 +287,7 @@ class Node:
                 self.waypoints = list(msg.waypoints_xy)
             if self.waypoints:
                 self.last_waypoint = self.waypoints[-1]
+            self.last_waypoint_reached = False
             self.generation += 1
             self.wanted = "instruction" if msg.text is not None else "waypoint"
             self._instruction_log(self.text, self.waypoints, t_s)
@@ -343,6 +344,16 @@ class Node:
         if self.inflight is not None:
             self.planner.submit(self.inflight)
             self.inflight_sent_s = time.perf_counter()
+
+    def _reached(self) -> None:
+        """The next waypoint is reached: on to the one after it. The last one stays the goal of every
+        later plan, so the character stays there instead of walking on."""
+        if len(self.waypoints) > 1:
+            self.stats.waypoints_reached += 1
+            self.waypoints.pop(0)
+        elif not self.last_waypoint_reached:
+            self.stats.waypoints_reached += 1
+            self.last_waypoint_reached = True
 
     def _request(self, tick: int) -> None:
         """Ask for a plan when one is wanted (start, instruction, waypoint, retry) or the plan runs low."""

@@ -87,6 +87,23 @@ def test_waypoints_in_a_row_go_to_the_planner_and_a_typed_one_is_appended(make_n
     assert recorder.pairs[1][0].waypoints_xy == ((2.0, 0.0), (2.0, 2.0), (0.0, 3.0))
 
 
+def test_a_reached_waypoint_is_dropped_but_the_last_one_stays_the_goal_of_later_plans(make_node, service):
+    recorder = RecordingService(service)
+    node, _ = make_node(svc=recorder, waypoints=((0.1, 0.0),), replan_lead_s=6.0, **FAST)
+    stats = node.run(1.0)
+    assert [job.reason for job, _ in recorder.pairs[:2]] == ["start", "horizon"]
+    assert recorder.pairs[1][0].waypoints_xy == ((0.1, 0.0),)
+    assert stats.waypoints_reached == 1
+
+
+def test_a_reached_waypoint_before_others_is_dropped_from_later_plans(make_node, service):
+    recorder = RecordingService(service)
+    node, _ = make_node(svc=recorder, waypoints=((0.1, 0.0), (2.0, 2.0)), replan_lead_s=6.0, **FAST)
+    stats = node.run(1.0)
+    assert recorder.pairs[1][0].waypoints_xy == ((2.0, 2.0),)
+    assert stats.waypoints_reached == 1
+
+
 def test_same_seed_gives_the_same_headless_run(make_node):
     ends = []
     for _ in range(2):
