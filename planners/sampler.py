@@ -140,8 +140,10 @@ class Planner:
         timesteps = self.manifest.diffusion.ddim_timesteps(steps)
         for i, t in enumerate(timesteps):
             ab = self.alpha_bar[t]
-            noised = np.sqrt(ab) * target + np.sqrt(1.0 - ab) * rng.standard_normal(target.shape)
-            x = np.where(known, target if clean_known else noised, x).astype(np.float32)
+            if clean_known:
+                x = np.where(known, target, x).astype(np.float32)
+            else:
+                x = np.where(known, np.sqrt(ab) * target + np.sqrt(1.0 - ab) * rng.standard_normal(target.shape), x).astype(np.float32)
             x0 = self.denoise(x, int(t), text, guidance, known_values, mask)
             x0 = smooth.apply(x0, target) if smooth is not None else np.where(known, target, x0)
             if i == len(timesteps) - 1:
