@@ -3,7 +3,8 @@
 Goals are drawn uniformly in a 6 x 6 m square around the start, as in the paper's waypoint test;
 the instruction is a walking one. Inpainting pins the goal, so the question is whether the plan
 gets there plausibly: root speed p99 against the corpus's range, foot skating and floor
-penetration against the real clips'. Smooth inpainting (the default) and hard inpainting (known
+penetration against the real clips', and whether the body itself walks there: the end of the root's
+own velocity integrated from the start (`velocity_path_xy`) against the goal. Smooth inpainting (the default) and hard inpainting (known
 entries overwritten only) are measured in the same run on the same goals and seeds. Prints one
 JSON object.
 Usage: python benchmarks/planner_quality.py [--model models/planner] [--goals 200] [--steps 10]
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from insactor.planners.corpus import deepmimic_clips
-from insactor.planners.kinematics import kinematic_stats
+from insactor.planners.kinematics import kinematic_stats, velocity_path_xy
 from insactor.planners.sampler import Planner, PlanRequest
 
 WALK_CLIPS = ("humanoid3d_walk", "walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1")
@@ -33,6 +34,11 @@ def summary(stats: list) -> dict:
         "penetration_mean_m": round(float(np.mean([s.penetration_mean_m for s in stats])), 5),
         "penetration_max_m": round(max(s.penetration_max_m for s in stats), 4),
     }
+
+
+def percentiles(values: list[float]) -> dict[str, float]:
+    """Median and p90 (rounded)."""
+    return {"p50": round(float(np.percentile(values, 50)), 3), "p90": round(float(np.percentile(values, 90)), 3)}
 
 
 def largest_root_step_m(states: np.ndarray) -> float:
@@ -65,6 +71,8 @@ def main() -> None:
             **summary([kinematic_stats(p.states, layout, fps) for p in plans]),
             "largest_root_step_m": round(max(largest_root_step_m(p.states) for p in plans), 4),
             "waypoint_error_m_max": round(max(max(p.waypoint_errors_m) for p in plans), 6),
+            "velocity_path_goal_error_m": percentiles(
+                [float(np.linalg.norm(velocity_path_xy(p.states, layout, fps)[-1] - g)) for p, g in zip(plans, goals)]),
         }
     clips = deepmimic_clips()
     all_stats = [kinematic_stats(c.states, layout, fps) for c in clips.values()]
@@ -75,6 +83,7 @@ def main() -> None:
             {
                 "benchmark": "planner_quality",
                 "goals": args.goals,
+                "goal_distance_m": percentiles([float(np.linalg.norm(g)) for g in goals]),
                 "square_m": 2 * SQUARE_HALF_M,
                 "text": args.text,
                 "ddim_steps": plans[0].ddim_steps,

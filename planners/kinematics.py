@@ -72,3 +72,14 @@ def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> Kine
         penetration_mean_m=float(pen.mean()),
         penetration_max_m=float(pen.max()),
     )
+
+
+def velocity_path_xy(states: np.ndarray, layout: StateLayout, fps: float) -> np.ndarray:
+    """Where the root's own velocity takes it: frame 0's root x, y plus the integrated root body's
+    (the layout's first body's) velocity (turned from the heading frame into the world), (T, 2). A plan whose root is dragged by
+    inpainting while its body walks elsewhere ends away from its root here."""
+    parts = layout.split(np.asarray(states, dtype=float))
+    velocity = parts["body_linvel"][:, 0]
+    world = rotate(yaw_quat(heading_angle(parts["root_quat"])), velocity)[:, :2]
+    steps = np.concatenate([np.zeros((1, 2)), np.cumsum(world[:-1], axis=0) / fps])
+    return parts["root_pos"][0, :2] + steps

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from insactor.planners import motion
-from insactor.planners.kinematics import kinematic_stats
+from insactor.planners.kinematics import kinematic_stats, velocity_path_xy
 from insactor.planners.synthetic import posed_clip
 
 L = motion.humanoid_layout()
@@ -31,6 +31,18 @@ def test_perfect_embeddings_have_r_precision_one_and_zero_distance():
 def test_root_speed_p99_of_a_steady_walk_is_its_speed():
     walk = posed_clip("walk", 30, 1.2, 0.0, 0.3).states
     assert kinematic_stats(walk, L, 30.0).root_speed_p99_m_s == pytest.approx(1.2, abs=1e-9)
+
+
+def test_the_velocity_path_of_a_turning_walk_follows_its_root():
+    walk = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
+    assert np.abs(velocity_path_xy(walk, L, 30.0) - walk[:, :2]).max() < 0.02
+
+
+def test_a_root_dragged_sideways_leaves_the_velocity_path_behind():
+    walk = posed_clip("walk", 60, 1.0, 0.0, 0.3).states
+    dragged = walk.copy()
+    dragged[:, 1] += np.linspace(0.0, 2.0, len(walk))
+    assert velocity_path_xy(dragged, L, 30.0)[-1] == pytest.approx(walk[-1, :2], abs=0.02)
 
 
 def test_lowering_a_sequence_shows_as_penetration():
