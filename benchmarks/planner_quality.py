@@ -4,10 +4,11 @@ Goals are drawn uniformly in a 6 x 6 m square around the start, as in the paper'
 the instruction is a walking one. Inpainting pins the goal, so the question is whether the plan
 gets there plausibly: root speed p99 against the corpus's range, foot skating and floor
 penetration against the real clips', and whether the body itself walks there: the end of the root's
-own velocity integrated from the start (`velocity_path_xy`) against the goal. Smooth inpainting (the default) and hard inpainting (known
-entries overwritten only) are measured in the same run on the same goals and seeds. Prints one
-JSON object.
-Usage: python benchmarks/planner_quality.py [--model models/planner] [--goals 200] [--steps 10]
+own velocity integrated from the start (`velocity_path_xy`) against the goal. Three samplers on the
+same goals and seeds: the default (smooth inpainting, then the root rebuilt from its velocity),
+smooth inpainting keeping the network's root, and hard inpainting (known entries overwritten only).
+Prints one JSON object.
+Usage: python benchmarks/planner_quality.py [--model models/planner] [--goals 200] [--steps 10] [--guidance G]
 """
 
 from __future__ import annotations
@@ -46,9 +47,14 @@ def largest_root_step_m(states: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1)))
 
 
-def plan_goals(planner: Planner, goals: np.ndarray, text: str, steps: int | None) -> list:
+MODES = {"plans": (True, True), "plans_network_root": (True, False), "plans_hard_inpainting": (False, False)}
+"""Sampler settings compared: (smooth_inpainting, root_from_velocity)."""
+
+
+def plan_goals(planner: Planner, goals: np.ndarray, text: str, steps: int | None, guidance: float | None) -> list:
     """One waypoint plan per goal, seed k for goal k."""
-    return [planner.plan(PlanRequest(text, waypoints_xy=(tuple(g),), seed=k, ddim_steps=steps)) for k, g in enumerate(goals)]
+    return [planner.plan(PlanRequest(text, waypoints_xy=(tuple(g),), seed=k, ddim_steps=steps, guidance=guidance))
+            for k, g in enumerate(goals)]
 
 
 def main() -> None:
@@ -56,6 +62,7 @@ def main() -> None:
     parser.add_argument("--model", type=Path, default=None)
     parser.add_argument("--goals", type=int, default=200)
     parser.add_argument("--steps", type=int, default=None, help="DDIM steps (default: the model's)")
+    parser.add_argument("--guidance", type=float, default=None, help="guidance scale (default: the model's)")
     parser.add_argument("--text", default="a person walks forward")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
@@ -64,9 +71,9 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.goals, 2))
     by_mode = {}
-    for mode, smooth in (("smooth", True), ("hard", False)):
-        planner.smooth_inpainting = smooth
-        plans = plan_goals(planner, goals, args.text, args.steps)
+    for mode, (smooth, velocity_root) in MODES.items():
+        planner.smooth_inpainting, planner.root_from_velocity = smooth, velocity_root
+        plans = plan_goals(planner, goals, args.text, args.steps, args.guidance)
         by_mode[mode] = {
             **summary([kinematic_stats(p.states, layout, fps) for p in plans]),
             "largest_root_step_m": round(max(largest_root_step_m(p.states) for p in plans), 4),
@@ -77,7 +84,7 @@ def main() -> None:
     clips = deepmimic_clips()
     all_stats = [kinematic_stats(c.states, layout, fps) for c in clips.values()]
     walk_stats = [kinematic_stats(clips[n].states, layout, fps) for n in WALK_CLIPS]
-    ours, walks = by_mode["smooth"], summary(walk_stats)
+    ours, walks = by_mode["plans"], summary(walk_stats)
     print(
         json.dumps(
             {
@@ -88,9 +95,7 @@ def main() -> None:
                 "text": args.text,
                 "ddim_steps": plans[0].ddim_steps,
                 "guidance": plans[0].guidance,
-                "plans": ours,
-                "plans_hard_inpainting": by_mode["hard"],
-                "smooth_over_hard": {k: (round(ours[k] / v, 3) if v > 0 else None) for k, v in by_mode["hard"].items()},
+                **by_mode,
                 "real_walk_clips": walks,
                 "real_all_clips": summary(all_stats),
                 "ratio_to_walk_clips": {

@@ -26,7 +26,7 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--history", type=Path, metavar="FILE", help="executed states to continue from: .npy (frames, dim) or .npz with 'states'")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=positive_int, help="DDIM steps (default: the model's)")
-    p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's)")
+    p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's, its waypoint_guidance with a waypoint)")
     p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
     p.add_argument("--out", type=Path, metavar="plan.npz", help="write states, fps, history_frames, text")
     p.add_argument("--render", type=Path, metavar="plan.mp4", help="write a video of the plan played back kinematically")

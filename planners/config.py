@@ -55,6 +55,7 @@ class TrainConfig:
     max_history_frames: int = 49
     ddim_steps: int = 10
     guidance: float = 2.5
+    waypoint_guidance: float | None = 1.0
     model: DenoiserConfig = field(default_factory=DenoiserConfig)
     corpus: CorpusConfig = field(default_factory=CorpusConfig)
     schedule: Schedule = field(default_factory=Schedule)

@@ -59,7 +59,13 @@ class PlannerManifest:
     vocabulary: tuple[str, ...]
     training: TrainingRecord
     known_inputs: bool = False
+    waypoint_guidance: float | None = None
     format: str = MANIFEST_FORMAT
+
+    @property
+    def goal_guidance(self) -> float:
+        """The guidance scale of plans with a goal (`waypoint_guidance`, or `guidance` when unset)."""
+        return self.guidance if self.waypoint_guidance is None else self.waypoint_guidance
 
     @property
     def layout(self) -> StateLayout:
@@ -113,6 +119,15 @@ def _known_inputs(path: Path, raw: dict) -> bool:
     if not isinstance(value, bool):
         raise ConfigError(path, "known_inputs", f"expected true or false, got {value!r}")
     return value
+
+
+def _optional_positive(path: Path, raw: dict, key: str) -> float | None:
+    value = raw.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0:
+        raise ConfigError(path, key, f"expected a positive number or null, got {value!r}")
+    return float(value)
 
 
 def load_manifest(path: Path, layout: StateLayout | None = None, check_onnx: bool = True) -> PlannerManifest:
@@ -182,6 +197,7 @@ def load_manifest(path: Path, layout: StateLayout | None = None, check_onnx: boo
         vocabulary=tuple(_get(path, raw, "vocabulary", list)),
         training=training,
         known_inputs=_known_inputs(path, raw),
+        waypoint_guidance=_optional_positive(path, raw, "waypoint_guidance"),
     )
     if check_onnx:
         onnx_path = path.parent / manifest.onnx_file

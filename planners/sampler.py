@@ -7,7 +7,9 @@ every step the known entries of x_t are overwritten with the targets noised to t
 predicted x0 is made equal to the targets on the known entries. By default that last step is
 smooth (`planners.inpainting`: the correction is spread over the neighbouring frames, so the plan
 does not jump where a pinned stretch ends); `smooth_inpainting=False` overwrites the entries only,
-as Diffuser does. Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
+as Diffuser does. After sampling, the root x, y past the known frames is rebuilt from the plan's
+own root velocity, with the goal's remaining offset spread evenly (`planners.root_path`; off with
+`root_from_velocity=False`), so root and legs agree. Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
 given the known values and their mask, and x_t carries the clean values there):
 
 - start: root x, y at the origin in frame 0 (no history);
@@ -38,6 +40,7 @@ from insactor.planners import motion
 from insactor.planners.inpainting import SmoothInpainting
 from insactor.planners.known_frames import known_mask
 from insactor.planners.manifest import PlannerManifest, load_manifest
+from insactor.planners.root_path import root_from_velocity
 from insactor.planners.text_encoder import TextEncoder, unknown_words
 from insactor.sim.state import StateLayout
 
@@ -93,7 +96,8 @@ class Planner:
     """A loaded, validated planner model; `plan` is safe to call repeatedly (not from several threads at once)."""
 
     def __init__(
-        self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True
+        self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True,
+        root_from_velocity: bool = True,
     ):
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
@@ -116,6 +120,7 @@ class Planner:
         self.encoder.load()
         self.vocabulary = frozenset(self.manifest.vocabulary)
         self.smooth_inpainting = smooth_inpainting
+        self.root_from_velocity = root_from_velocity
 
     def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Guided x0 prediction for one normalised plan (L, dim); `known` and `mask` (float32, L x dim)
@@ -180,6 +185,9 @@ class Planner:
         normed = np.where(known, (target - self.mean) / self.std, 0.0)
         x = self.sample(text, known, normed, rng, steps, guidance) * self.std + self.mean
         x[known] = target[known]
+        if self.root_from_velocity:
+            goal = target[-1, ROOT_XY] if goal_xy is not None else None
+            x = root_from_velocity(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
         canon = motion.normalise_quats(x, self.layout)
         return motion.move_on_floor(canon, self.layout, yaw, xy), h
 
@@ -187,7 +195,8 @@ class Planner:
         """Plan for one request (text encoding included in the latency)."""
         t0 = time.perf_counter()
         steps = request.ddim_steps or self.manifest.ddim_steps
-        guidance = self.manifest.guidance if request.guidance is None else float(request.guidance)
+        default_guidance = self.manifest.goal_guidance if request.waypoints_xy else self.manifest.guidance
+        guidance = default_guidance if request.guidance is None else float(request.guidance)
         if not 1 <= steps <= self.manifest.diffusion.train_steps:
             raise UserError(f"DDIM steps must be in 1..{self.manifest.diffusion.train_steps}, got {steps}")
         history = self._check_history(request.history)

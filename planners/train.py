@@ -291,6 +291,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         prediction="x0",
         ddim_steps=cfg.ddim_steps,
         guidance=cfg.guidance,
+        waypoint_guidance=cfg.waypoint_guidance,
         corpus_hash=corpus.hash,
         vocabulary=tuple(sorted(corpus.vocabulary)),
         known_inputs=cfg.model.known_inputs,

@@ -87,3 +87,17 @@ def test_known_inputs_must_be_a_boolean(model_copy):
     edit(model_copy, known_inputs="yes")
     with pytest.raises(ConfigError, match="known_inputs: expected true or false, got 'yes'"):
         load_manifest(model_copy)
+
+
+def test_waypoint_guidance_must_be_a_positive_number_or_null(model_copy):
+    edit(model_copy, waypoint_guidance=0)
+    with pytest.raises(ConfigError, match="waypoint_guidance: expected a positive number or null, got 0"):
+        load_manifest(model_copy)
+
+
+def test_a_manifest_without_waypoint_guidance_guides_goal_plans_like_the_others(model_copy):
+    raw = json.loads(model_copy.read_text())
+    del raw["waypoint_guidance"]
+    model_copy.write_text(json.dumps(raw))
+    m = load_manifest(model_copy)
+    assert m.goal_guidance == m.guidance

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from insactor.errors import ConfigError, UserError
+from insactor.planners.kinematics import velocity_path_xy
 from insactor.planners.sampler import Planner, PlanRequest
 from insactor.planners.schedule import Schedule
 from insactor.planners.synthetic import posed_clip
@@ -45,10 +46,22 @@ def test_goal_position_is_pinned_in_the_last_frame(planner):
 
 def test_smooth_inpainting_never_steps_further_than_hard_inpainting(planner):
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=4)
-    hard = Planner(planner.manifest_path, smooth_inpainting=False).plan(request).states
-    smooth = planner.plan(request).states
+    hard = Planner(planner.manifest_path, smooth_inpainting=False, root_from_velocity=False).plan(request).states
+    smooth = Planner(planner.manifest_path, root_from_velocity=False).plan(request).states
     largest_step = lambda s: np.linalg.norm(np.diff(s[:, :2], axis=0), axis=1).max()
     assert largest_step(smooth) <= largest_step(hard)
+
+
+def test_the_root_follows_the_plans_own_velocity_and_the_goal_offset_is_spread_evenly(planner):
+    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
+    drift = plan.states[:, :2] - velocity_path_xy(plan.states, planner.layout, plan.fps)
+    assert np.allclose(np.diff(drift, axis=0), drift[-1] / (N - 1), atol=1e-3)
+    assert np.abs(plan.states[-1, :2] - [2.0, 1.0]).max() < 1e-9
+
+
+def test_a_waypoint_plan_uses_the_models_waypoint_guidance(planner):
+    assert planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),))).guidance == planner.manifest.goal_guidance == 1.0
+    assert planner.plan(PlanRequest("a person walks forward")).guidance == planner.manifest.guidance == 2.5
 
 
 def test_history_frames_are_kept_exactly(planner):
