@@ -32,6 +32,8 @@ class NodeConfig:
       request (waiting for it if need be), so a headless run does not depend on the machine's speed;
       paced runs install a plan as soon as it arrives.
     - `replan_lead_s`: replan when the running plan has this little left.
+    - `goal_replan_s`: while a waypoint is pending, also replan this often (None: only at the
+      lead), so each new plan sets off toward the goal from where the character really is.
     - `history_frames`: executed states sent with every request (the planner inpaints at most a
       quarter of its plan).
     - `max_planner_restarts` within `restart_window_s`: planner crashes beyond that -> safe state.
@@ -46,6 +48,7 @@ class NodeConfig:
     inner_hz: float | None = None
     plan_budget_s: float = 0.2
     replan_lead_s: float = 2.0
+    goal_replan_s: float | None = None
     history_frames: int = 49
     max_planner_restarts: int = 3
     restart_window_s: float = 60.0
@@ -63,6 +66,8 @@ class NodeConfig:
             raise UserError(f"planner mode must be one of {', '.join(PLANNER_MODES)}, got {self.planner_mode!r}")
         if self.history_frames < 1:
             raise UserError(f"history_frames must be >= 1, got {self.history_frames}")
+        if self.goal_replan_s is not None and self.goal_replan_s <= self.plan_budget_s:
+            raise UserError(f"goal_replan_s must be longer than plan_budget_s ({self.plan_budget_s} s), got {self.goal_replan_s}")
         if self.plan_budget_s < 0 or self.replan_lead_s <= 0:
             raise UserError(f"plan_budget_s must be >= 0 and replan_lead_s > 0, got {self.plan_budget_s}, {self.replan_lead_s}")
 

@@ -79,6 +79,8 @@ class Node:
         self.substeps_per_inner = robot.physics_substeps // self.ratio
         self.budget_ticks = int(round(config.plan_budget_s * robot.control_hz))
         self.lead_frames = int(round(config.replan_lead_s * robot.control_hz))
+        self.goal_replan_ticks = None if config.goal_replan_s is None else int(round(config.goal_replan_s * robot.control_hz))
+        self.last_request_tick = 0
         self.buffer = PlanBuffer()
         self.stats = NodeStats()
         self.text = instruction.text or ""
@@ -361,6 +363,9 @@ class Node:
             return
         if self.wanted is None and self.buffer.pending is None and self.buffer.frames_left(tick) <= self.lead_frames:
             self.wanted = "horizon"
+        if (self.wanted is None and self.buffer.pending is None and self.waypoints and self.goal_replan_ticks is not None
+                and tick - self.last_request_tick >= self.goal_replan_ticks):
+            self.wanted = "goal"
         if self.wanted is None:
             return
         n = min(tick + 1 - self._history_start_tick, self.config.history_frames)
@@ -369,6 +374,7 @@ class Node:
                       history_qpos=self._hist_qpos[order], history_qvel=self._hist_qvel[order], request_tick=tick,
                       seed=self.config.seed + self.next_plan_id, reason=self.wanted, ddim_steps=self.config.ddim_steps)
         self.next_plan_id += 1
+        self.last_request_tick = tick
         self.inflight, self.inflight_generation, self.wanted = job, self.generation, None
         self.inflight_sent_s = time.perf_counter()
         self.planner.submit(job)

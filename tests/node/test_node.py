@@ -104,6 +104,22 @@ def test_a_reached_waypoint_before_others_is_dropped_from_later_plans(make_node,
     assert stats.waypoints_reached == 1
 
 
+def test_with_goal_replanning_a_pending_waypoint_is_replanned_toward_every_period(make_node):
+    log = Recording()
+    node, _ = make_node(telemetry=log, waypoints=((2.0, 1.0),), goal_replan_s=0.5, **FAST)
+    node.run(1.6)
+    requested = log.of("plan", event="requested")
+    assert [r["reason"] for r in requested] == ["start", "goal", "goal", "goal"]
+    assert [r["t_s"] for r in requested[1:]] == pytest.approx([16 / 30, 31 / 30, 46 / 30])
+
+
+def test_without_a_waypoint_goal_replanning_asks_for_nothing(make_node):
+    log = Recording()
+    node, _ = make_node(telemetry=log, goal_replan_s=0.5, **FAST)
+    node.run(1.6)
+    assert [r["reason"] for r in log.of("plan", event="requested")] == ["start"]
+
+
 def test_same_seed_gives_the_same_headless_run(make_node):
     ends = []
     for _ in range(2):
