@@ -44,6 +44,7 @@ def add_eval_waypoint(eval_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=positive_int, default=3, help="repeats with new goals and captions, for 95%% intervals (default: %(default)s)")
     p.add_argument("--perturb", action="store_true", help="throw the paper's 2 kg box every second")
     p.add_argument("--no-fidelity", action="store_true", help="success and falls only: no evaluator (no torch needed)")
+    p.add_argument("--goal-replan-s", type=positive_float, help="replan toward the goal this often (default: the node's)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
     _add_common(p)
     p.set_defaults(func=run_eval_waypoint)
@@ -54,7 +55,8 @@ def run_eval_waypoint(args: argparse.Namespace) -> int:
     from insactor.evaluation.tables import waypoint_table
     from insactor.evaluation.waypoint import WaypointConfig, run_waypoint
 
-    config = WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed, perturb=args.perturb)
+    config = WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed, perturb=args.perturb,
+                            **({} if args.goal_replan_s is None else {"goal_replan_s": args.goal_replan_s}))
     scorer = None if args.no_fidelity else _scorer(args, config.ticks)
     summary, _ = run_waypoint(config, args.workers, scorer)
     _emit(summary, waypoint_table(summary), args.json)

@@ -18,6 +18,7 @@ import numpy as np
 from insactor.evaluation.captions import heldout_round_robin
 from insactor.evaluation.episodes import EpisodeResult, EpisodeSpec
 from insactor.evaluation.intervals import interval95
+from insactor.node.config import NodeConfig
 
 SQUARE_HALF_M = 3.0
 """Goals are uniform in [-3, 3] x [-3, 3] m."""
@@ -59,6 +60,7 @@ class WaypointConfig:
     seed: int = 0
     perturb: bool = False
     ticks: int = 196
+    goal_replan_s: float | None = NodeConfig.goal_replan_s
 
 
 def goals(seed: int, count: int) -> np.ndarray:
@@ -80,7 +82,7 @@ def waypoint_specs(config: WaypointConfig) -> list[EpisodeSpec]:
                 specs.append(EpisodeSpec(
                     variant=variant.name, index=e, seed=seed + e, repeat=k, text=caption.text, clip=caption.clip, ticks=config.ticks,
                     skills=variant.skills, planner=variant.planner, goal_xy=(float(targets[e, 0]), float(targets[e, 1])),
-                    use_waypoint=variant.waypoint, perturb=config.perturb,
+                    use_waypoint=variant.waypoint, perturb=config.perturb, goal_replan_s=config.goal_replan_s,
                 ))
     return specs
 
@@ -115,7 +117,7 @@ def summarize_waypoint(config: WaypointConfig, results: list[EpisodeResult], sco
     head = rows[0]
     return {
         "protocol": "waypoint", "episodes": config.episodes, "seeds": config.seeds, "seed": config.seed, "perturb": config.perturb,
-        "ticks": config.ticks, "success_radius_m": 0.5, "square_half_m": SQUARE_HALF_M,
+        "ticks": config.ticks, "goal_replan_s": config.goal_replan_s, "success_radius_m": 0.5, "square_half_m": SQUARE_HALF_M,
         "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
         "per_episode": [episode_json(r) for r in results],
     }
