@@ -1,4 +1,5 @@
-"""Latency of one 196-frame plan on one core (text encoder included), p50/p99, for 10, 20 and 50 DDIM steps.
+"""Latency of one 196-frame plan on one core (text encoder included), p50/p99, for 10, 20 and 50 DDIM
+steps: waypoint plans (the model's waypoint guidance) and, under `without_waypoint`, plans without one.
 
 Prints one JSON object. Usage: python benchmarks/planner_latency.py [--model models/planner] [--plans 30]
 """

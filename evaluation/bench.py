@@ -50,7 +50,8 @@ def bench_lines(result: dict) -> list[str]:
     h, r = result["node_headless"], result["node_paced"]
     late = r["loop_late_us"]
     lines = [
-        f"planner ({p['ddim_steps']} DDIM steps): p50 {p['p50_ms']:.1f} ms, p99 {p['p99_ms']:.1f} ms",
+        f"planner ({p['ddim_steps']} DDIM steps), waypoint plans: p50 {p['p50_ms']:.1f} ms, p99 {p['p99_ms']:.1f} ms; "
+        f"without a waypoint: p50 {p['without_waypoint']['p50_ms']:.1f} ms, p99 {p['without_waypoint']['p99_ms']:.1f} ms",
         f"skill inference: p50 {s['p50']:.0f} us, p99 {s['p99']:.0f} us",
         f"node headless: {h['realtime_factor']:.1f}x real time ({h['loop_only_realtime_factor']:.1f}x without waiting for plans)",
         f"skill loop lateness (paced, 30 Hz): p50 {late['p50']:.0f} us, p99 {late['p99']:.0f} us, {r['missed_deadlines']} missed of {r['ticks']}",

@@ -1,5 +1,6 @@
-"""Planner latency: one 196-frame waypoint plan on one onnxruntime thread, text encoder included
-(the measurement of benchmarks/planner_latency.py and `insactor bench`)."""
+"""Planner latency: one 196-frame plan on one onnxruntime thread, text encoder included, with a
+waypoint (the model's waypoint guidance) and without one (its guidance) (the measurement of
+benchmarks/planner_latency.py and `insactor bench`)."""
 
 from __future__ import annotations
 
@@ -19,17 +20,19 @@ def percentiles_ms(samples_ms: list[float]) -> dict[str, float]:
 
 
 def planner_latency(model: Path | None = None, plans: int = 30, steps: tuple[int, ...] = (10,), threads: int = 1) -> dict:
-    """Per DDIM step count: latency percentiles of `plans` plans (a warm-up plan first), and the model's facts."""
+    """Per DDIM step count: latency percentiles of `plans` waypoint plans and of `plans` plans
+    without a waypoint (`without_waypoint`), after a warm-up plan, and the model's facts."""
     planner = Planner(model, threads=threads)
     planner.plan(PlanRequest(INSTRUCTIONS[0], ddim_steps=2))
     rows = {}
     for n in steps:
         ms = [planner.plan(PlanRequest(INSTRUCTIONS[k % len(INSTRUCTIONS)], waypoints_xy=((2.0, 1.0),), seed=k, ddim_steps=n)).latency_ms
               for k in range(plans)]
-        rows[str(n)] = {**percentiles_ms(ms), "plans": plans}
+        free_ms = [planner.plan(PlanRequest(INSTRUCTIONS[k % len(INSTRUCTIONS)], seed=k, ddim_steps=n)).latency_ms for k in range(plans)]
+        rows[str(n)] = {**percentiles_ms(ms), "plans": plans, "without_waypoint": percentiles_ms(free_ms)}
     m = planner.manifest
     return {
-        "plan_frames": m.plan_frames, "guidance": m.guidance,
-        "denoiser_calls_per_step": 1 if m.guidance == 1.0 else "1 (batch of 2: conditional + unconditional)",
+        "plan_frames": m.plan_frames, "guidance": m.guidance, "waypoint_guidance": m.goal_guidance,
+        "denoiser_inputs_per_step": {"waypoint": 1 if m.goal_guidance == 1.0 else 2, "without_waypoint": 1 if m.guidance == 1.0 else 2},
         "onnx_intra_op_threads": threads, "model_corpus_hash": m.corpus_hash, "ddim_steps": rows,
     }
