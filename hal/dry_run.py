@@ -57,9 +57,9 @@ def dry_run(robot: RobotConfig, clip_name: str, options: RunOptions, safety_conf
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
     plant = MujocoPlant(robot, world.model, world.data)
     rig = emulated_rig(robot, plant)
-    rig.start()
     safety = SafetyLayer(rig.hal, safety_config)
     try:
+        rig.start()
         safety.connect()
         safety.arm()
         source = ClipTrackingBaseline(clip, world.index.qpos_adr)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -138,9 +138,8 @@ def witmotion_config(table: Mapping[str, Any], path: str) -> WitMotionConfig:
 class WitMotionImu:
     """A WitMotion IMU on a serial port, as an `ImuSource` in the body frame of `robot.imu_body`."""
 
-    def __init__(self, config: WitMotionConfig, serial_factory: Callable[..., Any] | None = None):
+    def __init__(self, config: WitMotionConfig):
         self.config = config
-        self._serial_factory = serial_factory
         self._port = None
         self.parser = PacketParser()
         self._accel_m_s2 = np.zeros(3)
@@ -153,11 +152,10 @@ class WitMotionImu:
         """Open the port and wait for a first quaternion; UserError naming the port when none comes."""
         import serial
 
-        factory = self._serial_factory or serial.Serial
         try:
-            self._port = factory(self.config.port, self.config.baudrate, timeout=0)
+            self._port = serial.Serial(self.config.port, self.config.baudrate, timeout=0)
         except (serial.SerialException, OSError) as exc:
-            raise UserError(f"imu: cannot open {self.config.port} ({exc})") from None
+            raise UserError(f"imu.port {self.config.port}: cannot open it ({exc})") from None
         deadline_s = time.monotonic() + self.config.first_reading_timeout_ms / 1e3
         while self._quat is None:
             self._drain()

@@ -147,7 +147,7 @@ def test_a_silent_port_is_refused_with_its_name(plant):
 
 def test_a_missing_port_is_refused_with_its_name():
     imu = WitMotionImu(WitMotionConfig(port="/dev/no-such-imu"))
-    with pytest.raises(UserError, match="imu: cannot open /dev/no-such-imu"):
+    with pytest.raises(UserError, match="imu.port /dev/no-such-imu: cannot open it"):
         imu.open()
 
 
