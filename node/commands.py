@@ -288,6 +288,7 @@ class _Plant:
         self.plant.step(substeps)
 
     def close(self) -> None:
+        """Finish the video and close the viewer."""
         if self.video is not None:
             self.video.close()
         if self.viewer is not None:
