@@ -318,7 +318,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
         rig = hardware_rig(robot)
     clock = time.monotonic if config.realtime else (lambda: float(sim.world.data.time))
     safety = SafetyLayer(rig.hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock)
-    backend = HalBackend(safety, StateEstimator(robot, robot.control_dt_s), sim.step if sim is not None else None)
+    backend = HalBackend(safety, StateEstimator(robot), sim.step if sim is not None else None)
     skill = _skill_model(args, robot)
     telemetry = open_telemetry(options.log_path)
     node, result = None, None

@@ -7,7 +7,11 @@ Per reading, on the robot's own MuJoCo model (kinematics only, no physics):
   the lowest corner of the lower foot box touches the floor (z = 0);
 - root x, y by leg odometry: the lower foot is taken as standing still, so the root moves by the
   opposite of that foot's motion relative to the root since the last reading;
-- root linear velocity: the difference of consecutive root positions over the control period;
+- root linear velocity by leg kinematics: the lower foot's lowest corner is taken as standing still,
+  so the root moves at the opposite of that point's velocity with the root's own linear velocity
+  set to zero (its Jacobian times the joint rates and the gyro). An earlier version differenced
+  consecutive odometry positions; that velocity jumped at every change of stance foot, and the
+  skill model fell within a second on it where it walked 8 m on the true state;
 - root angular velocity: the IMU's gyro (body frame, as MuJoCo's free joint has it);
 - hinge angles and rates: the servos' readings.
 Errors against the sim's true state are in tests/node/test_estimator.py and docs/node.md.
@@ -41,15 +45,15 @@ class StateEstimator:
     """Root state from joint readings and the IMU; `data` and `index` hold the estimated kinematics
     (so `controller.skill_features.body_pos_heading(estimator)` works on it as on a World)."""
 
-    def __init__(self, robot: RobotConfig, dt_s: float, start_xy: tuple[float, float] = (0.0, 0.0)):
+    def __init__(self, robot: RobotConfig, start_xy: tuple[float, float] = (0.0, 0.0)):
         self.robot = robot
         self.model = build_model(robot)
         self.data = mujoco.MjData(self.model)
         self.index = model_index(self.model, robot)
-        self.dt_s = dt_s
         self.root_xy = np.asarray(start_xy, dtype=float)
         self._foot_geoms = [self._foot_geom(name) for name in FOOT_BODIES]
-        self._last_root: np.ndarray | None = None
+        self._foot_bodies = [int(self.model.geom_bodyid[g]) for g in self._foot_geoms]
+        self._jacp = np.zeros((3, self.model.nv))
         self._last_feet_rel: np.ndarray | None = None
 
     def _foot_geom(self, body: str) -> int:
@@ -80,15 +84,16 @@ class StateEstimator:
         if self._last_feet_rel is not None:
             self.root_xy = self.root_xy + (self._last_feet_rel[stance] - feet_rel[stance])
         self._last_feet_rel = feet_rel
-        root = np.array([self.root_xy[0], self.root_xy[1], height])
-        linvel = np.zeros(3) if self._last_root is None else (root - self._last_root) / self.dt_s
-        self._last_root = root
-        q[0:3] = root
+        q[0:3] = (self.root_xy[0], self.root_xy[1], height)
         v = self.data.qvel
-        v[0:3] = linvel
+        v[0:3] = 0.0
         v[3:6] = imu.gyro_rad_s
         v[self.index.qvel_adr] = joints.velocities_rad_s
         mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        lowest, _ = self._feet_lowest()
+        mujoco.mj_jac(self.model, self.data, self._jacp, None, lowest[stance], self._foot_bodies[stance])
+        v[0:3] = -(self._jacp @ v)
         return Estimate(q[:35].copy(), v[:34].copy())
 
     def fall_status(self) -> FallStatus:

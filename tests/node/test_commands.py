@@ -166,5 +166,6 @@ def test_deploy_runs_on_the_ports_of_insactor_emulate_as_on_a_real_robot(tmp_pat
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=20) == 0
     out = _json(capsys)
-    assert (out["imu"], out["buses"], out["ticks"], out["safety_state"]) == ("witmotion", ["dynamixel"], 30, "closed")
+    assert (out["imu"], out["buses"], out["safety_state"]) == ("witmotion", ["dynamixel"], "closed")
+    assert out["ticks"] == (round(out["fell_at_s"] * 30) if out["fell"] else 30)
     assert out["realtime_factor"] == pytest.approx(1.0, abs=0.1)

@@ -24,7 +24,7 @@ def walk_errors(robot):
     hal = MujocoHal(robot, world.model, world.data)
     hal.connect()
     hal.arm()
-    estimator = StateEstimator(robot, robot.control_dt_s, tuple(world.data.qpos[:2]))
+    estimator = StateEstimator(robot, tuple(world.data.qpos[:2]))
     rows = []
     for tick in range(len(clip.qpos)):
         world.reset_to_qpos(clip.qpos[tick], clip.qvel[tick])
@@ -43,9 +43,9 @@ def test_leg_odometry_drifts_less_than_12_cm_over_one_walk_cycle(walk_errors):
     assert walk_errors[:, 1].max() < 0.12
 
 
-def test_root_velocity_by_differences_is_off_by_0_1_m_s_typically_and_3_m_s_at_foot_switches(walk_errors):
-    assert np.median(walk_errors[1:, 2]) < 0.1
-    assert walk_errors[1:, 2].max() < 3.0
+def test_root_velocity_from_the_stance_foot_is_off_by_under_0_05_m_s_typically_and_2_m_s_at_worst(walk_errors):
+    assert np.median(walk_errors[1:, 2]) < 0.05
+    assert walk_errors[1:, 2].max() < 2.0
 
 
 def test_orientation_hinges_and_rates_are_the_measured_ones(walk_errors):
