@@ -91,8 +91,8 @@ class StateEstimator:
         v[self.index.qvel_adr] = joints.velocities_rad_s
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
-        lowest, _ = self._feet_lowest()
-        mujoco.mj_jac(self.model, self.data, self._jacp, None, lowest[stance], self._foot_bodies[stance])
+        contact_point = lowest[stance] + q[0:3]
+        mujoco.mj_jac(self.model, self.data, self._jacp, None, contact_point, self._foot_bodies[stance])
         v[0:3] = -(self._jacp @ v)
         return Estimate(q[:35].copy(), v[:34].copy())
 
