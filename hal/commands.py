@@ -20,9 +20,8 @@ from pathlib import Path
 
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
-from insactor.hal.emulators.witmotion_imu import WitMotionEmulator
 from insactor.hal.hardware_configs import to_toml
-from insactor.hal.imu import robot_imu
+from insactor.hal.rig import emulated_imu
 from insactor.robot import RobotConfig, builtin_robot_path, load_robot
 
 
@@ -54,10 +53,7 @@ def run_emulate(args: argparse.Namespace) -> int:
     if not chains:
         print(f"{args.robot}: no dynamixel bus in this robot config", file=sys.stderr)
         return 2
-    driver = robot_imu(robot)
-    imu = WitMotionEmulator(plant, driver.config.mount_quat_wxyz) if driver is not None else None
-    if imu is not None:
-        plant.after_step.append(imu.publish)
+    imu = emulated_imu(robot, plant)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     physics = threading.Thread(target=plant.run_realtime, args=(stop,), name="physics", daemon=True)

@@ -20,7 +20,7 @@ from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.hal.emulators.witmotion_imu import WitMotionEmulator
 from insactor.hal.imu import robot_imu
-from insactor.hal.imu.witmotion import WitMotionImu
+from insactor.hal.imu.witmotion import WitMotionImu, witmotion_config
 from insactor.hal.interface import Hal, ImuSource
 from insactor.robot import RobotConfig
 
@@ -63,15 +63,25 @@ def hardware_rig(robot: RobotConfig) -> Rig:
     return Rig(hal, [], imu)
 
 
+def emulated_imu(robot: RobotConfig, plant: MujocoPlant) -> WitMotionEmulator | None:
+    """The emulated device of the config's `[imu]` (None without one), published to after every
+    plant step (not started yet)."""
+    driver = robot_imu(robot)
+    if driver is None:
+        return None
+    device = WitMotionEmulator(plant, driver.config.mount_quat_wxyz)
+    plant.after_step.append(device.publish)
+    return device
+
+
 def emulated_rig(robot: RobotConfig, plant: MujocoPlant) -> Rig:
     """The HAL for the robot's bus kind on emulated wires driving `plant` (nothing started yet)."""
     emulators: list = []
     imu_source: ImuSource = plant
-    driver = robot_imu(robot)
-    if driver is not None:
-        device = WitMotionEmulator(plant, driver.config.mount_quat_wxyz)
-        plant.after_step.append(device.publish)
-        driver = WitMotionImu(dataclasses.replace(driver.config, port=device.port))
+    driver = None
+    device = emulated_imu(robot, plant)
+    if device is not None:
+        driver = WitMotionImu(dataclasses.replace(witmotion_config(robot.imu, str(robot.path)), port=device.port))
         imu_source = driver
         emulators.append(device)
     if _bus_kind(robot) == "dynamixel":
