@@ -5,8 +5,9 @@ the instruction is a walking one. Inpainting pins the goal, so the question is w
 gets there plausibly: root speed p99 against the corpus's range, foot skating and floor
 penetration against the real clips', and whether the body itself walks there: the end of the root's
 own velocity integrated from the start (`velocity_path_xy`) against the goal. Three samplers on the
-same goals and seeds: the default (smooth inpainting, then the root rebuilt from its velocity),
-smooth inpainting keeping the network's root, and hard inpainting (known entries overwritten only).
+same goals and seeds: the default (smooth inpainting, then the root's heading and path rebuilt from
+its velocities), the same keeping the network's heading, smooth inpainting keeping the network's
+root, and hard inpainting (known entries overwritten only).
 Prints one JSON object.
 Usage: python benchmarks/planner_quality.py [--model models/planner] [--goals 200] [--steps 10] [--guidance G]
 """
@@ -28,9 +29,10 @@ SQUARE_HALF_M = 3.0
 
 
 def summary(stats: list) -> dict:
-    """Mean of skating and penetration, and p99 root speed taken as the max of per-sequence p99s."""
+    """Mean of skating and penetration; p99 root speed and heading step taken as the max of per-sequence p99s."""
     return {
         "root_speed_p99_m_s": round(max(s.root_speed_p99_m_s for s in stats), 4),
+        "heading_step_p99_deg": round(max(s.heading_step_p99_deg for s in stats), 3),
         "foot_skate_m_s": round(float(np.mean([s.foot_skate_m_s for s in stats])), 4),
         "penetration_mean_m": round(float(np.mean([s.penetration_mean_m for s in stats])), 5),
         "penetration_max_m": round(max(s.penetration_max_m for s in stats), 4),
@@ -47,8 +49,13 @@ def largest_root_step_m(states: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(np.diff(states[:, :2], axis=0), axis=1)))
 
 
-MODES = {"plans": (True, True), "plans_network_root": (True, False), "plans_hard_inpainting": (False, False)}
-"""Sampler settings compared: (smooth_inpainting, root_from_velocity)."""
+MODES = {
+    "plans": (True, True, True),
+    "plans_network_heading": (True, True, False),
+    "plans_network_root": (True, False, False),
+    "plans_hard_inpainting": (False, False, False),
+}
+"""Sampler settings compared: (smooth_inpainting, root_from_velocity, heading_from_yaw_rate)."""
 
 
 def plan_goals(planner: Planner, goals: np.ndarray, text: str, steps: int | None, guidance: float | None) -> list:
@@ -71,8 +78,8 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.goals, 2))
     by_mode = {}
-    for mode, (smooth, velocity_root) in MODES.items():
-        planner.smooth_inpainting, planner.root_from_velocity = smooth, velocity_root
+    for mode, (smooth, velocity_root, rate_heading) in MODES.items():
+        planner.smooth_inpainting, planner.root_from_velocity, planner.heading_from_yaw_rate = smooth, velocity_root, rate_heading
         plans = plan_goals(planner, goals, args.text, args.steps, args.guidance)
         by_mode[mode] = {
             **summary([kinematic_stats(p.states, layout, fps) for p in plans]),

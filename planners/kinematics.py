@@ -1,4 +1,4 @@
-"""Kinematic plausibility of state sequences: root speed, foot skating, floor penetration.
+"""Kinematic plausibility of state sequences: root speed, heading steps, foot skating, floor penetration.
 
 Computed from the states alone (no simulation), the same way for plans and for the real clips,
 so the two can be compared. Feet are the humanoid's foot boxes (MJCF: centre (0.045, 0, -0.0225)
@@ -24,9 +24,11 @@ CONTACT_HEIGHT_M = 0.02
 
 @dataclass(frozen=True)
 class KinematicStats:
-    """Per-sequence figures: root speed p99 (m/s), mean foot speed in contact (m/s), mean and max penetration (m)."""
+    """Per-sequence figures: root speed p99 (m/s), heading change between frames p99 (deg), mean foot
+    speed in contact (m/s), mean and max penetration (m)."""
 
     root_speed_p99_m_s: float
+    heading_step_p99_deg: float
     foot_skate_m_s: float
     penetration_mean_m: float
     penetration_max_m: float
@@ -58,6 +60,7 @@ def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> Kine
     """
     states = np.asarray(states, dtype=float)
     root_speed = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=-1) * fps
+    heading_step = np.abs(np.diff(np.unwrap(heading_angle(states[:, layout.root_quat]))))
     corners = foot_corners(states, layout)
     low_idx = np.argmin(corners[..., 2], axis=-1)
     low = np.take_along_axis(corners[..., 2], low_idx[..., None], axis=-1)[..., 0]
@@ -68,6 +71,7 @@ def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> Kine
     pen = np.maximum(-low, 0.0)
     return KinematicStats(
         root_speed_p99_m_s=float(np.percentile(root_speed, 99)) if len(root_speed) else 0.0,
+        heading_step_p99_deg=float(np.degrees(np.percentile(heading_step, 99))) if len(heading_step) else 0.0,
         foot_skate_m_s=float(speed[contact].mean()) if contact.any() else 0.0,
         penetration_mean_m=float(pen.mean()),
         penetration_max_m=float(pen.max()),

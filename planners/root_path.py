@@ -1,4 +1,4 @@
-"""The plan's root path rebuilt from the plan's own root velocity.
+"""The plan's root path, heading and x, y, rebuilt from the plan's own root velocities.
 
 A diffused plan's root x, y and its body velocities can disagree: the network's root channel
 jumps at patch seams, and inpainting drags the root toward a pinned goal while the legs walk
@@ -8,6 +8,14 @@ root body's velocity (turned from the heading frame into the world by the plan's
 when the plan has a goal, what the integral leaves between its end and the goal is spread linearly
 over those frames, so the plan still ends on the goal and every frame's drift is the same small
 step (the remaining distance divided by the frames).
+
+The heading is rebuilt the same way, before the path: the network's root quaternion loses its
+length where a plan has turned far from its first frame (the continuous-sign quaternion of a
+200-degree turn is another value than that of a 160-degree one), and its heading then jumps by
+up to 130 degrees between frames, where the clips' steps stay under 8. The root's yaw rate
+(its angular velocity about the vertical, a local quantity the network gets right) integrates
+to a heading that turns as smoothly as the clips do; the root's tilt is the plan's own (the root
+body's orientation in the heading frame).
 """
 
 from __future__ import annotations
@@ -15,7 +23,22 @@ from __future__ import annotations
 import numpy as np
 
 from insactor.planners.kinematics import velocity_path_xy
+from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, yaw_quat
 from insactor.sim.state import StateLayout
+
+
+def heading_from_yaw_rate(plan: np.ndarray, layout: StateLayout, fps: float, start: int) -> np.ndarray:
+    """`plan` (L, dim) with the root orientation from frame `start` on turned by the integral of
+    the root's yaw rate from frame `start`'s heading, its tilt kept (frames up to `start` unchanged)."""
+    out = np.array(plan, dtype=float, copy=True)
+    parts = layout.split(out[start:])
+    yaw_rate = parts["body_angvel"][:, 0, 2]
+    steps = np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[:-1] + yaw_rate[1:])) / fps])
+    yaw = heading_angle(quat_normalize(parts["root_quat"][0])) + steps
+    root_in_heading = quat_normalize(parts["body_quat"][:, 0])
+    tilt = quat_mul(yaw_quat(-heading_angle(root_in_heading)), root_in_heading)
+    out[start + 1 :, layout.root_quat] = quat_mul(yaw_quat(yaw), tilt)[1:]
+    return out
 
 
 def root_from_velocity(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray | None) -> np.ndarray:

@@ -33,6 +33,11 @@ def test_root_speed_p99_of_a_steady_walk_is_its_speed():
     assert kinematic_stats(walk, L, 30.0).root_speed_p99_m_s == pytest.approx(1.2, abs=1e-9)
 
 
+def test_heading_step_p99_of_a_steady_turn_is_its_turn_per_frame():
+    turn = posed_clip("turn", 60, 1.0, 0.6, 0.3).states
+    assert kinematic_stats(turn, L, 30.0).heading_step_p99_deg == pytest.approx(np.degrees(0.6 / 30.0), abs=1e-6)
+
+
 def test_the_velocity_path_of_a_turning_walk_follows_its_root():
     walk = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
     assert np.abs(velocity_path_xy(walk, L, 30.0) - walk[:, :2]).max() < 0.02

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from insactor.planners import motion
-from insactor.planners.root_path import root_from_velocity
+from insactor.planners.root_path import heading_from_yaw_rate, root_from_velocity
 from insactor.planners.synthetic import posed_clip
+from insactor.sim.rotations import heading_angle, quat_mul, yaw_quat
 
 L = motion.humanoid_layout()
 
@@ -31,3 +32,31 @@ def test_with_a_goal_the_path_ends_on_it():
     rebuilt = root_from_velocity(walk, L, 30.0, start=0, goal_xy=np.array([1.0, 2.0]))
     assert rebuilt[-1, :2] == pytest.approx([1.0, 2.0], abs=1e-12)
     assert np.abs(rebuilt[0, :2]).max() < 1e-12
+
+
+def _headings(states: np.ndarray) -> np.ndarray:
+    return np.unwrap(heading_angle(states[:, L.root_quat]))
+
+
+def test_a_jumping_heading_is_rebuilt_from_the_yaw_rate():
+    turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
+    jumping = turn.copy()
+    jumps = np.where(np.arange(60) % 8 < 4, 0.0, 1.5)
+    jumping[:, L.root_quat] = quat_mul(yaw_quat(jumps), turn[:, L.root_quat])
+    rebuilt = heading_from_yaw_rate(jumping, L, 30.0, start=0)
+    assert np.abs(_headings(rebuilt) - _headings(turn)).max() < 1e-3
+
+
+def test_the_rebuilt_heading_keeps_the_root_tilt():
+    turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
+    rebuilt = heading_from_yaw_rate(turn, L, 30.0, start=0)
+    assert np.abs(np.abs(np.sum(rebuilt[:, L.root_quat] * turn[:, L.root_quat], axis=-1)) - 1.0).max() < 1e-6
+
+
+def test_frames_up_to_the_start_keep_their_heading():
+    turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
+    turned = turn.copy()
+    turned[:, L.root_quat] = quat_mul(yaw_quat(np.full(60, 0.7)), turn[:, L.root_quat])
+    rebuilt = heading_from_yaw_rate(turned, L, 30.0, start=10)
+    assert np.array_equal(rebuilt[:11], turned[:11])
+    assert _headings(rebuilt)[-1] - _headings(turned)[-1] == pytest.approx(0.0, abs=1e-3)
