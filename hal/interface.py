@@ -72,7 +72,13 @@ class JointState:
 class ImuReading:
     """IMU in its body frame: orientation quaternion (w, x, y, z) in the world frame, angular
     velocity (rad/s), specific force (m/s^2, +9.81 up at rest), monotonic stamp (s); `age_s` and
-    `stale` are filled in by `Hal.read_imu()` (a source leaves them at 0 / False)."""
+    `stale` are filled in by `Hal.read_imu()` (a source leaves them at 0 / False).
+
+    `velocity_integral_m_s` is the running integral, since the source started, of the IMU's
+    acceleration in the world frame (the specific force turned into the world, gravity removed):
+    the difference between two readings is how much the IMU's velocity changed between them, over
+    every sample the device took, not only the ones read. None when the source does not integrate.
+    """
 
     quat_wxyz: np.ndarray
     gyro_rad_s: np.ndarray
@@ -80,6 +86,7 @@ class ImuReading:
     stamp_s: float
     age_s: float = 0.0
     stale: bool = False
+    velocity_integral_m_s: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

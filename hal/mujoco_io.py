@@ -14,7 +14,7 @@ import numpy as np
 
 from insactor.hal.interface import ImuReading
 from insactor.robot import RobotConfig
-from insactor.sim.model import model_index
+from insactor.sim.model import IMU_SITE, model_index
 
 
 class MujocoJoints:
@@ -27,6 +27,7 @@ class MujocoJoints:
         self.index = model_index(model, robot)
         self.kp = np.array([j.kp for j in robot.joints])
         self.kd = np.array([j.kd for j in robot.joints])
+        self._imu_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, IMU_SITE)
 
     def positions_rad(self) -> np.ndarray:
         """Hinge angles in config order."""
@@ -41,14 +42,18 @@ class MujocoJoints:
         return self.data.actuator_force[self.index.actuator_ids] + self.data.qfrc_applied[self.index.qvel_adr]
 
     def read_imu(self) -> ImuReading:
-        """The IMU site's sensors as an ImuReading stamped now."""
+        """The IMU site's sensors as an ImuReading stamped now; an ideal device, so the running
+        integral of its acceleration is the site's world velocity (as of the same step as the sensors)."""
         adr = self.index.imu_sensor_adr
         s = self.data.sensordata
+        velocity = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self._imu_site, velocity, 0)
         return ImuReading(
             quat_wxyz=s[adr["imu_quat"]].copy(),
             gyro_rad_s=s[adr["imu_gyro"]].copy(),
             accel_m_s2=s[adr["imu_accel"]].copy(),
             stamp_s=time.monotonic(),
+            velocity_integral_m_s=velocity[3:].copy(),
         )
 
     def set_targets(self, targets_rad: np.ndarray, joints: np.ndarray | slice = slice(None)) -> None:

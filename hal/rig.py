@@ -64,12 +64,12 @@ def hardware_rig(robot: RobotConfig) -> Rig:
 
 
 def emulated_imu(robot: RobotConfig, plant: MujocoPlant) -> WitMotionEmulator | None:
-    """The emulated device of the config's `[imu]` (None without one), published to after every
-    plant step (not started yet)."""
+    """The emulated device of the config's `[imu]` (None without one), sampling on the plant's
+    simulation clock at the config's output rate, published to after every plant step (not started yet)."""
     driver = robot_imu(robot)
     if driver is None:
         return None
-    device = WitMotionEmulator(plant, driver.config.mount_quat_wxyz)
+    device = WitMotionEmulator(plant, driver.config.mount_quat_wxyz, period_s=1.0 / driver.config.output_rate_hz)
     plant.after_step.append(device.publish)
     return device
 

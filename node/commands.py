@@ -196,6 +196,9 @@ def add_deploy(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--emulate", action="store_true", help="the robot's buses emulated byte for byte, driven by MuJoCo")
     p.add_argument("--arm", action="store_true", help="arm without asking (otherwise a prompt asks)")
     p.add_argument("--soft-start-s", type=positive_float, default=2.0, help="ramp from the measured pose into the first plan pose (default: %(default)s)")
+    p.add_argument("--no-gantry", dest="gantry", action="store_false",
+                   help="with --emulate: soft start standing on the floor instead of hanging in a gantry (the emulated "
+                        "robot's root is held during the soft start by default and let go when the run starts)")
     add_run_options(p, "emulated: ")
     add_node_options(p, simulated=False)
     p.set_defaults(func=run_deploy)
@@ -334,7 +337,11 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             first = node.prime()
             log(f"first plan: {first.targets.frames} frames from the measured pose; controller: {skill.name}, planner: {config.planner_mode}")
             safety.arm()
+            if sim is not None and args.gantry:
+                sim.plant.hold_root()
             soft_ticks = node.soft_start(args.soft_start_s, first.targets.parts.hinges[0])
+            if sim is not None:
+                sim.plant.release_root()
             log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
             if sim is None:
                 _realtime_notes(args, config)
@@ -346,7 +353,8 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                               stats.ticks * robot.control_dt_s, wall_s, options, config,
                               sim.world.thrower.throws if sim is not None and sim.world.thrower else 0,
                               str(options.render_path) if sim is not None and sim.video is not None else None)
-        result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "imu": "witmotion" if rig.imu is not None else "mujoco",
+        result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "gantry": bool(sim is not None and args.gantry),
+                       "imu": "witmotion" if rig.imu is not None else "mujoco",
                        "estimated_final_root_xy": [float(v) for v in estimated_xy]})
     finally:
         if node is not None:

@@ -7,11 +7,17 @@ Per reading, on the robot's own MuJoCo model (kinematics only, no physics):
   the lowest corner of the lower foot box touches the floor (z = 0);
 - root x, y by leg odometry: the lower foot is taken as standing still, so the root moves by the
   opposite of that foot's motion relative to the root since the last reading;
-- root linear velocity by leg kinematics: the lower foot's lowest corner is taken as standing still,
-  so the root moves at the opposite of that point's velocity with the root's own linear velocity
-  set to zero (its Jacobian times the joint rates and the gyro). An earlier version differenced
-  consecutive odometry positions; that velocity jumped at every change of stance foot, and the
-  skill model fell within a second on it where it walked 8 m on the true state;
+- root linear velocity: the IMU's velocity change since the last reading (the difference of its
+  velocity integral; the IMU sits at the root) carries the last estimate forward, and leg
+  kinematics corrects it by a fraction `VELOCITY_CORRECTION_GAIN` of the disagreement each tick.
+  The kinematic velocity takes the lower foot's lowest corner as standing still, so the root moves
+  at the opposite of that point's velocity with the root's own linear velocity set to zero (its
+  Jacobian times the joint rates and the gyro). Alone it is right most ticks (median error 0.04
+  m/s on the sim walk) and far off when the stance foot slides, bounces or changes (p99 3.8 m/s);
+  the skill model fell within 4.4 s on it where it walked on, and walked on the true velocity
+  low-passed. A disagreement over `VELOCITY_GATE_M_S` is taken as the foot slipping and skipped,
+  unless it lasts `MAX_SKIPPED_TICKS` (then the kinematic velocity is taken whole, as after a
+  push or a fall). Without an integrating IMU the kinematic velocity is used alone;
 - root angular velocity: the IMU's gyro (body frame, as MuJoCo's free joint has it);
 - hinge angles and rates: the servos' readings.
 Errors against the sim's true state are in tests/node/test_estimator.py and docs/node.md.
@@ -30,6 +36,9 @@ from insactor.sim.model import build_model, model_index
 from insactor.sim.world import FallStatus, fall_status_of
 
 FOOT_BODIES = ("left_foot", "right_foot")
+VELOCITY_CORRECTION_GAIN = 0.1
+VELOCITY_GATE_M_S = 1.0
+MAX_SKIPPED_TICKS = 15
 BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
 
 
@@ -55,6 +64,9 @@ class StateEstimator:
         self._foot_bodies = [int(self.model.geom_bodyid[g]) for g in self._foot_geoms]
         self._jacp = np.zeros((3, self.model.nv))
         self._last_feet_rel: np.ndarray | None = None
+        self._velocity: np.ndarray | None = None
+        self._last_velocity_integral: np.ndarray | None = None
+        self._skipped_ticks = 0
 
     def _foot_geom(self, body: str) -> int:
         body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
@@ -93,8 +105,26 @@ class StateEstimator:
         mujoco.mj_comPos(self.model, self.data)
         contact_point = lowest[stance] + q[0:3]
         mujoco.mj_jac(self.model, self.data, self._jacp, None, contact_point, self._foot_bodies[stance])
-        v[0:3] = -(self._jacp @ v)
+        v[0:3] = self._fused_velocity(-(self._jacp @ v), imu.velocity_integral_m_s)
         return Estimate(q[:35].copy(), v[:34].copy())
+
+    def _fused_velocity(self, kinematic: np.ndarray, integral: np.ndarray | None) -> np.ndarray:
+        """The root velocity: the last one moved on by the IMU's velocity change, corrected toward
+        the kinematic one (see the module docstring)."""
+        if integral is None or self._velocity is None or self._last_velocity_integral is None:
+            velocity = kinematic
+        else:
+            predicted = self._velocity + (np.asarray(integral) - self._last_velocity_integral)
+            disagreement = kinematic - predicted
+            if np.linalg.norm(disagreement) <= VELOCITY_GATE_M_S:
+                velocity, self._skipped_ticks = predicted + VELOCITY_CORRECTION_GAIN * disagreement, 0
+            elif self._skipped_ticks < MAX_SKIPPED_TICKS:
+                velocity, self._skipped_ticks = predicted, self._skipped_ticks + 1
+            else:
+                velocity, self._skipped_ticks = kinematic, 0
+        self._velocity = velocity.copy()
+        self._last_velocity_integral = None if integral is None else np.array(integral, dtype=float)
+        return velocity
 
     def fall_status(self) -> FallStatus:
         """The robot config's fall test on the estimated pose."""

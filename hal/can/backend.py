@@ -1,16 +1,19 @@
 """The CAN backend: MIT-mode motors on one or more CAN channels via python-can.
 
 write() sends one PD command frame per motor (p from the target, v 0, the config's kp and kd, t 0);
-the reply to it arrives while the controller computes. read() drains the receive queue with
-zero-timeout polls on the control thread (no reader thread competing for the GIL) and waits only
-for replies still missing, at most reply_timeout_ms each, resending their frame while the cycle's
-retry budget lasts. A motor without a good reply holds its last value; after fault_after_cycles
+the reply to it arrives while the controller computes. A motor states where it is only in a reply,
+so read() first sends each motor whose reply was already taken its last command again (same targets,
+same gains: damping after damp()), then drains the receive queue with zero-timeout polls on the
+control thread (no reader thread competing for the GIL) and waits only for replies still missing,
+at most reply_timeout_ms each, resending their frame while the cycle's retry budget lasts. Without
+the first step a read after the physics moved returned where the joints were at the last write: a
+control tick (33 ms at 30 Hz) old, and the emulated humanoid fell within about a second on it. A motor without a good reply holds its last value; after fault_after_cycles
 cycles in a row the HAL faults, naming bus, id and cause. Error frames on a bus for that many reads
 in a row, or a failed send, fault the bus. A gap between commands longer than the motors'
 firmware timeout (they went limp) faults instead of resuming at full stiffness (FAULT refuses arm:
 close, connect and arm again). Each reading carries every joint's data age and a stale flag (age
-past `stale_after_ms`): a motor answers only to frames, so a read without a write since the last
-one returns held, ageing values.
+past `stale_after_ms`): before the first command (disarmed) a read sends nothing, so it returns
+held, ageing values.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ class _Bus:
         self.measured_s = np.full(n, -np.inf)
         self.stale_after_s = bus.settings.stale_after_ms / 1000.0
         self.last_frame: list[bytes | None] = [None] * n
+        self.last_command: list[bytes | None] = [None] * n
         self.pending = np.zeros(n, dtype=bool)
         self.misses = np.zeros(n, dtype=np.int64)
         self.error_reads = 0
@@ -101,10 +105,19 @@ class CanHal(Hal):
 
     def _read(self) -> JointState:
         start_s = time.monotonic()
+        self._refresh()
         self._collect(start_s, "no reply to the command")
         parts = [BusReading(bus.arrays.joint_index, bus.arrays.joint_rad(bus.p_codes), bus.arrays.joint_rad_s(bus.v_codes),
                             bus.measured_s, bus.stale_after_s) for bus in self.buses]
         return joint_state(self.n_joints, start_s, self.now_s(), parts)
+
+    def _refresh(self) -> None:
+        """Ask every commanded motor whose reply was already taken for its present state: its last PD
+        command again (the same targets, so the motor's behaviour does not change)."""
+        for bus in self.buses:
+            for k, frame in enumerate(bus.last_command):
+                if frame is not None and not bus.pending[k]:
+                    self._send(bus, k, frame)
 
     def _collect(self, start_s: float, cause: str) -> None:
         """Take queued replies; wait for and resend the missing ones within the budget; count misses."""
@@ -159,6 +172,7 @@ class CanHal(Hal):
             frames = bus.arrays.commands(targets_rad[bus.arrays.joint_index], bus.arrays.hold_tails)
             for k, frame in enumerate(frames):
                 self._send(bus, k, frame)
+            bus.last_command = list(frames)
             bus.last_command_s = now_s
 
     def _send(self, bus: _Bus, k: int, data: bytes) -> None:
@@ -177,8 +191,10 @@ class CanHal(Hal):
         for bus in self.buses:
             if bus.can is None:
                 continue
-            for k, frame in enumerate(bus.arrays.commands(np.zeros(len(bus.motors)), bus.arrays.damp_tails)):
+            frames = bus.arrays.commands(np.zeros(len(bus.motors)), bus.arrays.damp_tails)
+            for k, frame in enumerate(frames):
                 self._send(bus, k, frame)
+            bus.last_command = list(frames)
             bus.last_command_s = time.monotonic()
 
     def _torque_off(self) -> None:
@@ -186,6 +202,7 @@ class CanHal(Hal):
             if bus.can is not None:
                 for k in range(len(bus.motors)):
                     self._send(bus, k, EXIT_MOTOR_MODE)
+                bus.last_command = [None] * len(bus.motors)
                 bus.last_command_s = None
 
     def _close(self) -> None:

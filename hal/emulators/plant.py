@@ -4,7 +4,9 @@ The emulated servos read present positions and velocities from it and put their 
 commands into it; whoever owns time steps it: a test calls `step()`, the `emulate` command runs
 `run_realtime()`. Every access holds one lock, so emulator threads and the stepping thread agree.
 `after_step` callables run after each `step()` (outside the lock): a streaming device such as the
-emulated IMU publishes the new state there.
+emulated IMU publishes the new state there. `hold_root()` hangs the robot in a gantry (the root's
+pose held, its velocity zero, the joints free), as a humanoid is commissioned before its controller
+takes its weight; `release_root()` lets it go.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ class MujocoPlant:
         self.lock = threading.Lock()
         self.powered = threading.Event()
         self.after_step: list[Callable[[], None]] = []
+        self._held_root: np.ndarray | None = None
         self.joints.set_gains(0.0, 0.0)
         mujoco.mj_forward(model, data)
 
@@ -63,10 +66,26 @@ class MujocoPlant:
     def step(self, substeps: int = 1) -> None:
         """Advance the physics by `substeps` of mj_step."""
         with self.lock:
+            data = self.joints.data
             for _ in range(substeps):
-                mujoco.mj_step(self.joints.model, self.joints.data)
+                mujoco.mj_step(self.joints.model, data)
+                if self._held_root is not None:
+                    data.qpos[0:7] = self._held_root
+                    data.qvel[0:6] = 0.0
+            if self._held_root is not None:
+                mujoco.mj_forward(self.joints.model, data)
         for listener in self.after_step:
             listener()
+
+    def hold_root(self) -> None:
+        """Hold the root where it is now (a gantry) until `release_root()`."""
+        with self.lock:
+            self._held_root = self.joints.data.qpos[0:7].copy()
+
+    def release_root(self) -> None:
+        """Let the root go (the robot stands on its own from the next step)."""
+        with self.lock:
+            self._held_root = None
 
     def run_realtime(self, stop: threading.Event) -> None:
         """Step in wall-clock time (one control tick of substeps per tick) until `stop` is set.

@@ -1,10 +1,17 @@
 """An emulated WitMotion IMU on a pty: what `hal.imu.witmotion.WitMotionImu` reads on a real robot.
 
 Like the device, it streams: once started, a thread writes the source's reading (the MuJoCo IMU
-sensors, turned into the sensor's mounting) as acceleration, angular velocity and quaternion packets
-every `period_s`. Whoever steps the plant also calls `publish()` after each step, so the newest
-packets always describe the newest state, also when the physics runs faster than real time; the
-thread then only fills the gaps (the state it sends there is the same one). A full pty drops
+sensors, turned into the sensor's mounting) as angular velocity and quaternion packets every
+`period_s`. Whoever steps the plant also calls `publish()` after each step, so the newest packets
+always describe the newest state, also when the physics runs faster than real time; the thread
+then only fills the gaps (the state it sends there is the same one).
+
+Acceleration samples follow the device's own clock, which here is the simulation's:
+when a publish finds the physics advanced by `n` periods, it writes `n` packet sets whose
+acceleration is the mean specific force over that time (from the change of the source's velocity
+integral, gravity added back), as the device's internal filter averages between outputs. A driver
+that integrates the packets at the output rate then gets the velocity change the physics made.
+The gap-filling thread writes no acceleration when the physics has not moved. A full pty drops
 packets as a real device overruns, instead of blocking the physics. `publish()` returns once the
 bytes are readable on the port's side (the pty hands them over asynchronously), so a read after
 a step sees that step. `corrupt_next()` flips a byte of the next packet set, for tests.
@@ -19,11 +26,13 @@ import termios
 import threading
 import time
 import tty
+from typing import Callable
 
 import numpy as np
 
 from insactor.hal.imu.witmotion import encode_reading
-from insactor.hal.interface import ImuReading, ImuSource
+from insactor.hal.emulators.plant import MujocoPlant
+from insactor.hal.interface import ImuReading
 from insactor.sim.rotations import quat_conj, quat_mul, rotate
 
 
@@ -35,10 +44,13 @@ def _readable_bytes(fd: int) -> int:
 
 
 class WitMotionEmulator:
-    """A WitMotion IMU mounted `mount_quat_wxyz` (body to sensor) on the body that `source` measures."""
+    """A WitMotion IMU mounted `mount_quat_wxyz` (body to sensor) on the plant's IMU body, sampling
+    every `period_s` of simulated time."""
 
-    def __init__(self, source: ImuSource, mount_quat_wxyz: np.ndarray = np.array([1.0, 0.0, 0.0, 0.0]), period_s: float = 0.005):
-        self.source = source
+    def __init__(self, plant: MujocoPlant, mount_quat_wxyz: np.ndarray = np.array([1.0, 0.0, 0.0, 0.0]), period_s: float = 0.005):
+        self.source = plant
+        self.clock: Callable[[], float] = lambda: float(plant.joints.data.time)
+        self.gravity_m_s2 = float(-plant.joints.model.opt.gravity[2])
         self.period_s = period_s
         self.mount = np.asarray(mount_quat_wxyz, dtype=float)
         self._master, self._slave = os.openpty()
@@ -49,6 +61,8 @@ class WitMotionEmulator:
         self.dropped = 0
         self._corrupt = False
         self._last_s = -np.inf
+        self._sample_clock_s: float | None = None
+        self._sample_integral_m_s = np.zeros(3)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._stream, name="witmotion-imu", daemon=True)
@@ -58,13 +72,29 @@ class WitMotionEmulator:
         with self._lock:
             self._publish()
 
+    def _mean_specific_force(self, body: ImuReading) -> tuple[int, np.ndarray]:
+        """How many sample periods the physics advanced since the last acceleration sample, and the
+        mean specific force over them in the body frame (the sensor reading on the first call)."""
+        now_s = self.clock()
+        if self._sample_clock_s is None:
+            self._sample_clock_s, self._sample_integral_m_s = now_s, body.velocity_integral_m_s.copy()
+            return 1, np.asarray(body.accel_m_s2, dtype=float)
+        periods = int(round((now_s - self._sample_clock_s) / self.period_s))
+        if periods == 0:
+            return 0, np.zeros(3)
+        mean_accel = (body.velocity_integral_m_s - self._sample_integral_m_s) / (periods * self.period_s)
+        self._sample_clock_s += periods * self.period_s
+        self._sample_integral_m_s = body.velocity_integral_m_s.copy()
+        world = mean_accel + np.array([0.0, 0.0, self.gravity_m_s2])
+        return periods, rotate(quat_conj(body.quat_wxyz), world)
+
     def _publish(self) -> None:
         self._last_s = time.monotonic()
         body = self.source.read_imu()
+        periods, accel = self._mean_specific_force(body)
         inverse = quat_conj(self.mount)
-        sensor = ImuReading(quat_mul(body.quat_wxyz, self.mount), rotate(inverse, body.gyro_rad_s),
-                            rotate(inverse, body.accel_m_s2), body.stamp_s)
-        data = bytearray(encode_reading(sensor))
+        sensor = ImuReading(quat_mul(body.quat_wxyz, self.mount), rotate(inverse, body.gyro_rad_s), rotate(inverse, accel), body.stamp_s)
+        data = bytearray(encode_reading(sensor) * periods if periods else encode_reading(sensor, with_accel=False))
         if self._corrupt:
             data[5] ^= 0xFF
             self._corrupt = False

@@ -10,6 +10,11 @@ acceleration, angular velocity and quaternion outputs). `WitMotionImu.read_imu()
 has arrived without a thread, so a control tick never waits on the IMU; a reading is stamped when
 its quaternion was drained, and when the stream stops the stamp ages until the safety layer's
 `max_imu_age_s` faults the robot.
+
+Every acceleration packet drained is integrated (turned into the world by its packet set's
+quaternion, standard gravity removed, times one period of `output_rate_hz`) into the reading's
+`velocity_integral_m_s`, so the state estimator sees the velocity change over all the device's
+samples between two control ticks; set `output_rate_hz` to the rate the device is configured for.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ INT16_FULL_SCALE = 32768.0
 ACCEL_FULL_SCALE_G = 16.0
 GYRO_FULL_SCALE_DEG_S = 2000.0
 STANDARD_GRAVITY_M_S2 = 9.80665
+MAX_OUTPUT_RATE_HZ = 1000.0
 _PACK = struct.Struct("<BB4hB")
 
 
@@ -50,13 +56,16 @@ def _int16(x: np.ndarray, full_scale: float) -> tuple[int, int, int]:
     return tuple(int(v) for v in np.clip(np.round(np.asarray(x) / full_scale * INT16_FULL_SCALE), -32768, 32767))
 
 
-def encode_reading(reading: ImuReading) -> bytes:
-    """The acceleration, angular velocity and quaternion packets of one reading (what the device
-    sends each output period; temperature 0)."""
-    accel = _int16(np.asarray(reading.accel_m_s2) / STANDARD_GRAVITY_M_S2, ACCEL_FULL_SCALE_G)
+def encode_reading(reading: ImuReading, with_accel: bool = True) -> bytes:
+    """The acceleration (unless `with_accel` is False), angular velocity and quaternion packets of
+    one reading (what the device sends each output period; temperature 0)."""
     gyro = _int16(np.degrees(reading.gyro_rad_s), GYRO_FULL_SCALE_DEG_S)
     q = np.clip(np.round(np.asarray(reading.quat_wxyz) * INT16_FULL_SCALE), -32768, 32767).astype(int)
-    return encode_packet(ACCEL, (*accel, 0)) + encode_packet(GYRO, (*gyro, 0)) + encode_packet(QUAT, tuple(int(v) for v in q))
+    packets = encode_packet(GYRO, (*gyro, 0)) + encode_packet(QUAT, tuple(int(v) for v in q))
+    if not with_accel:
+        return packets
+    accel = _int16(np.asarray(reading.accel_m_s2) / STANDARD_GRAVITY_M_S2, ACCEL_FULL_SCALE_G)
+    return encode_packet(ACCEL, (*accel, 0)) + packets
 
 
 class PacketParser:
@@ -97,12 +106,14 @@ class PacketParser:
 @dataclass(frozen=True)
 class WitMotionConfig:
     """The robot config's `[imu]` table: serial port, baud rate, how long `open()` waits for a first
-    reading, and the sensor's mounting on `robot.imu_body` (roll, pitch, yaw in degrees, body to sensor)."""
+    reading, the sensor's mounting on `robot.imu_body` (roll, pitch, yaw in degrees, body to sensor),
+    and the output rate set on the device (each acceleration packet integrates over one period)."""
 
     port: str
     baudrate: int = 115200
     first_reading_timeout_ms: float = 500.0
     mount_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    output_rate_hz: float = 200.0
 
     @property
     def mount_quat_wxyz(self) -> np.ndarray:
@@ -116,7 +127,7 @@ class WitMotionConfig:
 
 def witmotion_config(table: Mapping[str, Any], path: str) -> WitMotionConfig:
     """Validate a robot config's `[imu]` table (driver "witmotion"); ConfigError names the field."""
-    known = {"driver", "port", "baudrate", "first_reading_timeout_ms", "mount_rpy_deg"}
+    known = {"driver", "port", "baudrate", "first_reading_timeout_ms", "mount_rpy_deg", "output_rate_hz"}
     for key in table:
         if key not in known:
             raise ConfigError(path, f"imu.{key}", f"unknown key (known: {', '.join(sorted(known))})")
@@ -132,7 +143,10 @@ def witmotion_config(table: Mapping[str, Any], path: str) -> WitMotionConfig:
     mount = table.get("mount_rpy_deg", [0.0, 0.0, 0.0])
     if not isinstance(mount, list) or len(mount) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in mount):
         raise ConfigError(path, "imu.mount_rpy_deg", f"must be three numbers [roll, pitch, yaw] in degrees, got {mount!r}")
-    return WitMotionConfig(port, baud, float(timeout), tuple(float(v) for v in mount))
+    rate = table.get("output_rate_hz", WitMotionConfig.output_rate_hz)
+    if not isinstance(rate, (int, float)) or isinstance(rate, bool) or not 0 < rate <= MAX_OUTPUT_RATE_HZ:
+        raise ConfigError(path, "imu.output_rate_hz", f"must be the device's output rate, above 0 and at most {MAX_OUTPUT_RATE_HZ:g} Hz, got {rate!r}")
+    return WitMotionConfig(port, baud, float(timeout), tuple(float(v) for v in mount), float(rate))
 
 
 class WitMotionImu:
@@ -147,6 +161,8 @@ class WitMotionImu:
         self._quat: np.ndarray | None = None
         self._stamp_s = 0.0
         self._mount = config.mount_quat_wxyz
+        self._velocity_integral_m_s = np.zeros(3)
+        self._accel_pending = False
 
     def open(self) -> None:
         """Open the port and wait for a first quaternion; UserError naming the port when none comes."""
@@ -175,12 +191,22 @@ class WitMotionImu:
         for kind, values in self.parser.feed(self._port.read(waiting)):
             if kind == ACCEL:
                 self._accel_m_s2 = np.array(values[:3]) / INT16_FULL_SCALE * ACCEL_FULL_SCALE_G * STANDARD_GRAVITY_M_S2
+                self._accel_pending = True
             elif kind == GYRO:
                 self._gyro_rad_s = np.radians(np.array(values[:3]) / INT16_FULL_SCALE * GYRO_FULL_SCALE_DEG_S)
             elif kind == QUAT:
                 q = np.array(values, dtype=float) / INT16_FULL_SCALE
                 self._quat = q / np.linalg.norm(q)
                 self._stamp_s = time.monotonic()
+                if self._accel_pending:
+                    self._integrate_accel()
+
+    def _integrate_accel(self) -> None:
+        """Add one output period of the last acceleration sample, turned into the world by its
+        packet set's quaternion, gravity removed, to the running velocity integral."""
+        world = rotate(self._quat, self._accel_m_s2) - np.array([0.0, 0.0, STANDARD_GRAVITY_M_S2])
+        self._velocity_integral_m_s = self._velocity_integral_m_s + world / self.config.output_rate_hz
+        self._accel_pending = False
 
     def read_imu(self) -> ImuReading:
         """The newest reading after draining the port, turned from the sensor's frame into the body's."""
@@ -188,7 +214,8 @@ class WitMotionImu:
             raise RuntimeError("WitMotionImu.read_imu() before open()")
         self._drain()
         quat_body = quat_mul(self._quat, quat_conj(self._mount))
-        return ImuReading(quat_body, rotate(self._mount, self._gyro_rad_s), rotate(self._mount, self._accel_m_s2), self._stamp_s)
+        return ImuReading(quat_body, rotate(self._mount, self._gyro_rad_s), rotate(self._mount, self._accel_m_s2), self._stamp_s,
+                          velocity_integral_m_s=self._velocity_integral_m_s.copy())
 
     def close(self) -> None:
         """Close the port (again is fine)."""

@@ -122,6 +122,45 @@ def test_mujoco_driven_motor_moves_the_simulated_joint(can_robot, can_channels):
             b.stop()
 
 
+def test_a_read_after_the_physics_moved_reports_where_the_joint_is_now(can_robot, can_channels):
+    plant = MujocoPlant(can_robot)
+    plant.joints.model.opt.gravity[:] = 0.0
+    plant.joints.data.qpos[2] = 10.0
+    buses = robot_motor_buses(can_robot, plant, can_channels)
+    for b in buses.values():
+        b.start()
+    hal = CanHal(can_robot, channels=can_channels, interface="virtual")
+    try:
+        hal.connect()
+        hal.arm()
+        k = can_robot.joint_names.index("left_elbow")
+        targets = hal.last_targets_rad.copy()
+        targets[k] = 0.5 * (hal.lower_rad[k] + hal.upper_rad[k])
+        hal.write(targets)
+        before = hal.read().positions_rad[k]
+        plant.step(16)
+        now = plant.joints.positions_rad()[k]
+        assert abs(now - before) > 0.05
+        assert abs(hal.read().positions_rad[k] - now) < 1e-3
+    finally:
+        hal.close()
+        for b in buses.values():
+            b.stop()
+
+
+def test_after_damp_a_read_asks_with_the_damping_command(can_hal, motors, can_robot, eventually):
+    can_hal.connect()
+    can_hal.arm()
+    can_hal.damp()
+    j = can_robot.joint("chest_pitch")
+    motor = motors[j.bus].motors[j.id]
+    can_hal.read()
+    received = len(motor.commands_received)
+    can_hal.read()
+    assert eventually(lambda: len(motor.commands_received) > received)
+    assert (motor.commands_received[-1].kp, motor.commands_received[-1].kd > 0.0) == (0.0, True)
+
+
 def test_zero_motors_makes_the_present_angle_the_motor_zero(can_robot, can_channels):
     plant = MujocoPlant(can_robot)
     k = can_robot.joint_names.index("left_knee")

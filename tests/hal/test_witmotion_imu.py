@@ -75,14 +75,42 @@ def test_a_reading_survives_encoding_within_one_count_of_each_scale():
     assert np.abs(np.array(values[ACCEL][:3]) / 32768 * 16 * 9.80665 - reading.accel_m_s2).max() <= ACCEL_STEP_M_S2
 
 
-def test_the_driver_reads_the_plants_imu_through_the_pty(plant):
+def test_the_driver_reads_the_plants_orientation_and_rate_through_the_pty(plant):
     emulator, imu = emulated(plant)
     try:
         imu.open()
         got, truth = imu.read_imu(), plant.read_imu()
         assert np.abs(got.quat_wxyz - truth.quat_wxyz).max() < 2 * QUAT_STEP
         assert np.abs(got.gyro_rad_s - truth.gyro_rad_s).max() <= GYRO_STEP_RAD_S
-        assert np.abs(got.accel_m_s2 - truth.accel_m_s2).max() <= ACCEL_STEP_M_S2
+    finally:
+        imu.close()
+        emulator.stop()
+
+
+def test_the_velocity_integral_through_the_pty_changes_as_the_plants_velocity(plant):
+    emulator, imu = emulated(plant, mount_rpy_deg=(0.0, 90.0, 30.0))
+    try:
+        imu.open()
+        before, truth_before = imu.read_imu().velocity_integral_m_s, plant.read_imu().velocity_integral_m_s
+        plant.after_step.append(emulator.publish)
+        for _ in range(10):
+            plant.step(16)
+        after, truth_after = imu.read_imu().velocity_integral_m_s, plant.read_imu().velocity_integral_m_s
+        assert truth_after[2] - truth_before[2] < -1.0
+        assert np.abs((after - before) - (truth_after - truth_before)).max() < 0.01
+    finally:
+        imu.close()
+        emulator.stop()
+
+
+def test_no_acceleration_is_sent_while_the_physics_stands_still(plant):
+    emulator, imu = emulated(plant)
+    try:
+        imu.open()
+        before = imu.read_imu().velocity_integral_m_s
+        emulator.publish()
+        emulator.publish()
+        assert np.array_equal(imu.read_imu().velocity_integral_m_s, before)
     finally:
         imu.close()
         emulator.stop()
@@ -128,7 +156,7 @@ def test_a_corrupt_packet_set_leaves_the_last_good_quaternion(plant):
         emulator.corrupt_next()
         emulator.publish()
         after = imu.read_imu()
-        assert imu.parser.bad_checksums == 1
+        assert imu.parser.bad_checksums > 0
         assert after.stamp_s > before.stamp_s and np.array_equal(after.quat_wxyz, before.quat_wxyz)
     finally:
         imu.close()

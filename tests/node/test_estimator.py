@@ -43,9 +43,61 @@ def test_leg_odometry_drifts_less_than_12_cm_over_one_walk_cycle(walk_errors):
     assert walk_errors[:, 1].max() < 0.12
 
 
-def test_root_velocity_from_the_stance_foot_is_off_by_under_0_05_m_s_typically_and_2_m_s_at_worst(walk_errors):
+def test_root_velocity_from_the_imu_and_the_stance_foot_is_off_by_under_0_05_m_s_typically_and_0_2_m_s_at_worst(walk_errors):
     assert np.median(walk_errors[1:, 2]) < 0.05
-    assert walk_errors[1:, 2].max() < 2.0
+    assert walk_errors[1:, 2].max() < 0.2
+
+
+def _standing_readings(robot, hip_rate_rad_s: float, integral_m_s: np.ndarray | None):
+    """Joint and IMU readings of the standing pose with the stance hips swinging at `hip_rate_rad_s`
+    (what the legs report when the feet slide) and the IMU's velocity integral."""
+    from insactor.hal.interface import ImuReading, JointState
+
+    pose = standing_qpos(robot)
+    rates = np.zeros(len(robot.joints))
+    for k, joint in enumerate(robot.joints):
+        if joint.name.endswith("hip_pitch"):
+            rates[k] = hip_rate_rad_s
+    joints = JointState(pose[7:].copy(), rates, 0.0)
+    imu = ImuReading(pose[3:7].copy(), np.zeros(3), np.array([0.0, 0.0, 9.81]), 0.0, velocity_integral_m_s=integral_m_s)
+    return joints, imu
+
+
+def test_a_sliding_stance_foot_is_skipped_while_the_imu_says_the_root_kept_still(robot):
+    estimator = StateEstimator(robot)
+    still = np.zeros(3)
+    estimator.update(*_standing_readings(robot, 0.0, still))
+    for _ in range(3):
+        est = estimator.update(*_standing_readings(robot, 4.0, still))
+        assert np.abs(est.qvel[:3]).max() == 0.0
+
+
+def test_a_disagreement_that_lasts_half_a_second_resynchronises_on_the_legs(robot):
+    from insactor.node.estimator import MAX_SKIPPED_TICKS
+
+    estimator = StateEstimator(robot)
+    still = np.zeros(3)
+    estimator.update(*_standing_readings(robot, 0.0, still))
+    for _ in range(MAX_SKIPPED_TICKS):
+        estimator.update(*_standing_readings(robot, 4.0, still))
+    kinematic = StateEstimator(robot).update(*_standing_readings(robot, 4.0, None))
+    assert np.allclose(estimator.update(*_standing_readings(robot, 4.0, still)).qvel[:3], kinematic.qvel[:3], atol=1e-12)
+
+
+def test_the_imu_velocity_change_carries_the_estimate_and_the_legs_correct_a_tenth(robot):
+    from insactor.node.estimator import VELOCITY_CORRECTION_GAIN
+
+    estimator = StateEstimator(robot)
+    estimator.update(*_standing_readings(robot, 0.0, np.zeros(3)))
+    est = estimator.update(*_standing_readings(robot, 0.0, np.array([0.5, 0.0, 0.0])))
+    assert est.qvel[:3] == pytest.approx([0.5 * (1 - VELOCITY_CORRECTION_GAIN), 0.0, 0.0], abs=1e-9)
+
+
+def test_without_an_integrating_imu_the_velocity_is_the_legs_alone(robot):
+    estimator = StateEstimator(robot)
+    estimator.update(*_standing_readings(robot, 0.0, None))
+    est = estimator.update(*_standing_readings(robot, 4.0, None))
+    assert np.linalg.norm(est.qvel[:3]) > 1.0
 
 
 def test_orientation_hinges_and_rates_are_the_measured_ones(walk_errors):
