@@ -1,6 +1,7 @@
 """MIT-mode codec bit layout, and the CAN backend against emulated motors on virtual buses."""
 
 import numpy as np
+import pytest
 
 from insactor.hal.can.backend import CanHal
 from insactor.hal.can.config import MotorArrays, can_buses
@@ -97,7 +98,10 @@ def test_damp_sends_zero_stiffness_with_damping(can_hal, motors, can_robot, even
     assert motor.commands_received[-1].kd > 0.0
 
 
-def test_mujoco_driven_motor_moves_the_simulated_joint(can_robot, can_channels):
+@pytest.fixture
+def floating_plant_hal(can_robot, can_channels):
+    """An armed CanHal on motors driving a weightless humanoid in mid-air, the plant, and the index
+    and mid-range target of its left elbow."""
     plant = MujocoPlant(can_robot)
     plant.joints.model.opt.gravity[:] = 0.0
     plant.joints.data.qpos[2] = 10.0
@@ -111,41 +115,30 @@ def test_mujoco_driven_motor_moves_the_simulated_joint(can_robot, can_channels):
         k = can_robot.joint_names.index("left_elbow")
         targets = hal.last_targets_rad.copy()
         targets[k] = 0.5 * (hal.lower_rad[k] + hal.upper_rad[k])
-        for _ in range(30):
-            hal.write(targets)
-            hal.read()
-            plant.step(16)
-        assert abs(hal.read().positions_rad[k] - targets[k]) < 0.02
+        yield hal, plant, k, targets
     finally:
         hal.close()
         for b in buses.values():
             b.stop()
 
 
-def test_a_read_after_the_physics_moved_reports_where_the_joint_is_now(can_robot, can_channels):
-    plant = MujocoPlant(can_robot)
-    plant.joints.model.opt.gravity[:] = 0.0
-    plant.joints.data.qpos[2] = 10.0
-    buses = robot_motor_buses(can_robot, plant, can_channels)
-    for b in buses.values():
-        b.start()
-    hal = CanHal(can_robot, channels=can_channels, interface="virtual")
-    try:
-        hal.connect()
-        hal.arm()
-        k = can_robot.joint_names.index("left_elbow")
-        targets = hal.last_targets_rad.copy()
-        targets[k] = 0.5 * (hal.lower_rad[k] + hal.upper_rad[k])
+def test_mujoco_driven_motor_moves_the_simulated_joint(floating_plant_hal):
+    hal, plant, k, targets = floating_plant_hal
+    for _ in range(30):
         hal.write(targets)
-        before = hal.read().positions_rad[k]
+        hal.read()
         plant.step(16)
-        now = plant.joints.positions_rad()[k]
-        assert abs(now - before) > 0.05
-        assert abs(hal.read().positions_rad[k] - now) < 1e-3
-    finally:
-        hal.close()
-        for b in buses.values():
-            b.stop()
+    assert abs(hal.read().positions_rad[k] - targets[k]) < 0.02
+
+
+def test_a_read_after_the_physics_moved_reports_where_the_joint_is_now(floating_plant_hal):
+    hal, plant, k, targets = floating_plant_hal
+    hal.write(targets)
+    before = hal.read().positions_rad[k]
+    plant.step(16)
+    now = plant.joints.positions_rad()[k]
+    assert abs(now - before) > 0.05
+    assert abs(hal.read().positions_rad[k] - now) < 1e-3
 
 
 def test_after_damp_a_read_asks_with_the_damping_command(can_hal, motors, can_robot, eventually):
