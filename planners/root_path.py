@@ -15,7 +15,11 @@ length where a plan has turned far from its first frame (the continuous-sign qua
 up to 130 degrees between frames, where the clips' steps stay under 8. The root's yaw rate
 (its angular velocity about the vertical, a local quantity the network gets right) integrates
 to a heading that turns as smoothly as the clips do; the root's tilt is the plan's own (the root
-body's orientation in the heading frame).
+body's orientation in the heading frame). The integral knows nothing of a goal, though, while the
+network's heading leans toward it; with a goal, the heading gets the constant extra turn rate
+(searched over +-1.5 rad/s) whose velocity path ends closest to the goal, so what is left for the
+linear spread above is small (200 goals: the velocity path ends a median 0.70 m from the goal,
+1.88 m with the network's heading; skating 0.42 m/s against 0.60).
 """
 
 from __future__ import annotations
@@ -27,18 +31,37 @@ from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, yaw_
 from insactor.sim.state import StateLayout
 
 
-def heading_from_yaw_rate(plan: np.ndarray, layout: StateLayout, fps: float, start: int) -> np.ndarray:
+def heading_from_yaw_rate(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray | None) -> np.ndarray:
     """`plan` (L, dim) with the root orientation from frame `start` on turned by the integral of
-    the root's yaw rate from frame `start`'s heading, its tilt kept (frames up to `start` unchanged)."""
+    the root's yaw rate from frame `start`'s heading, plus with a goal the constant extra turn rate
+    that takes the root's own velocity path closest to it; the tilt is kept (frames up to `start`
+    unchanged)."""
     out = np.array(plan, dtype=float, copy=True)
     parts = layout.split(out[start:])
     yaw_rate = parts["body_angvel"][:, 0, 2]
-    steps = np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[:-1] + yaw_rate[1:])) / fps])
-    yaw = heading_angle(quat_normalize(parts["root_quat"][0])) + steps
+    t_s = np.arange(len(yaw_rate)) / fps
+    yaw = heading_angle(quat_normalize(parts["root_quat"][0])) + np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[:-1] + yaw_rate[1:])) / fps])
+    if goal_xy is not None:
+        yaw = yaw + _turn_rate_to_goal(parts, yaw, fps, np.asarray(goal_xy, dtype=float)) * t_s
     root_in_heading = quat_normalize(parts["body_quat"][:, 0])
     tilt = quat_mul(yaw_quat(-heading_angle(root_in_heading)), root_in_heading)
     out[start + 1 :, layout.root_quat] = quat_mul(yaw_quat(yaw), tilt)[1:]
     return out
+
+
+STEER_RATES_RAD_S = np.linspace(-1.5, 1.5, 121)
+"""Extra turn rates tried to steer a plan's own path to its goal (0.025 rad/s apart)."""
+
+
+def _turn_rate_to_goal(parts: dict, yaw: np.ndarray, fps: float, goal_xy: np.ndarray) -> float:
+    """The constant extra turn rate (rad/s) whose heading takes the root's own velocity path closest to the goal."""
+    t_s = np.arange(len(yaw)) / fps
+    headings = yaw[None, :] + STEER_RATES_RAD_S[:, None] * t_s[None, :]
+    v = parts["body_linvel"][:, 0, :2]
+    c, s = np.cos(headings), np.sin(headings)
+    vx, vy = c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]
+    ends = parts["root_pos"][0, :2] + np.stack([vx[:, :-1].sum(1), vy[:, :-1].sum(1)], -1) / fps
+    return float(STEER_RATES_RAD_S[np.argmin(np.linalg.norm(ends - goal_xy, axis=-1))])
 
 
 def root_from_velocity(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray | None) -> np.ndarray:

@@ -190,7 +190,7 @@ class Planner:
         if self.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
             if self.heading_from_yaw_rate:
-                x = heading_from_yaw_rate(motion.normalise_quats(x, self.layout), self.layout, self.manifest.fps, max(h - 1, 0))
+                x = heading_from_yaw_rate(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
             x = root_from_velocity(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
         canon = motion.normalise_quats(x, self.layout)
         return motion.move_on_floor(canon, self.layout, yaw, xy), h

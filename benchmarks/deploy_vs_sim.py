@@ -1,0 +1,73 @@
+"""The emulated hardware path against the simulator on the same episodes, printing one JSON object.
+
+Each episode is the waypoint protocol's (start standing at the origin, one goal uniform in the
+6 x 6 m square, a walking caption, training and held-out in turn, `--seconds` of node time) run
+three ways, each a fresh `insactor` process with the committed models:
+- `sim`: `insactor sim` (the policy sees MuJoCo's true state);
+- `deploy_dynamixel`, `deploy_can`: `insactor deploy --emulate --arm` on the hardware configs (the
+  policy sees the state estimator's state, from the emulated buses and the emulated WitMotion IMU,
+  through the safety layer; a 2 s soft start in the gantry first).
+Per row: episodes, fall rate, success rate (final pelvis within 0.5 m of the goal), the median
+distance to the goal at the end, and per episode the caption, goal, fall time and end distance.
+Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--episodes 8] [--seconds 6.5] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from insactor.controller.plan_references import caption_texts
+
+WALK_CLIPS = ["humanoid3d_walk", "walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1"]
+SQUARE_HALF_M = 3.0
+SUCCESS_RADIUS_M = 0.5
+ROWS = {
+    "sim": ["sim", "--headless"],
+    "deploy_dynamixel": ["deploy", "--robot", "configs/robots/humanoid_dynamixel.toml", "--emulate", "--arm"],
+    "deploy_can": ["deploy", "--robot", "configs/robots/humanoid_can.toml", "--emulate", "--arm"],
+}
+
+
+def run(row: str, text: str, goal: np.ndarray, seconds: float, seed: int) -> dict:
+    """One episode of one row: the CLI's JSON (last line of stdout)."""
+    cmd = [sys.executable, "-m", "insactor.cli", *ROWS[row], text, f"--waypoint={goal[0]:.3f},{goal[1]:.3f}",
+           "--seconds", str(seconds), "--seed", str(seed), "--json"]
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--seconds", type=float, default=6.5)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    rng = np.random.default_rng(args.seed)
+    goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
+    texts = caption_texts(WALK_CLIPS, args.episodes, heldout=True)
+    rows = {}
+    for row in ROWS:
+        episodes = []
+        for k, (text, goal) in enumerate(zip(texts, goals)):
+            out = run(row, text, goal, args.seconds, args.seed + k)
+            episodes.append({"text": text, "goal_xy": [round(float(v), 3) for v in goal], "fell_at_s": out["fell_at_s"],
+                             "goal_error_m": round(float(np.linalg.norm(np.asarray(out["final_root_xy"]) - goal)), 3)})
+            print(f"{row} {k}: {episodes[-1]}", file=sys.stderr, flush=True)
+        errors = [e["goal_error_m"] for e in episodes]
+        rows[row] = {
+            "episodes": len(episodes),
+            "fall_rate": float(np.mean([e["fell_at_s"] is not None for e in episodes])),
+            "success_rate": float(np.mean([e < SUCCESS_RADIUS_M for e in errors])),
+            "goal_error_m_median": round(float(np.median(errors)), 3),
+            "per_episode": episodes,
+        }
+    print(json.dumps({"benchmark": "deploy_vs_sim", "seconds": args.seconds, "seed": args.seed, **rows}))
+
+
+if __name__ == "__main__":
+    main()
