@@ -16,10 +16,12 @@ up to 130 degrees between frames, where the clips' steps stay under 8. The root'
 (its angular velocity about the vertical, a local quantity the network gets right) integrates
 to a heading that turns as smoothly as the clips do; the root's tilt is the plan's own (the root
 body's orientation in the heading frame). The integral knows nothing of a goal, though, while the
-network's heading leans toward it; with a goal, the heading gets the constant extra turn rate
+network's heading leans toward it; with a goal, the heading can get the constant extra turn rate
 (searched over +-1.5 rad/s) whose velocity path ends closest to the goal, so what is left for the
 linear spread above is small (200 goals: the velocity path ends a median 0.70 m from the goal,
-1.88 m with the network's heading; skating 0.42 m/s against 0.60).
+1.88 m with the network's heading; skating 0.42 m/s against 0.60). The sampler uses the rebuilt
+heading for plans without a goal only: through the whole node the committed skill models reach
+waypoints more often on the network's heading (docs/planner.md).
 """
 
 from __future__ import annotations

@@ -7,10 +7,11 @@ every step the known entries of x_t are overwritten with the targets noised to t
 predicted x0 is made equal to the targets on the known entries. By default that last step is
 smooth (`planners.inpainting`: the correction is spread over the neighbouring frames, so the plan
 does not jump where a pinned stretch ends); `smooth_inpainting=False` overwrites the entries only,
-as Diffuser does. After sampling, the root heading and x, y past the known frames are rebuilt from
-the plan's own root velocities (the yaw rate, the linear velocity), with the goal's remaining
-offset spread evenly (`planners.root_path`; off with `root_from_velocity=False`, the heading
-alone with `heading_from_yaw_rate=False`), so root and legs agree. Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
+as Diffuser does. After sampling, the root x, y past the known frames is rebuilt from the plan's
+own root velocity, with the goal's remaining offset spread evenly, and in a plan without a goal
+the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the
+heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
+heading of goal plans, steered to the goal), so root and legs agree. Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
 given the known values and their mask, and x_t carries the clean values there):
 
 - start: root x, y at the origin in frame 0 (no history);
@@ -98,7 +99,7 @@ class Planner:
 
     def __init__(
         self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True,
-        root_from_velocity: bool = True, heading_from_yaw_rate: bool = True,
+        root_from_velocity: bool = True, heading_from_yaw_rate: bool = True, steer_goal_heading: bool = False,
     ):
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
@@ -123,6 +124,7 @@ class Planner:
         self.smooth_inpainting = smooth_inpainting
         self.root_from_velocity = root_from_velocity
         self.heading_from_yaw_rate = heading_from_yaw_rate
+        self.steer_goal_heading = steer_goal_heading
 
     def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Guided x0 prediction for one normalised plan (L, dim); `known` and `mask` (float32, L x dim)
@@ -189,7 +191,7 @@ class Planner:
         x[known] = target[known]
         if self.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
-            if self.heading_from_yaw_rate:
+            if self.heading_from_yaw_rate and (goal is None or self.steer_goal_heading):
                 x = heading_from_yaw_rate(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
             x = root_from_velocity(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
         canon = motion.normalise_quats(x, self.layout)
