@@ -9,33 +9,53 @@ three ways, each a fresh `insactor` process with the committed models:
   through the safety layer; a 2 s soft start in the gantry first).
 Per row: episodes, fall rate, success rate (final pelvis within 0.5 m of the goal), the median
 distance to the goal at the end, and per episode the caption, goal, fall time and end distance.
-Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--episodes 8] [--seconds 6.5] [--seed 0]
+`--max-velocity-rad-s V` runs the deploys on copies of the hardware configs with every joint's
+`max_velocity_rad_s` (the safety layer's rate limit on targets) set to V, to measure what that
+limit costs.
+Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--episodes 16] [--seconds 6.5] [--seed 0] [--max-velocity-rad-s V]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
+import shutil
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
 from insactor.controller.plan_references import caption_texts
+from insactor.robot import builtin_robot_path
 
 WALK_CLIPS = ["humanoid3d_walk", "walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1"]
 SQUARE_HALF_M = 3.0
 SUCCESS_RADIUS_M = 0.5
-ROWS = {
-    "sim": ["sim", "--headless"],
-    "deploy_dynamixel": ["deploy", "--robot", "configs/robots/humanoid_dynamixel.toml", "--emulate", "--arm"],
-    "deploy_can": ["deploy", "--robot", "configs/robots/humanoid_can.toml", "--emulate", "--arm"],
-}
+HARDWARE_CONFIGS = {"deploy_dynamixel": "humanoid_dynamixel", "deploy_can": "humanoid_can"}
 
 
-def run(row: str, text: str, goal: np.ndarray, seconds: float, seed: int) -> dict:
+def rows(config_dir: Path) -> dict[str, list[str]]:
+    """The command of each row, deploys on the hardware configs in `config_dir`."""
+    deploys = {row: ["deploy", "--robot", str(config_dir / f"{name}.toml"), "--emulate", "--arm"] for row, name in HARDWARE_CONFIGS.items()}
+    return {"sim": ["sim", "--headless"], **deploys}
+
+
+def configs_with_max_velocity(out_dir: Path, max_velocity_rad_s: float) -> Path:
+    """Copies of the hardware configs (and their MJCF) in `out_dir` with every joint's rate limit set."""
+    for name in HARDWARE_CONFIGS.values():
+        source = builtin_robot_path(name)
+        text = re.sub(r"(?m)^max_velocity_rad_s = .*$", f"max_velocity_rad_s = {max_velocity_rad_s}", source.read_text())
+        (out_dir / f"{name}.toml").write_text(text)
+        shutil.copy(source.parent / "humanoid.xml", out_dir / "humanoid.xml")
+    return out_dir
+
+
+def run(command: list[str], text: str, goal: np.ndarray, seconds: float, seed: int) -> dict:
     """One episode of one row: the CLI's JSON (last line of stdout)."""
-    cmd = [sys.executable, "-m", "insactor.cli", *ROWS[row], text, f"--waypoint={goal[0]:.3f},{goal[1]:.3f}",
+    cmd = [sys.executable, "-m", "insactor.cli", *command, text, f"--waypoint={goal[0]:.3f},{goal[1]:.3f}",
            "--seconds", str(seconds), "--seed", str(seed), "--json"]
     done = subprocess.run(cmd, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -43,30 +63,37 @@ def run(row: str, text: str, goal: np.ndarray, seconds: float, seed: int) -> dic
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seconds", type=float, default=6.5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--max-velocity-rad-s", type=float, default=None)
     args = parser.parse_args()
+    scratch = tempfile.TemporaryDirectory()
+    config_dir = builtin_robot_path("humanoid_dynamixel").parent
+    if args.max_velocity_rad_s is not None:
+        config_dir = configs_with_max_velocity(Path(scratch.name), args.max_velocity_rad_s)
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
     texts = caption_texts(WALK_CLIPS, args.episodes, heldout=True)
-    rows = {}
-    for row in ROWS:
+    results = {}
+    for row, command in rows(config_dir).items():
         episodes = []
         for k, (text, goal) in enumerate(zip(texts, goals)):
-            out = run(row, text, goal, args.seconds, args.seed + k)
+            out = run(command, text, goal, args.seconds, args.seed + k)
             episodes.append({"text": text, "goal_xy": [round(float(v), 3) for v in goal], "fell_at_s": out["fell_at_s"],
                              "goal_error_m": round(float(np.linalg.norm(np.asarray(out["final_root_xy"]) - goal)), 3)})
             print(f"{row} {k}: {episodes[-1]}", file=sys.stderr, flush=True)
         errors = [e["goal_error_m"] for e in episodes]
-        rows[row] = {
+        results[row] = {
             "episodes": len(episodes),
             "fall_rate": float(np.mean([e["fell_at_s"] is not None for e in episodes])),
             "success_rate": float(np.mean([e < SUCCESS_RADIUS_M for e in errors])),
             "goal_error_m_median": round(float(np.median(errors)), 3),
             "per_episode": episodes,
         }
-    print(json.dumps({"benchmark": "deploy_vs_sim", "seconds": args.seconds, "seed": args.seed, **rows}))
+    scratch.cleanup()
+    print(json.dumps({"benchmark": "deploy_vs_sim", "seconds": args.seconds, "seed": args.seed,
+                      "max_velocity_rad_s": args.max_velocity_rad_s, **results}))
 
 
 if __name__ == "__main__":
