@@ -56,7 +56,7 @@ def test_deploy_emulated_soft_starts_runs_and_ends_damped_and_closed(robot, bus,
     assert main(argv) == 0
     out = _json(capsys)
     assert SIM_FIELDS <= set(out)
-    assert (out["buses"], out["soft_start_ticks"], out["ticks"], out["safety_state"]) == ([bus], 7, 15, "closed")
+    assert (out["buses"], out["soft_start_ticks"], out["ticks"], out["safety_state"], out["gantry"]) == ([bus], 7, 15, "closed", True)
 
 
 def test_deploy_does_not_arm_without_arm_when_no_one_can_be_asked(capsys, monkeypatch):
