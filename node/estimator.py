@@ -14,7 +14,8 @@ Per reading, on the robot's own MuJoCo model (kinematics only, no physics):
   at the opposite of that point's velocity with the root's own linear velocity set to zero (its
   Jacobian times the joint rates and the gyro). Alone it is right most ticks (median error 0.04
   m/s on the sim walk) and far off when the stance foot slides, bounces or changes (p99 3.8 m/s);
-  the skill model fell at 4.4 s on it, where it walked on with the true velocity, even low-passed. A disagreement over `VELOCITY_GATE_M_S` is taken as the foot slipping and skipped,
+  the skill model fell at 4.4 s on it, where it walked on with the true velocity, even
+  low-passed. A disagreement over `VELOCITY_GATE_M_S` is taken as the foot slipping and skipped,
   unless it lasts `MAX_SKIPPED_TICKS` (then the kinematic velocity is taken whole, as after a
   push or a fall). Without an integrating IMU the kinematic velocity is used alone;
 - root angular velocity: the IMU's gyro (body frame, as MuJoCo's free joint has it);

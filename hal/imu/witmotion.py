@@ -145,7 +145,8 @@ def witmotion_config(table: Mapping[str, Any], path: str) -> WitMotionConfig:
         raise ConfigError(path, "imu.mount_rpy_deg", f"must be three numbers [roll, pitch, yaw] in degrees, got {mount!r}")
     rate = table.get("output_rate_hz", WitMotionConfig.output_rate_hz)
     if not isinstance(rate, (int, float)) or isinstance(rate, bool) or not 0 < rate <= MAX_OUTPUT_RATE_HZ:
-        raise ConfigError(path, "imu.output_rate_hz", f"must be the device's output rate, above 0 and at most {MAX_OUTPUT_RATE_HZ:g} Hz, got {rate!r}")
+        raise ConfigError(path, "imu.output_rate_hz",
+                          f"must be the device's output rate, above 0 and at most {MAX_OUTPUT_RATE_HZ:g} Hz, got {rate!r}")
     return WitMotionConfig(port, baud, float(timeout), tuple(float(v) for v in mount), float(rate))
 
 

@@ -184,6 +184,7 @@ def test_a_missing_port_is_refused_with_its_name():
     ({"driver": "witmotion", "port": "/dev/ttyUSB2", "baudrate": -1}, "imu.baudrate"),
     ({"driver": "witmotion", "port": "/dev/ttyUSB2", "mount_rpy_deg": [0, 90]}, "imu.mount_rpy_deg"),
     ({"driver": "witmotion", "port": "/dev/ttyUSB2", "rate": 200}, "imu.rate"),
+    ({"driver": "witmotion", "port": "/dev/ttyUSB2", "output_rate_hz": 0}, "imu.output_rate_hz"),
 ])
 def test_a_bad_imu_table_names_the_field(table, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
