@@ -10,9 +10,8 @@ over those frames, so the plan still ends on the goal and every frame's drift is
 step (the remaining distance divided by the frames).
 
 The heading is rebuilt the same way, before the path: the network's root quaternion loses its
-length where a plan has turned far from its first frame (the continuous-sign quaternion of a
-200-degree turn is another value than that of a 160-degree one), and its heading then jumps by
-up to 130 degrees between frames, where the clips' steps stay under 8. The root's yaw rate
+length where a plan has turned far from its first frame (norms of 0.3-0.7 measured there), and
+its heading then jumps by up to 130 degrees between frames, where the clips' steps stay under 8. The root's yaw rate
 (its angular velocity about the vertical, a local quantity the network gets right) integrates
 to a heading that turns as smoothly as the clips do; the root's tilt is the plan's own (the root
 body's orientation in the heading frame). The integral knows nothing of a goal, though, while the
@@ -42,7 +41,8 @@ def heading_from_yaw_rate(plan: np.ndarray, layout: StateLayout, fps: float, sta
     parts = layout.split(out[start:])
     yaw_rate = parts["body_angvel"][:, 0, 2]
     t_s = np.arange(len(yaw_rate)) / fps
-    yaw = heading_angle(quat_normalize(parts["root_quat"][0])) + np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[:-1] + yaw_rate[1:])) / fps])
+    turned = np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[:-1] + yaw_rate[1:])) / fps])
+    yaw = heading_angle(quat_normalize(parts["root_quat"][0])) + turned
     if goal_xy is not None:
         yaw = yaw + _turn_rate_to_goal(parts, yaw, fps, np.asarray(goal_xy, dtype=float)) * t_s
     root_in_heading = quat_normalize(parts["body_quat"][:, 0])
