@@ -100,7 +100,8 @@ def test_damp_sends_zero_stiffness_with_damping(can_hal, motors, can_robot, even
 
 @pytest.fixture
 def floating_plant_hal(can_robot, can_channels):
-    """An armed CanHal on motors driving a weightless humanoid in mid-air, the plant, and the index
+    """An armed CanHal on motors driving a weightless humanoid in mid-air (the replies to arming's
+    hold command already read, so the next read answers the next write), the plant, and the index
     and mid-range target of its left elbow."""
     plant = MujocoPlant(can_robot)
     plant.joints.model.opt.gravity[:] = 0.0
@@ -112,6 +113,7 @@ def floating_plant_hal(can_robot, can_channels):
     try:
         hal.connect()
         hal.arm()
+        hal.read()
         k = can_robot.joint_names.index("left_elbow")
         targets = hal.last_targets_rad.copy()
         targets[k] = 0.5 * (hal.lower_rad[k] + hal.upper_rad[k])
