@@ -88,12 +88,18 @@ def test_position_commands_never_decode_outside_the_joint_limits(can_hal, motors
             assert lo <= min(ps) and max(ps) <= hi
 
 
-def test_damp_sends_zero_stiffness_with_damping(can_hal, motors, can_robot, eventually):
+@pytest.fixture
+def damped_chest_motor(can_hal, motors, can_robot):
+    """The CAN HAL connected, armed and damped, and the emulated chest_pitch motor."""
     can_hal.connect()
     can_hal.arm()
     can_hal.damp()
     j = can_robot.joint("chest_pitch")
-    motor = motors[j.bus].motors[j.id]
+    return can_hal, motors[j.bus].motors[j.id]
+
+
+def test_damp_sends_zero_stiffness_with_damping(damped_chest_motor, eventually):
+    _, motor = damped_chest_motor
     assert eventually(lambda: bool(motor.commands_received) and motor.commands_received[-1].kp == 0.0)
     assert motor.commands_received[-1].kd > 0.0
 
@@ -143,12 +149,8 @@ def test_a_read_after_the_physics_moved_reports_where_the_joint_is_now(floating_
     assert abs(hal.read().positions_rad[k] - now) < 1e-3
 
 
-def test_after_damp_a_read_asks_with_the_damping_command(can_hal, motors, can_robot, eventually):
-    can_hal.connect()
-    can_hal.arm()
-    can_hal.damp()
-    j = can_robot.joint("chest_pitch")
-    motor = motors[j.bus].motors[j.id]
+def test_after_damp_a_read_asks_with_the_damping_command(damped_chest_motor, eventually):
+    can_hal, motor = damped_chest_motor
     can_hal.read()
     received = len(motor.commands_received)
     can_hal.read()
