@@ -30,8 +30,8 @@ import numpy as np
 
 from insactor.controller.plan_references import caption_texts
 from insactor.robot import builtin_robot_path
+from planner_quality import WALK_CLIPS
 
-WALK_CLIPS = ["humanoid3d_walk", "walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1"]
 SQUARE_HALF_M = 3.0
 SUCCESS_RADIUS_M = 0.5
 HARDWARE_CONFIGS = {"deploy_dynamixel": "humanoid_dynamixel", "deploy_can": "humanoid_can"}
@@ -74,7 +74,7 @@ def main() -> None:
         config_dir = configs_with_max_velocity(Path(scratch.name), args.max_velocity_rad_s)
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
-    texts = caption_texts(WALK_CLIPS, args.episodes, heldout=True)
+    texts = caption_texts(list(WALK_CLIPS), args.episodes, heldout=True)
     results = {}
     for row, command in rows(config_dir).items():
         episodes = []

@@ -14,7 +14,8 @@ import json
 
 import numpy as np
 
-from deploy_vs_sim import SQUARE_HALF_M, WALK_CLIPS
+from deploy_vs_sim import SQUARE_HALF_M
+from planner_quality import WALK_CLIPS
 from insactor.controller.commands import default_skill_folder
 from insactor.controller.plan_references import caption_texts
 from insactor.controller.skill_model import SkillModel
@@ -64,7 +65,7 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
-    texts = caption_texts(WALK_CLIPS, args.episodes, heldout=True)
+    texts = caption_texts(list(WALK_CLIPS), args.episodes, heldout=True)
     rows = {}
     for name, limited in (("unlimited", False), ("limited", True)):
         falls = [run(limited, text, goal, args.seconds, args.seed + k) for k, (text, goal) in enumerate(zip(texts, goals))]

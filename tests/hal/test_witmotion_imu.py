@@ -1,6 +1,7 @@
 """The WitMotion IMU driver: packets, resynchronisation, the driver over a pty against the emulated
 device on a MuJoCo plant, mounting, and the config table."""
 
+import contextlib
 import threading
 
 import mujoco
@@ -36,19 +37,29 @@ def plant():
     return plant
 
 
+FIRST_READING_TIMEOUT_MS = 200
+
+
+@contextlib.contextmanager
 def emulated(plant, mount_rpy_deg=(0.0, 0.0, 0.0), period_s=0.005):
-    """An emulated device streaming every `period_s` on a pty (started) and the driver for it (not opened)."""
+    """An emulated device streaming every `period_s` on a pty and the driver for it, opened; both
+    closed after. A stream slower than the driver's first-reading timeout gets one packet set
+    published 50 ms into `open()` (which flushes the port first)."""
     config = WitMotionConfig(port="", mount_rpy_deg=mount_rpy_deg)
-    emulator = WitMotionEmulator(plant, config.mount_quat_wxyz, period_s=period_s)
-    return emulator.start(), WitMotionImu(WitMotionConfig(port=emulator.port, mount_rpy_deg=mount_rpy_deg, first_reading_timeout_ms=200))
-
-
-def open_while_one_set_arrives(emulator, imu):
-    """Open the driver (which flushes the port) while one packet set is published 50 ms later."""
-    timer = threading.Timer(0.05, emulator.publish)
-    timer.start()
-    imu.open()
-    timer.join()
+    emulator = WitMotionEmulator(plant, config.mount_quat_wxyz, period_s=period_s).start()
+    imu = WitMotionImu(WitMotionConfig(port=emulator.port, mount_rpy_deg=mount_rpy_deg,
+                                       first_reading_timeout_ms=FIRST_READING_TIMEOUT_MS))
+    timer = threading.Timer(0.05, emulator.publish) if period_s * 1000.0 > FIRST_READING_TIMEOUT_MS else None
+    try:
+        if timer is not None:
+            timer.start()
+        imu.open()
+        if timer is not None:
+            timer.join()
+        yield emulator, imu
+    finally:
+        imu.close()
+        emulator.stop()
 
 
 def test_a_packet_is_header_kind_four_int16_and_the_low_byte_of_the_sum():
@@ -76,21 +87,14 @@ def test_a_reading_survives_encoding_within_one_count_of_each_scale():
 
 
 def test_the_driver_reads_the_plants_orientation_and_rate_through_the_pty(plant):
-    emulator, imu = emulated(plant)
-    try:
-        imu.open()
+    with emulated(plant) as (_, imu):
         got, truth = imu.read_imu(), plant.read_imu()
         assert np.abs(got.quat_wxyz - truth.quat_wxyz).max() < 2 * QUAT_STEP
         assert np.abs(got.gyro_rad_s - truth.gyro_rad_s).max() <= GYRO_STEP_RAD_S
-    finally:
-        imu.close()
-        emulator.stop()
 
 
 def test_the_velocity_integral_through_the_pty_changes_as_the_plants_velocity(plant):
-    emulator, imu = emulated(plant, mount_rpy_deg=(0.0, 90.0, 30.0))
-    try:
-        imu.open()
+    with emulated(plant, mount_rpy_deg=(0.0, 90.0, 30.0)) as (emulator, imu):
         before, truth_before = imu.read_imu().velocity_integral_m_s, plant.read_imu().velocity_integral_m_s
         plant.after_step.append(emulator.publish)
         for _ in range(10):
@@ -98,34 +102,21 @@ def test_the_velocity_integral_through_the_pty_changes_as_the_plants_velocity(pl
         after, truth_after = imu.read_imu().velocity_integral_m_s, plant.read_imu().velocity_integral_m_s
         assert truth_after[2] - truth_before[2] < -1.0
         assert np.abs((after - before) - (truth_after - truth_before)).max() < 0.01
-    finally:
-        imu.close()
-        emulator.stop()
 
 
 def test_no_acceleration_is_sent_while_the_physics_stands_still(plant):
-    emulator, imu = emulated(plant)
-    try:
-        imu.open()
+    with emulated(plant) as (emulator, imu):
         before = imu.read_imu().velocity_integral_m_s
         emulator.publish()
         emulator.publish()
         assert np.array_equal(imu.read_imu().velocity_integral_m_s, before)
-    finally:
-        imu.close()
-        emulator.stop()
 
 
 def test_a_sensor_mounted_turned_still_reports_the_body_frame(plant):
-    emulator, imu = emulated(plant, mount_rpy_deg=(0.0, 90.0, 30.0))
-    try:
-        imu.open()
+    with emulated(plant, mount_rpy_deg=(0.0, 90.0, 30.0)) as (_, imu):
         got, truth = imu.read_imu(), plant.read_imu()
         assert np.abs(got.quat_wxyz - truth.quat_wxyz).max() < 4 * QUAT_STEP
         assert np.abs(got.gyro_rad_s - truth.gyro_rad_s).max() < 2 * GYRO_STEP_RAD_S
-    finally:
-        imu.close()
-        emulator.stop()
 
 
 def test_the_mount_quaternion_is_roll_then_pitch_then_yaw():
@@ -136,31 +127,21 @@ def test_the_mount_quaternion_is_roll_then_pitch_then_yaw():
 
 
 def test_without_new_packets_the_reading_keeps_its_stamp_so_it_ages(plant):
-    emulator, imu = emulated(plant, period_s=60.0)
-    try:
-        open_while_one_set_arrives(emulator, imu)
+    with emulated(plant, period_s=60.0) as (emulator, imu):
         first = imu.read_imu().stamp_s
         assert imu.read_imu().stamp_s == first
         emulator.publish()
         assert imu.read_imu().stamp_s > first
-    finally:
-        imu.close()
-        emulator.stop()
 
 
 def test_a_corrupt_packet_set_leaves_the_last_good_quaternion(plant):
-    emulator, imu = emulated(plant, period_s=60.0)
-    try:
-        open_while_one_set_arrives(emulator, imu)
+    with emulated(plant, period_s=60.0) as (emulator, imu):
         before = imu.read_imu()
         emulator.corrupt_next()
         emulator.publish()
         after = imu.read_imu()
         assert imu.parser.bad_checksums > 0
         assert after.stamp_s > before.stamp_s and np.array_equal(after.quat_wxyz, before.quat_wxyz)
-    finally:
-        imu.close()
-        emulator.stop()
 
 
 def test_a_silent_port_is_refused_with_its_name(plant):
