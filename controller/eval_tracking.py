@@ -46,12 +46,14 @@ def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetPa
     world.reset_to_qpos(ref.qpos[start], ref.qvel[start])
     fell_at_s = None
     local_errors, mean_errors = [], []
+    targets = ref.qpos[start, 7:35]
     for k in range(ticks):
         frame = start + k + 1
         qpos, qvel = world.data.qpos[:35], world.data.qvel[:34]
         cur = current_features(qpos, qvel, body_pos_heading(world))
         tgt = parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
-        world.step(model.act(cur[None], tgt[None])[0])
+        targets = model.limit(model.act(cur[None], tgt[None])[0], targets)
+        world.step(targets)
         if fell_at_s is None and fell_off_reference(world, ref, frame):
             fell_at_s = (k + 1) * world.robot.control_dt_s
         local = body_pos_heading(world)

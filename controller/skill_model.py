@@ -3,19 +3,21 @@
 A skill model folder holds `skill.onnx` (inputs `current` (N, 106) and `target` (N, 151), outputs
 `targets_rad` (N, 28) and `z` (N, latent)) and `manifest.json` describing what it was trained
 for: robot and joint order, state layout, control rate, feature sizes, variant, lambda, training
-data hash and the command that trained it. Nothing here imports torch.
+data hash and the command that trained it, and the per-tick target step it was trained under
+(controller.target_rate_limit; absent in models trained without one). Nothing here imports torch.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
+from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.errors import UserError
 from insactor.onnx_session import open_session
 from insactor.robot import RobotConfig
@@ -46,6 +48,7 @@ class SkillManifest:
     training_command: str
     training_time_s: float
     clips: list[str]
+    max_target_step_rad: list[float] | None = None
 
     @staticmethod
     def read(path: Path) -> "SkillManifest":
@@ -56,10 +59,10 @@ class SkillManifest:
         if not isinstance(raw, dict):
             raise UserError(f"{path}: expected a JSON object")
         fields = SkillManifest.__dataclass_fields__
-        missing = [f for f in fields if f not in raw]
+        missing = [f for f, spec in fields.items() if f not in raw and spec.default is MISSING]
         if missing:
             raise UserError(f"{path}: {missing[0]}: missing")
-        return SkillManifest(**{f: raw[f] for f in fields})
+        return SkillManifest(**{f: raw[f] for f in fields if f in raw})
 
 
 def sha256_of(path: Path) -> str:
@@ -81,6 +84,8 @@ class SkillModel:
         self.session = open_session(onnx_path, threads)
         self.manifest = manifest
         self.folder = folder
+        step = manifest.max_target_step_rad
+        self.max_step_rad = None if step is None else np.asarray(step, dtype=np.float64)
 
     @staticmethod
     def _validate(m: SkillManifest, manifest_path: Path, onnx_path: Path, robot: RobotConfig) -> None:
@@ -95,6 +100,9 @@ class SkillModel:
             raise bad("control_hz", f"the model runs at {m.control_hz} Hz, the robot config at {robot.control_hz} Hz")
         if (m.current_dim, m.target_dim) != (CURRENT_DIM, TARGET_DIM):
             raise bad("current_dim", f"feature sizes {m.current_dim}/{m.target_dim}, this insactor uses {CURRENT_DIM}/{TARGET_DIM}")
+        step = m.max_target_step_rad
+        if step is not None and (len(step) != len(m.joint_names) or not all(isinstance(v, (int, float)) and v > 0 for v in step)):
+            raise bad("max_target_step_rad", f"expected {len(m.joint_names)} positive numbers, got {step!r}")
         if not onnx_path.is_file():
             raise UserError(f"{onnx_path}: missing")
         if sha256_of(onnx_path) != m.onnx_sha256:
@@ -104,6 +112,13 @@ class SkillModel:
         """PD targets (N, 28) in rad for features (N, 106) and (N, 151)."""
         out = self.session.run(["targets_rad"], {"current": current.astype(np.float32), "target": target.astype(np.float32)})
         return out[0]
+
+    def limit(self, raw_rad: np.ndarray, last_rad: np.ndarray) -> np.ndarray:
+        """The targets to apply: `raw_rad` under the rate limit the model was trained with, from the
+        last applied targets (unchanged for a model trained without one)."""
+        if self.max_step_rad is None:
+            return raw_rad
+        return soft_rate_limit(raw_rad, last_rad, self.max_step_rad)
 
     @property
     def name(self) -> str:

@@ -14,7 +14,8 @@ from insactor.sim.world import World
 class SkillTracker:
     """Gives PD targets each tick: the skill model's answer to (measured state, next reference frame).
 
-    After the reference ends, the last frame stays the target."""
+    After the reference ends, the last frame stays the target. The model's trained rate limit runs
+    from the pose the world is in when the tracker is made."""
 
     def __init__(self, world: World, model: SkillModel, ref: ReferenceMotion):
         self.world = world
@@ -22,10 +23,12 @@ class SkillTracker:
         self.ref = ref
         self.parts = TargetParts.of(ref, world.layout)
         self.name = f"{model.name} tracking {ref.name}"
+        self.last_targets_rad = world.data.qpos[7:35].copy()
 
     def targets(self, tick: int) -> np.ndarray:
         frame = min(tick + 1, self.ref.frames - 1)
         qpos, qvel = self.world.data.qpos[:35], self.world.data.qvel[:34]
         cur = current_features(qpos, qvel, body_pos_heading(self.world))
         tgt = self.parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
-        return self.model.act(cur[None], tgt[None])[0]
+        self.last_targets_rad = self.model.limit(self.model.act(cur[None], tgt[None])[0], self.last_targets_rad)
+        return self.last_targets_rad

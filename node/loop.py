@@ -1,7 +1,8 @@
 """The fixed-rate skill loop: measured state + next planned frame -> skill CVAE -> PD targets.
 
 Per skill tick: wait for the deadline (paced runs), read, pick the target frame (the active plan's
-next frame, or the standing pose when there is none), run the skill model, write (an inner loop
+next frame, or the standing pose when there is none), run the skill model and its trained rate
+limit (from the last targets, or the measured pose after a start or a stand-up), write (an inner loop
 writes targets interpolated between skill ticks), then the housekeeping that must not delay the
 write: instructions, planner results, watchdogs, replan requests, telemetry.
 """
@@ -174,7 +175,8 @@ class Node:
         if self.safe_reason is None:
             t0 = time.perf_counter()
             frame = self.buffer.frame_for(tick)
-            targets = self.skill.act(measured.features[None], self._target(measured, frame)[None])[0]
+            raw = self.skill.act(measured.features[None], self._target(measured, frame)[None])[0]
+            targets = self.skill.limit(raw, self._last_targets if self._last_targets is not None else measured.qpos[7:35])
             policy_us = (time.perf_counter() - t0) * 1e6
             self.stats.policy.add(policy_us)
         else:

@@ -29,6 +29,10 @@ class BoundSkill:
         """The skill model's name."""
         return self.skill.name
 
+    def limit(self, raw_rad: np.ndarray, last_rad: np.ndarray) -> np.ndarray:
+        """`SkillModel.limit`: the model's trained rate limit from the last applied targets."""
+        return self.skill.limit(raw_rad, last_rad)
+
     def act(self, current: np.ndarray, target: np.ndarray) -> np.ndarray:
         """PD targets (1, 28) in rad for features (1, 106) and (1, 151); a new array each call."""
         self._current[:] = current

@@ -2,7 +2,8 @@
 
 Each world starts at a random reference frame; every tick the behaviour policy (the skill policy
 being trained, or reference PD tracking in the first round) gives PD targets, exploration noise
-is added, MuJoCo steps, and the transition is recorded. When the character falls or its mean body
+is added, the rate limit (if any) moves them from the world's last targets (the reset pose after a
+reset), MuJoCo steps, and the transition is recorded. When the character falls or its mean body
 position error passes `reset_error_m`, the world is reset onto the reference ("demo replay").
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from insactor.controller.reference import ReferenceMotion, TargetParts, fell_off_reference
 from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.robot import RobotConfig
 from insactor.sim.perturb import PerturbConfig
 from insactor.sim.rotations import heading_angle
@@ -25,7 +27,8 @@ PolicyFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 @dataclass
 class Transitions:
-    """Recorded ticks: the sim before and after, the targets applied, and the reference position.
+    """Recorded ticks: the sim before and after, the targets applied and the ones applied the tick
+    before (the reset pose at an episode's first tick), and the reference position.
 
     Ticks are stored world by world, so consecutive rows with the same `episode` are consecutive
     ticks of one world."""
@@ -33,6 +36,7 @@ class Transitions:
     qpos: np.ndarray
     qvel: np.ndarray
     targets: np.ndarray
+    last_targets: np.ndarray
     next_qpos: np.ndarray
     next_qvel: np.ndarray
     ref_id: np.ndarray
@@ -51,12 +55,14 @@ class Collector:
     """Runs `n_worlds` MuJoCo worlds in lockstep on the reference motions."""
 
     def __init__(self, robot: RobotConfig, refs: list[ReferenceMotion], n_worlds: int, seed: int,
-                 noise_rad: float = 0.1, reset_error_m: float = 0.4, perturb: bool = False):
+                 noise_rad: float = 0.1, reset_error_m: float = 0.4, perturb: bool = False,
+                 max_step_rad: np.ndarray | None = None):
         self.robot = robot
         self.refs = refs
         self.rng = np.random.default_rng(seed)
         self.noise_rad = noise_rad
         self.reset_error_m = reset_error_m
+        self.max_step_rad = max_step_rad
         self.worlds = [World(robot, PerturbConfig() if perturb else None, seed=seed + k) for k in range(n_worlds)]
         layout = self.worlds[0].layout
         self.parts = [TargetParts.of(r, layout) for r in refs]
@@ -65,6 +71,7 @@ class Collector:
         self.ref_id = np.zeros(n_worlds, dtype=int)
         self.frame = np.zeros(n_worlds, dtype=int)
         self.episode = np.zeros(n_worlds, dtype=int)
+        self.last_targets = np.zeros((n_worlds, len(robot.joints)))
         self.next_episode = 0
         for k in range(n_worlds):
             self._start(k)
@@ -77,6 +84,7 @@ class Collector:
         ref = self.refs[ref_id]
         self.worlds[k].reset_to_qpos(ref.qpos[frame], ref.qvel[frame])
         self.ref_id[k], self.frame[k] = ref_id, frame
+        self.last_targets[k] = ref.qpos[frame, 7:35]
         self.episode[k] = self.next_episode
         self.next_episode += 1
 
@@ -99,11 +107,15 @@ class Collector:
             else:
                 targets = policy(*self.features())
             targets = np.clip(targets + self.rng.normal(0.0, self.noise_rad, targets.shape), self.lo, self.hi)
+            if self.max_step_rad is not None:
+                targets = soft_rate_limit(targets, self.last_targets, self.max_step_rad)
             for k, w in enumerate(self.worlds):
                 rec["qpos"].append(w.data.qpos[:35].copy())
                 rec["qvel"].append(w.data.qvel[:34].copy())
                 w.step(targets[k])
                 rec["targets"].append(targets[k])
+                rec["last_targets"].append(self.last_targets[k].copy())
+                self.last_targets[k] = targets[k]
                 rec["next_qpos"].append(w.data.qpos[:35].copy())
                 rec["next_qvel"].append(w.data.qvel[:34].copy())
                 rec["ref_id"].append(np.array(self.ref_id[k]))

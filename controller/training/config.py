@@ -36,6 +36,8 @@ class SkillTrainConfig:
     lr: float = 3e-4
     noise_rad: float = 0.1
     reset_error_m: float = 0.4
+    rate_limit: bool = True
+    """Train under the robot config's target rate limit (controller.target_rate_limit)."""
     seed: int = 0
     threads: int = 1
     bf16: bool = True

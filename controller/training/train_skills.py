@@ -6,8 +6,11 @@ pose (controller.plan_references; the planner is the default one, or $INSACTOR_P
 Each round: (1) collect MuJoCo rollouts with the current policy (reference PD tracking in round 0)
 with demo replay; (2) fit the world model to all recorded ticks with a multi-step loss; (3) train
 the CVAE by backpropagating the paper's objective, trajectory reconstruction against the reference
-plus lambda * KL(q(z | s, s') || N(0, I)), through rollouts of the frozen world model. Checkpoints
-after every round make training resumable.
+plus lambda * KL(q(z | s, s') || N(0, I)), through rollouts of the frozen world model. With
+`rate_limit` the decoder's targets pass through the robot config's soft rate limit
+(controller.target_rate_limit) in collection and in the world-model rollouts alike, each rollout
+starting from the targets its buffer row was preceded by. Checkpoints after every round make
+training resumable.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import torch
 from insactor.controller.plan_references import training_errands, training_plans
 from insactor.controller.reference import ReferenceMotion, TargetParts, reference_from_clip
 from insactor.controller.skill_features import N_HINGES, qstate
+from insactor.controller.target_rate_limit import max_target_step_rad
 from insactor.controller.training.collect import Collector, Transitions
 from insactor.controller.training.config import SkillTrainConfig
 from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel
@@ -81,7 +85,10 @@ class SkillTrainer:
         if config.errands:
             self.refs += training_errands(self.robot, self.model, config.errands, config.seed)
         self.fk = HumanoidFK(self.model, self.index)
-        self.collector = Collector(self.robot, self.refs, config.worlds, config.seed, config.noise_rad, config.reset_error_m)
+        step = max_target_step_rad(self.robot) if config.rate_limit else None
+        self.max_step_rad = None if step is None else torch.tensor(step, dtype=torch.float32)
+        self.collector = Collector(self.robot, self.refs, config.worlds, config.seed, config.noise_rad, config.reset_error_m,
+                                   max_step_rad=step)
         self.ref = RefTensors(self.refs, self.collector.worlds[0].layout)
         self.wm = WorldModel(self.fk)
         lo, hi = (torch.tensor(v, dtype=torch.float32) for v in (self.collector.lo, self.collector.hi))
@@ -116,6 +123,12 @@ class SkillTrainer:
             return targets.numpy()
 
         return act
+
+    def limit(self, raw: torch.Tensor, last: torch.Tensor) -> torch.Tensor:
+        """controller.target_rate_limit.soft_rate_limit in torch (the identity without a rate limit)."""
+        if self.max_step_rad is None:
+            return raw
+        return last + self.max_step_rad * torch.tanh((raw - last) / self.max_step_rad)
 
     # --- world model ------------------------------------------------------------------------
     def _wm_targets(self, buf: Transitions) -> torch.Tensor:
@@ -185,7 +198,8 @@ class SkillTrainer:
             qs, xy, yaw = _sim_tensors(buf.qpos[pick], buf.qvel[pick])
             body_pos, _ = heading_frame_bodies(self.fk, qs)
             g = torch.tensor(self.ref.offsets[buf.ref_id[pick]] + buf.frame[pick] + 1)
-            act, kl = self.skill(torch.cat([qs, body_pos.flatten(-2)], -1), self.ref.target(g, xy, yaw), sample=True)
+            raw, kl = self.skill(torch.cat([qs, body_pos.flatten(-2)], -1), self.ref.target(g, xy, yaw), sample=True)
+            act = self.limit(raw, torch.tensor(buf.last_targets[pick], dtype=torch.float32))
             loss = ((act - self.ref.hinges[g]).abs().mean(-1) + c.kl_weight * kl).mean()
             self.skill_opt.zero_grad()
             loss.backward()
@@ -207,13 +221,15 @@ class SkillTrainer:
             pick = np.random.choice(ok, c.policy_batch)
             qs, xy, yaw = _sim_tensors(buf.qpos[pick], buf.qvel[pick])
             g0 = torch.tensor(self.ref.offsets[buf.ref_id[pick]] + buf.frame[pick])
+            act = torch.tensor(buf.last_targets[pick], dtype=torch.float32)
             loss, pos_err, kl_sum = 0.0, 0.0, 0.0
             body_pos, _ = heading_frame_bodies(self.fk, qs)
             for k in range(h):
                 g = g0 + k + 1
                 cur = torch.cat([qs, body_pos.flatten(-2)], -1)
                 tgt = self.ref.target(g, xy, yaw)
-                act, kl = self.skill(cur, tgt, sample=True)
+                raw, kl = self.skill(cur, tgt, sample=True)
+                act = self.limit(raw, act)
                 qs, xy, yaw = self.wm.step(qs, xy, yaw, act)
                 body_pos, rot_h = heading_frame_bodies(self.fk, qs)
                 turn = yaw_mat(yaw)
@@ -289,11 +305,14 @@ class SkillTrainer:
         self.skill_opt.load_state_dict(ckpt["skill_opt"])
         self.round, self.history, self.elapsed_before_s = ckpt["round"], ckpt["history"], ckpt["elapsed_s"]
         replay_path = self.out_dir / "replay.npz"
-        if replay_path.exists():
-            replay = np.load(replay_path)
+        replay = np.load(replay_path) if replay_path.exists() else None
+        missing = [] if replay is None else [f for f in Transitions.__dataclass_fields__ if f not in replay.files]
+        if replay is not None and not missing:
             self.buffer = Transitions(**{f: replay[f] for f in Transitions.__dataclass_fields__})
-        else:
+        elif replay is None:
             self.log("no replay.npz beside the checkpoint: the buffer starts empty and refills from this round")
+        else:
+            self.log(f"{replay_path} lacks {', '.join(missing)} (an older format): the buffer starts empty and refills from this round")
 
 
 def train(config: SkillTrainConfig, out_dir: Path, resume: bool = False, log=print,

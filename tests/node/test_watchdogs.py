@@ -59,6 +59,9 @@ class SlowSkill:
         time.sleep(self.delay_s)
         return self.skill.act(current, target)
 
+    def limit(self, raw, last):
+        return self.skill.limit(raw, last)
+
 
 def test_a_late_planner_leaves_the_character_holding_the_standing_pose(make_node, service):
     node, _ = make_node(svc=SlowService(service, 2.0), realtime=True)
