@@ -2,15 +2,19 @@
 state: the waypoint episodes of `deploy_vs_sim.py` run headless twice, the node's targets sent
 unchanged (`unlimited`) and clipped, as `SafetyLayer` clips them on hardware, to within
 `max_velocity_rad_s` x the control period of the last target sent (`limited`; the built-in robot
-config's limits, the same as the hardware configs'). Prints one JSON object: per row the fall rate
-and each episode's fall time (null: no fall).
-Run: taskset -c 0 python benchmarks/rate_limit_in_sim.py [--episodes 16]
+config's limits, the same as the hardware configs'). A model trained under the rate limit
+(manifest `max_target_step_rad`) limits its own targets in the node in both rows, so for it the
+clip has nothing left to do. `--model` (repeatable) names the skill model folders to compare
+(default: the committed full one). Prints one JSON object: per model and row the fall rate and
+each episode's fall time (null: no fall).
+Run: taskset -c 0 python benchmarks/rate_limit_in_sim.py [--episodes 16] [--model DIR ...]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -42,13 +46,13 @@ class RateLimitedSimBackend(SimBackend):
         super().write(self.last_rad)
 
 
-def run(limited: bool, text: str, goal: np.ndarray, seconds: float, seed: int) -> float | None:
+def run(model: Path, limited: bool, text: str, goal: np.ndarray, seconds: float, seed: int) -> float | None:
     """One headless episode; when it fell (None: it did not)."""
     robot = load_robot()
     world = World(robot)
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
     backend = RateLimitedSimBackend(world) if limited else SimBackend(world)
-    skill = BoundSkill(SkillModel(default_skill_folder("full"), robot))
+    skill = BoundSkill(SkillModel(model, robot))
     options = NodeOptions(instruction=text, waypoints_xy=(tuple(float(v) for v in goal),), seconds=seconds, seed=seed)
     node = build_node(robot, backend, options, NodeConfig(planner_mode="thread"), skill, NullTelemetry(), log=lambda _m: None)
     try:
@@ -62,16 +66,21 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seconds", type=float, default=6.5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--model", type=Path, action="append", help="skill model folder (repeatable; default: the committed full one)")
     args = parser.parse_args()
+    models = args.model or [default_skill_folder("full")]
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
     texts = caption_texts(list(WALK_CLIPS), args.episodes, heldout=True)
-    rows = {}
-    for name, limited in (("unlimited", False), ("limited", True)):
-        falls = [run(limited, text, goal, args.seconds, args.seed + k) for k, (text, goal) in enumerate(zip(texts, goals))]
-        rows[name] = {"fall_rate": float(np.mean([f is not None for f in falls])),
-                      "fell_at_s": [None if f is None else round(f, 3) for f in falls]}
-    print(json.dumps({"benchmark": "rate_limit_in_sim", "episodes": args.episodes, "seconds": args.seconds, **rows}))
+    rows = []
+    for model in models:
+        row = {"model": str(model), "trained_step": SkillModel(model, load_robot()).max_step_rad is not None}
+        for name, limited in (("unlimited", False), ("limited", True)):
+            falls = [run(model, limited, text, goal, args.seconds, args.seed + k) for k, (text, goal) in enumerate(zip(texts, goals))]
+            row[name] = {"fall_rate": float(np.mean([f is not None for f in falls])),
+                         "fell_at_s": [None if f is None else round(f, 3) for f in falls]}
+        rows.append(row)
+    print(json.dumps({"benchmark": "rate_limit_in_sim", "episodes": args.episodes, "seconds": args.seconds, "models": rows}))
 
 
 if __name__ == "__main__":

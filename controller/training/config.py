@@ -41,4 +41,5 @@ class SkillTrainConfig:
     seed: int = 0
     threads: int = 1
     bf16: bool = True
+    """bfloat16 autocast where the CPU multiplies bfloat16 in hardware (float32 elsewhere)."""
     loss_weights: dict = field(default_factory=lambda: {"pos": 1.0, "rot": 0.25, "hinge": 0.1, "vel": 0.01})

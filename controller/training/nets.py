@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import torch
 from torch import nn
@@ -13,9 +14,19 @@ from insactor.controller.training.torch_kinematics import HumanoidFK, heading_fr
 WM_OUT_DIM = QSTATE_DIM + 3
 
 
+def cpu_has_bf16_matmul(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
+    """Whether the CPU multiplies bfloat16 in hardware (AVX512-BF16 or AMX). Elsewhere torch emulates
+    it: a 512 x 512 matmul took 247 ms in bfloat16 against 5.5 ms in float32 on an AVX2 EPYC."""
+    try:
+        flags = set(cpuinfo.read_text().split())
+    except OSError:
+        return False
+    return bool(flags & {"avx512_bf16", "amx_bf16"})
+
+
 class MixedPrecision:
-    """Runs a block in bfloat16 autocast on the CPU when enabled (about 2x faster training here);
-    export and tests leave it off."""
+    """Runs a block in bfloat16 autocast on the CPU when enabled (about 2x faster training on a CPU
+    with bfloat16 matmul, `cpu_has_bf16_matmul`); export and tests leave it off."""
 
     enabled = False
 

@@ -30,7 +30,7 @@ from insactor.controller.skill_features import N_HINGES, qstate
 from insactor.controller.target_rate_limit import max_target_step_rad
 from insactor.controller.training.collect import Collector, Transitions
 from insactor.controller.training.config import SkillTrainConfig
-from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel
+from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel, cpu_has_bf16_matmul
 from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies, quat_to_mat, target_features, yaw_mat
 from insactor.datasets.deepmimic import import_clip
 from insactor.robot import RobotConfig, load_robot
@@ -71,7 +71,9 @@ class SkillTrainer:
 
     def __init__(self, config: SkillTrainConfig, out_dir: Path, robot: RobotConfig | None = None, log=print):
         torch.set_num_threads(config.threads)
-        MixedPrecision.enabled = config.bf16
+        MixedPrecision.enabled = config.bf16 and cpu_has_bf16_matmul()
+        if config.bf16 and not MixedPrecision.enabled:
+            log("this CPU has no bfloat16 matmul (no avx512_bf16 or amx_bf16 flag): training in float32")
         torch.manual_seed(config.seed)
         self.config = config
         self.out_dir = out_dir

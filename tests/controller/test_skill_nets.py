@@ -1,4 +1,4 @@
-"""The skill CVAE's PD targets: inside the joint ranges, and warm-started on open-loop PD tracking."""
+"""The skill CVAE's PD targets: inside the joint ranges, and warm-started on open-loop PD tracking; bfloat16 only where the CPU has it."""
 
 import pytest
 
@@ -52,3 +52,15 @@ def test_warm_start_teaches_the_reference_hinge_angles_as_targets(tmp_path):
     before = error_rad()
     trainer.warm_start_skills()
     assert error_rad() < 0.5 * before
+
+
+def test_bfloat16_is_used_only_where_the_cpu_multiplies_it(tmp_path):
+    from insactor.controller.training.nets import cpu_has_bf16_matmul
+
+    amx = tmp_path / "amx"
+    amx.write_text("processor : 0\nflags : fpu sse avx2 avx512f amx_bf16 amx_tile\n")
+    avx2 = tmp_path / "avx2"
+    avx2.write_text("processor : 0\nflags : fpu sse avx2 fma\n")
+    assert cpu_has_bf16_matmul(amx)
+    assert not cpu_has_bf16_matmul(avx2)
+    assert not cpu_has_bf16_matmul(tmp_path / "missing")
