@@ -11,8 +11,8 @@ Per row: episodes, fall rate, success rate (final pelvis within 0.5 m of the goa
 distance to the goal at the end, and per episode the caption, goal, fall time and end distance.
 `--max-velocity-rad-s V` runs the deploys on copies of the hardware configs with every joint's
 `max_velocity_rad_s` (the safety layer's rate limit on targets) set to V, to measure what that
-limit costs.
-Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--episodes 16] [--seconds 6.5] [--seed 0] [--max-velocity-rad-s V]
+limit costs. `--skills DIR` runs every row with that skill model instead of the committed one.
+Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--episodes 16] [--seconds 6.5] [--seed 0] [--max-velocity-rad-s V] [--skills DIR]
 """
 
 from __future__ import annotations
@@ -37,10 +37,11 @@ SUCCESS_RADIUS_M = 0.5
 HARDWARE_CONFIGS = {"deploy_dynamixel": "humanoid_dynamixel", "deploy_can": "humanoid_can"}
 
 
-def rows(config_dir: Path) -> dict[str, list[str]]:
-    """The command of each row, deploys on the hardware configs in `config_dir`."""
-    deploys = {row: ["deploy", "--robot", str(config_dir / f"{name}.toml"), "--emulate", "--arm"] for row, name in HARDWARE_CONFIGS.items()}
-    return {"sim": ["sim", "--headless"], **deploys}
+def rows(config_dir: Path, skills: Path | None) -> dict[str, list[str]]:
+    """The command of each row, deploys on the hardware configs in `config_dir`, with `skills` if given."""
+    model = [] if skills is None else ["--skills", str(skills.resolve())]
+    deploys = {row: ["deploy", "--robot", str(config_dir / f"{name}.toml"), "--emulate", "--arm", *model] for row, name in HARDWARE_CONFIGS.items()}
+    return {"sim": ["sim", "--headless", *model], **deploys}
 
 
 def configs_with_max_velocity(out_dir: Path, max_velocity_rad_s: float) -> Path:
@@ -67,6 +68,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.5)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-velocity-rad-s", type=float, default=None)
+    parser.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
     args = parser.parse_args()
     scratch = tempfile.TemporaryDirectory()
     config_dir = builtin_robot_path("humanoid_dynamixel").parent
@@ -76,7 +78,7 @@ def main() -> None:
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
     texts = caption_texts(list(WALK_CLIPS), args.episodes, heldout=True)
     results = {}
-    for row, command in rows(config_dir).items():
+    for row, command in rows(config_dir, args.skills).items():
         episodes = []
         for k, (text, goal) in enumerate(zip(texts, goals)):
             out = run(command, text, goal, args.seconds, args.seed + k)
@@ -93,7 +95,8 @@ def main() -> None:
         }
     scratch.cleanup()
     print(json.dumps({"benchmark": "deploy_vs_sim", "seconds": args.seconds, "seed": args.seed,
-                      "max_velocity_rad_s": args.max_velocity_rad_s, **results}))
+                      "max_velocity_rad_s": args.max_velocity_rad_s, "skills": None if args.skills is None else str(args.skills),
+                      **results}))
 
 
 if __name__ == "__main__":
