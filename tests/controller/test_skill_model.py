@@ -83,3 +83,20 @@ def test_training_resumes_without_the_replay_buffer(tiny_skill, tmp_path):
     resumed = train(config, tmp_path, resume=True, log=lambda m: None)
     assert resumed.round == done + 1
     assert len(resumed.buffer) == config.worlds * config.ticks_per_round
+
+
+def test_a_replay_buffer_of_an_older_format_is_dropped_with_a_message(tiny_skill, tmp_path):
+    from insactor.controller.training.train_skills import train
+
+    import torch
+
+    trainer, _ = tiny_skill
+    shutil.copy(trainer.out_dir / "checkpoint.pt", tmp_path / "checkpoint.pt")
+    old = {f: getattr(trainer.buffer, f) for f in trainer.buffer.__dataclass_fields__ if f != "last_targets"}
+    np.savez(tmp_path / "replay.npz", **old)
+    done = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["round"]
+    config = trainer.config.__class__(**{**trainer.config.__dict__, "rounds": done + 1})
+    messages = []
+    resumed = train(config, tmp_path, resume=True, log=messages.append)
+    assert any("lacks last_targets (an older format)" in m for m in messages)
+    assert len(resumed.buffer) == config.worlds * config.ticks_per_round
