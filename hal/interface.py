@@ -28,7 +28,7 @@ import enum
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Protocol
 
 import numpy as np
 
@@ -164,6 +164,9 @@ class Hal(ABC):
         self.robot = robot
         self.imu = imu
         self.imu_stale_after_s = robot.control_dt_s if imu_stale_after_s is None else imu_stale_after_s
+        self.watchdog_clock: Callable[[], float] = time.monotonic
+        """The clock of the servos' own command timeouts (Bus Watchdog, motor timeout): the wall clock on
+        hardware; an emulated rig of a simulation stepped by the node gives the simulation's."""
         self.state = HalState.DISCONNECTED
         self.fault: Fault | None = None
         self.lower_rad = np.array([j.range_rad[0] for j in robot.joints])

@@ -10,6 +10,7 @@ an IMU, an emulated WitMotion on a pty that the plant publishes to after every s
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass, field
 
 from insactor.errors import UserError
@@ -74,8 +75,11 @@ def emulated_imu(robot: RobotConfig, plant: MujocoPlant) -> WitMotionEmulator | 
     return device
 
 
-def emulated_rig(robot: RobotConfig, plant: MujocoPlant) -> Rig:
-    """The HAL for the robot's bus kind on emulated wires driving `plant` (nothing started yet)."""
+def emulated_rig(robot: RobotConfig, plant: MujocoPlant, simulation_clock: bool = False) -> Rig:
+    """The HAL for the robot's bus kind on emulated wires driving `plant` (nothing started yet).
+    `simulation_clock`: the servos' command timeouts (and the HAL's checks of them) run on the plant's
+    simulation time, for a plant the node steps itself (wall time then is not the robot's time: a
+    slow tick, a video frame, must not count as a silence on the bus)."""
     emulators: list = []
     imu_source: ImuSource = plant
     driver = None
@@ -84,12 +88,14 @@ def emulated_rig(robot: RobotConfig, plant: MujocoPlant) -> Rig:
         driver = WitMotionImu(dataclasses.replace(witmotion_config(robot.imu, str(robot.path)), port=device.port))
         imu_source = driver
         emulators.append(device)
+    clock = plant.time_s if simulation_clock else time.monotonic
     if _bus_kind(robot) == "dynamixel":
-        chains = robot_chains(robot, plant)
+        chains = robot_chains(robot, plant, clock)
         hal: Hal = DynamixelHal(robot, imu=imu_source, ports={name: c.port for name, c in chains.items()})
         emulators += list(chains.values())
     else:
         channels = {name: f"emulated-{name}" for name in robot.buses}
         hal = CanHal(robot, imu=imu_source, channels=channels, interface="virtual")
-        emulators += list(robot_motor_buses(robot, plant, channels).values())
+        emulators += list(robot_motor_buses(robot, plant, channels, clock).values())
+    hal.watchdog_clock = clock
     return Rig(hal, emulators, driver)

@@ -316,7 +316,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
     sim = _Plant(robot, options, config.realtime, log) if args.emulate else None
     if sim is not None:
         sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
-        rig = emulated_rig(robot, sim.plant)
+        rig = emulated_rig(robot, sim.plant, simulation_clock=not config.realtime)
     else:
         rig = hardware_rig(robot)
     clock = time.monotonic if config.realtime else (lambda: float(sim.world.data.time))

@@ -164,7 +164,7 @@ class CanHal(Hal):
             raise bus.fault(bus.motors[worst].id, f"{cause} (frame loss, {bus.misses[worst]} cycles in a row)")
 
     def _write(self, targets_rad: np.ndarray) -> None:
-        now_s = time.monotonic()
+        now_s = self.watchdog_clock()
         for bus in self.buses:
             if bus.last_command_s is not None and now_s - bus.last_command_s > bus.settings.motor_timeout_ms / 1000.0:
                 gap_ms = 1000.0 * (now_s - bus.last_command_s)
@@ -196,7 +196,7 @@ class CanHal(Hal):
             for k, frame in enumerate(frames):
                 self._send(bus, k, frame)
             bus.last_command = list(frames)
-            bus.last_command_s = time.monotonic()
+            bus.last_command_s = self.watchdog_clock()
 
     def _torque_off(self) -> None:
         for bus in self.buses:

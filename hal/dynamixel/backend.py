@@ -136,7 +136,7 @@ class DynamixelHal(Hal):
                 for m in bus.joints:
                     self._write_register(bus, m.id, "bus_watchdog", bus.settings.bus_watchdog_units)
                 bus.watching = True
-                bus.last_instruction_s = time.monotonic()
+                bus.last_instruction_s = self.watchdog_clock()
 
     def _read(self) -> JointState:
         start_s = time.monotonic()
@@ -262,7 +262,7 @@ class DynamixelHal(Hal):
     def _check_watchdog(self, bus: _Bus) -> None:
         """Fault instead of talking on after a gap that the servos' Bus Watchdog has punished (they
         stopped and refuse goals until re-armed); the gap counts from the last instruction sent."""
-        now_s = time.monotonic()
+        now_s = self.watchdog_clock()
         if bus.watching:
             gap_ms = 1000.0 * (now_s - bus.last_instruction_s)
             if gap_ms > bus.settings.bus_watchdog_ms - BUS_WATCHDOG_UNIT_MS:

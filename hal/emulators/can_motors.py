@@ -13,6 +13,7 @@ from __future__ import annotations
 import threading
 from collections import deque
 import time
+from typing import Callable
 from dataclasses import dataclass
 
 import can
@@ -101,8 +102,11 @@ class EmulatedMitMotor:
 class MitMotorBus:
     """The motors of one CAN bus answering on a virtual python-can channel (in a daemon thread)."""
 
-    def __init__(self, channel: str, motors: list[EmulatedMitMotor], master_id: int = 0):
+    def __init__(self, channel: str, motors: list[EmulatedMitMotor], master_id: int = 0,
+                 clock: Callable[[], float] = time.monotonic):
+        """`clock`: the motors' time for their command timeout (a plant's simulation clock in emulated runs)."""
         self.channel = channel
+        self.clock = clock
         self.motors = {m.map.id: m for m in motors}
         self.master_id = master_id
         self._error_frames_to_send = 0
@@ -135,7 +139,7 @@ class MitMotorBus:
         next_check_s = 0.0
         while not self._stop.is_set():
             msg = self._bus.recv(timeout=POLL_S)
-            now_s = time.monotonic()
+            now_s = self.clock()
             if now_s >= next_check_s:
                 for motor in self.motors.values():
                     motor.check_timeout(now_s)
@@ -157,12 +161,14 @@ class MitMotorBus:
 
 
 def robot_motor_buses(robot: RobotConfig, plant: MujocoPlant | None = None,
-                      channels: dict[str, str] | None = None) -> dict[str, MitMotorBus]:
-    """One (unstarted) emulated motor bus per CAN bus of `robot` (channel overrides by bus name)."""
+                      channels: dict[str, str] | None = None,
+                      clock: Callable[[], float] = time.monotonic) -> dict[str, MitMotorBus]:
+    """One (unstarted) emulated motor bus per CAN bus of `robot` (channel overrides by bus name), the
+    motor timeout timed by `clock`."""
     channels = channels or {}
     out = {}
     for bus in can_buses(robot):
         s = bus.settings
         motors = [EmulatedMitMotor(m, s.motor_timeout_ms, plant) for m in bus.motors]
-        out[s.name] = MitMotorBus(channels.get(s.name, s.channel), motors, s.master_id)
+        out[s.name] = MitMotorBus(channels.get(s.name, s.channel), motors, s.master_id, clock)
     return out

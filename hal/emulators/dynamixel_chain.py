@@ -25,6 +25,7 @@ from collections import Counter, deque
 import select
 import threading
 import time
+from typing import Callable
 import tty
 from dataclasses import dataclass
 
@@ -195,8 +196,12 @@ class DynamixelChain:
     """Servos sharing one pseudo-terminal; `port` is the path to hand to dynamixel-sdk;
     `instructions` counts the instruction packets handled, by instruction byte."""
 
-    def __init__(self, servos: list[EmulatedServo]):
+    def __init__(self, servos: list[EmulatedServo], clock: Callable[[], float] = time.monotonic):
+        """`clock`: the servos' time for the Bus Watchdog (a plant's simulation clock in emulated runs)."""
         self.servos = {s.id: s for s in servos}
+        self.clock = clock
+        for servo in servos:
+            servo.last_instruction_s = clock()
         self.crc_errors = 0
         self.instructions: Counter[int] = Counter()
         self._master, self._slave = os.openpty()
@@ -252,7 +257,7 @@ class DynamixelChain:
                     self._check_watchdogs()
 
     def _check_watchdogs(self) -> None:
-        now_s = time.monotonic()
+        now_s = self.clock()
         for servo in self.servos.values():
             servo.check_watchdog(now_s)
 
@@ -283,7 +288,7 @@ class DynamixelChain:
 
     def _handle(self, servo_id: int, body: bytes) -> None:
         self._check_watchdogs()
-        now_s = time.monotonic()
+        now_s = self.clock()
         for servo in self.servos.values() if servo_id == w.BROADCAST_ID else [self.servos.get(servo_id)]:
             if servo is not None:
                 servo.heard(now_s)
@@ -384,8 +389,10 @@ class DynamixelChain:
             os.write(self._master, data)
 
 
-def robot_chains(robot: RobotConfig, plant: MujocoPlant | None = None) -> dict[str, DynamixelChain]:
-    """One (unstarted) chain per Dynamixel bus of `robot`, each servo linked to its joint in `plant`."""
+def robot_chains(robot: RobotConfig, plant: MujocoPlant | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> dict[str, DynamixelChain]:
+    """One (unstarted) chain per Dynamixel bus of `robot`, each servo linked to its joint in `plant`,
+    the Bus Watchdog timed by `clock`."""
     chains = {}
     for bus in dynamixel_buses(robot):
         servos = []
@@ -393,5 +400,5 @@ def robot_chains(robot: RobotConfig, plant: MujocoPlant | None = None) -> dict[s
             joint = robot.joints[m.joint_index]
             link = PlantLink(plant, m, joint.kp, joint.kd) if plant is not None else None
             servos.append(EmulatedServo(m.id, m.model_number, link))
-        chains[bus.settings.name] = DynamixelChain(servos)
+        chains[bus.settings.name] = DynamixelChain(servos, clock)
     return chains

@@ -38,6 +38,10 @@ class MujocoPlant:
         self.joints.set_gains(0.0, 0.0)
         mujoco.mj_forward(model, data)
 
+    def time_s(self) -> float:
+        """The simulation's clock (s)."""
+        return float(self.joints.data.time)
+
     def state(self, joint: int) -> tuple[float, float]:
         """(position rad, velocity rad/s) of one joint in the model's joint frame."""
         with self.lock:
