@@ -23,7 +23,6 @@ from planner_quality import WALK_CLIPS
 from insactor.controller.commands import default_skill_folder
 from insactor.controller.plan_references import caption_texts
 from insactor.controller.skill_model import SkillModel
-from insactor.controller.target_rate_limit import max_target_step_rad
 from insactor.node.backends import SimBackend
 from insactor.node.config import NodeConfig
 from insactor.node.policy import BoundSkill
@@ -38,7 +37,7 @@ class RateLimitedSimBackend(SimBackend):
 
     def __init__(self, world: World):
         super().__init__(world)
-        self.max_step_rad = max_target_step_rad(world.robot)
+        self.max_step_rad = np.array(world.robot.max_target_step_rad)
         self.last_rad = world.data.qpos[world.index.qpos_adr].copy()
 
     def write(self, targets_rad: np.ndarray) -> None:

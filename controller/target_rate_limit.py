@@ -2,21 +2,14 @@
 with it at run time.
 
 The decoder's raw targets pass through `last + step * tanh((raw - last) / step)`, where `last` is
-the previous tick's applied targets and `step` the robot config's `max_velocity_rad_s` times the
-control period. The change per skill tick then stays below `step`, so the safety layer's hard rate
+the previous tick's applied targets and `step` the robot config's `max_target_step_rad`
+(`max_velocity_rad_s` times the control period). The change per skill tick then stays below `step`, so the safety layer's hard rate
 clip (the same bound) never has to act, and training sees the targets the servos will get.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-from insactor.robot import RobotConfig
-
-
-def max_target_step_rad(robot: RobotConfig) -> np.ndarray:
-    """Per joint, the largest target change per skill tick the robot config allows (rad)."""
-    return np.array([j.max_velocity_rad_s for j in robot.joints]) * robot.control_dt_s
 
 
 def soft_rate_limit(raw_rad: np.ndarray, last_rad: np.ndarray, max_step_rad: np.ndarray) -> np.ndarray:

@@ -73,10 +73,9 @@ class SafetyLayer:
         self.state = SafetyState.DISARMED
         self.reason = ""
         self.stop_requested = False
-        joints = hal.robot.joints
         self.lower_rad = hal.lower_rad
         self.upper_rad = hal.upper_rad
-        self.max_step_rad = np.array([j.max_velocity_rad_s for j in joints]) * hal.robot.control_dt_s
+        self.max_step_rad = np.array(hal.robot.max_target_step_rad)
         self.last_command_rad: np.ndarray | None = None
         self._start_pose_rad: np.ndarray | None = None
         self._soft_start_t0_s: float | None = None

@@ -86,6 +86,12 @@ class RobotConfig:
         return 1.0 / self.control_hz
 
     @property
+    def max_target_step_rad(self) -> tuple[float, ...]:
+        """Per joint, the largest change of its target per control tick (max_velocity_rad_s x the
+        tick): the safety layer's hard bound and the skill model's trained soft limit."""
+        return tuple(j.max_velocity_rad_s * self.control_dt_s for j in self.joints)
+
+    @property
     def physics_dt_s(self) -> float:
         """Length of one physics substep in seconds."""
         return self.control_dt_s / self.physics_substeps

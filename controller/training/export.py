@@ -12,7 +12,6 @@ from pathlib import Path
 import torch
 
 from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
-from insactor.controller.target_rate_limit import max_target_step_rad
 from insactor.controller.skill_model import MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest, sha256_of
 from insactor.controller.training.nets import ExportedPolicy, MixedPrecision
 from insactor.controller.training.train_skills import SkillTrainer
@@ -50,7 +49,7 @@ def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> P
         training_data_hash=training_data_hash(trainer),
         training_command=command or " ".join(shlex.quote(a) for a in sys.argv),
         training_time_s=round(trainer.elapsed_s(), 1), clips=list(c.clips),
-        max_target_step_rad=max_target_step_rad(robot).tolist() if c.rate_limit else None,
+        max_target_step_rad=list(robot.max_target_step_rad) if c.rate_limit else None,
     )
     record = asdict(manifest)
     record["training_config"] = asdict(c)

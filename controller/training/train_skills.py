@@ -27,7 +27,6 @@ import torch
 from insactor.controller.plan_references import training_errands, training_plans
 from insactor.controller.reference import ReferenceMotion, TargetParts, reference_from_clip
 from insactor.controller.skill_features import N_HINGES, qstate
-from insactor.controller.target_rate_limit import max_target_step_rad
 from insactor.controller.training.collect import Collector, Transitions
 from insactor.controller.training.config import SkillTrainConfig
 from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel, cpu_has_bf16_matmul
@@ -87,7 +86,7 @@ class SkillTrainer:
         if config.errands:
             self.refs += training_errands(self.robot, self.model, config.errands, config.seed)
         self.fk = HumanoidFK(self.model, self.index)
-        step = max_target_step_rad(self.robot) if config.rate_limit else None
+        step = np.array(self.robot.max_target_step_rad) if config.rate_limit else None
         self.max_step_rad = None if step is None else torch.tensor(step, dtype=torch.float32)
         self.collector = Collector(self.robot, self.refs, config.worlds, config.seed, config.noise_rad, config.reset_error_m,
                                    max_step_rad=step)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from insactor.controller.skill_model import SkillModel
-from insactor.controller.target_rate_limit import max_target_step_rad, soft_rate_limit
+from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.errors import UserError
 from insactor.robot import load_robot
 
@@ -28,15 +28,15 @@ def test_a_small_request_passes_almost_unchanged():
 
 def test_the_step_is_the_robots_max_velocity_times_the_control_period():
     robot = load_robot()
-    step = max_target_step_rad(robot)
+    step = robot.max_target_step_rad
     assert step[0] == robot.joints[0].max_velocity_rad_s / robot.control_hz
-    assert step.shape == (len(robot.joints),)
+    assert len(step) == len(robot.joints)
 
 
 def test_the_manifest_records_the_robots_step(tiny_skill):
     _, folder = tiny_skill
     manifest = json.loads((folder / "manifest.json").read_text())
-    assert manifest["max_target_step_rad"] == max_target_step_rad(load_robot()).tolist()
+    assert manifest["max_target_step_rad"] == list(load_robot().max_target_step_rad)
 
 
 def test_the_model_limits_its_targets_from_the_last_ones(tiny_skill):
@@ -45,8 +45,8 @@ def test_the_model_limits_its_targets_from_the_last_ones(tiny_skill):
     model = SkillModel(folder, robot)
     last = np.zeros(len(robot.joints))
     out = model.limit(last + 5.0, last)
-    assert np.all(out < max_target_step_rad(robot))
-    assert np.all(out > 0.99 * max_target_step_rad(robot))
+    assert np.all(out < np.array(robot.max_target_step_rad))
+    assert np.all(out > 0.99 * np.array(robot.max_target_step_rad))
 
 
 def test_a_model_trained_without_a_limit_passes_its_targets_through(tiny_skill, tmp_path):
@@ -78,7 +78,7 @@ def test_training_limits_as_the_run_time_does(tiny_skill):
     trainer, _ = tiny_skill
     rng = np.random.default_rng(0)
     raw, last = rng.normal(size=(2, 4, 28))
-    expected = soft_rate_limit(raw, last, max_target_step_rad(trainer.robot))
+    expected = soft_rate_limit(raw, last, np.array(trainer.robot.max_target_step_rad))
     got = trainer.limit(torch.tensor(raw, dtype=torch.float32), torch.tensor(last, dtype=torch.float32))
     np.testing.assert_allclose(got.numpy(), expected, atol=1e-5)
 
@@ -86,7 +86,7 @@ def test_training_limits_as_the_run_time_does(tiny_skill):
 def test_collected_targets_move_less_than_a_step_from_the_last_applied(tiny_skill):
     trainer, _ = tiny_skill
     buf = trainer.buffer
-    step = max_target_step_rad(trainer.robot)
+    step = np.array(trainer.robot.max_target_step_rad)
     assert np.all(np.abs(buf.targets - buf.last_targets) < step)
     same_episode = buf.episode[1:] == buf.episode[:-1]
     np.testing.assert_array_equal(buf.last_targets[1:][same_episode], buf.targets[:-1][same_episode])
