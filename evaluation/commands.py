@@ -45,18 +45,34 @@ def add_eval_waypoint(eval_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--perturb", action="store_true", help="throw the paper's 2 kg box every second")
     p.add_argument("--no-fidelity", action="store_true", help="success and falls only: no evaluator (no torch needed)")
     p.add_argument("--goal-replan-s", type=positive_float, help="replan toward the goal this often (default: the node's)")
+    arrive = p.add_mutually_exclusive_group()
+    arrive.add_argument("--arrive-m", type=positive_float, help="stop and stand this close to the goal (default: the node's)")
+    arrive.add_argument("--no-arrive", action="store_true", help="never stop: keep planning toward the goal")
+    p.add_argument("--absolute-falls", action="store_true",
+                   help="count every fallen-looking pose as a fall, also one the plan calls for (a crawl)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
     _add_common(p)
     p.set_defaults(func=run_eval_waypoint)
 
 
+def waypoint_config(args: argparse.Namespace):
+    """The WaypointConfig of `insactor eval waypoint`'s arguments (the node's settings where not given)."""
+    from insactor.evaluation.waypoint import WaypointConfig
+
+    node_settings = {} if args.goal_replan_s is None else {"goal_replan_s": args.goal_replan_s}
+    if args.no_arrive or args.arrive_m is not None:
+        node_settings["arrive_m"] = None if args.no_arrive else args.arrive_m
+    if args.absolute_falls:
+        node_settings["planned_posture_window_s"] = None
+    return WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed, perturb=args.perturb, **node_settings)
+
+
 def run_eval_waypoint(args: argparse.Namespace) -> int:
     """Run the waypoint evaluation and print its table (and JSON)."""
     from insactor.evaluation.tables import waypoint_table
-    from insactor.evaluation.waypoint import WaypointConfig, run_waypoint
+    from insactor.evaluation.waypoint import run_waypoint
 
-    config = WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed, perturb=args.perturb,
-                            **({} if args.goal_replan_s is None else {"goal_replan_s": args.goal_replan_s}))
+    config = waypoint_config(args)
     scorer = None if args.no_fidelity else _scorer(args, config.ticks)
     summary, _ = run_waypoint(config, args.workers, scorer)
     _emit(summary, waypoint_table(summary), args.json)

@@ -56,6 +56,8 @@ class EpisodeSpec:
     perturb: bool = False
     film_ticks: tuple[int, ...] = ()
     goal_replan_s: float | None = NodeConfig.goal_replan_s
+    arrive_m: float | None = NodeConfig.arrive_m
+    planned_posture_window_s: float | None = NodeConfig.planned_posture_window_s
 
 
 @dataclass
@@ -203,7 +205,8 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
     waypoints = (spec.goal_xy,) if spec.use_waypoint and spec.goal_xy is not None else ()
     options = NodeOptions(instruction=spec.text, waypoints_xy=waypoints, seconds=spec.ticks / robot.control_hz, seed=spec.seed)
-    config = NodeConfig(planner_mode="thread", seed=spec.seed, goal_replan_s=spec.goal_replan_s)
+    config = NodeConfig(planner_mode="thread", seed=spec.seed, goal_replan_s=spec.goal_replan_s, arrive_m=spec.arrive_m,
+                        planned_posture_window_s=spec.planned_posture_window_s)
     started = time.perf_counter()
     planner = resources.planner(spec.planner)
     node = build_node(robot, SimBackend(world), options, config, resources.skill(spec.skills), NullTelemetry(),

@@ -61,6 +61,8 @@ class WaypointConfig:
     perturb: bool = False
     ticks: int = 196
     goal_replan_s: float | None = NodeConfig.goal_replan_s
+    arrive_m: float | None = NodeConfig.arrive_m
+    planned_posture_window_s: float | None = NodeConfig.planned_posture_window_s
 
 
 def goals(seed: int, count: int) -> np.ndarray:
@@ -83,6 +85,7 @@ def waypoint_specs(config: WaypointConfig) -> list[EpisodeSpec]:
                     variant=variant.name, index=e, seed=seed + e, repeat=k, text=caption.text, clip=caption.clip, ticks=config.ticks,
                     skills=variant.skills, planner=variant.planner, goal_xy=(float(targets[e, 0]), float(targets[e, 1])),
                     use_waypoint=variant.waypoint, perturb=config.perturb, goal_replan_s=config.goal_replan_s,
+                    arrive_m=config.arrive_m, planned_posture_window_s=config.planned_posture_window_s,
                 ))
     return specs
 
@@ -117,7 +120,8 @@ def summarize_waypoint(config: WaypointConfig, results: list[EpisodeResult], sco
     head = rows[0]
     return {
         "protocol": "waypoint", "episodes": config.episodes, "seeds": config.seeds, "seed": config.seed, "perturb": config.perturb,
-        "ticks": config.ticks, "goal_replan_s": config.goal_replan_s, "success_radius_m": 0.5, "square_half_m": SQUARE_HALF_M,
+        "ticks": config.ticks, "goal_replan_s": config.goal_replan_s, "arrive_m": config.arrive_m,
+        "planned_posture_window_s": config.planned_posture_window_s, "success_radius_m": 0.5, "square_half_m": SQUARE_HALF_M,
         "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
         "per_episode": [episode_json(r) for r in results],
     }

@@ -36,6 +36,12 @@ class NodeConfig:
       lead), so each new plan sets off toward the goal from where the character really is.
     - `history_frames`: executed states sent with every request (the planner inpaints at most a
       quarter of its plan).
+    - `waypoint_reach_m`: a waypoint this close to the root counts as reached (the next one becomes
+      the goal; the last stays the goal of later plans).
+    - `arrive_m`: this close to the last waypoint the character has arrived: plans are dropped and
+      it stands there until new input (None: it goes on planning toward the waypoint).
+    - `planned_posture_window_s`: a fallen-looking pose is no fall while the plan itself has it
+      (a crawl, a cartwheel) within this much of the tracked frame (None: the fall test alone).
     - `max_planner_restarts` within `restart_window_s`: planner crashes beyond that -> safe state.
     - `overrun_storm`: (overruns, window ticks): that many late skill ticks within the window -> safe state.
     - `plan_timeout_s`: a headless run waits at most this long (wall) for a due plan, then counts
@@ -55,6 +61,8 @@ class NodeConfig:
     overrun_storm: tuple[int, int] = (10, 30)
     plan_timeout_s: float = 30.0
     waypoint_reach_m: float = 0.5
+    arrive_m: float | None = 0.3
+    planned_posture_window_s: float | None = 0.5
     ddim_steps: int | None = None
     seed: int = 0
     realtime: bool = False
@@ -68,6 +76,10 @@ class NodeConfig:
             raise UserError(f"history_frames must be >= 1, got {self.history_frames}")
         if self.goal_replan_s is not None and self.goal_replan_s <= self.plan_budget_s:
             raise UserError(f"goal_replan_s must be longer than plan_budget_s ({self.plan_budget_s} s), got {self.goal_replan_s}")
+        if self.planned_posture_window_s is not None and self.planned_posture_window_s < 0:
+            raise UserError(f"planned_posture_window_s must be >= 0, got {self.planned_posture_window_s}")
+        if self.arrive_m is not None and self.arrive_m <= 0:
+            raise UserError(f"arrive_m must be positive, got {self.arrive_m}")
         if self.plan_budget_s < 0 or self.replan_lead_s <= 0:
             raise UserError(f"plan_budget_s must be >= 0 and replan_lead_s > 0, got {self.plan_budget_s}, {self.replan_lead_s}")
 

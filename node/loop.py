@@ -48,6 +48,7 @@ class NodeStats:
     missed_deadlines: int = 0
     inner_missed: int = 0
     waypoints_reached: int = 0
+    arrived_at_s: float | None = None
     falls: int = 0
     fell_at_s: float | None = None
     plan_wait_s: float = 0.0
@@ -88,6 +89,7 @@ class Node:
         self.waypoints: list[tuple[float, float]] = list(instruction.waypoints_xy)
         self.last_waypoint = self.waypoints[-1] if self.waypoints else None
         self.last_waypoint_reached = False
+        self.arrived = False
         self.generation = 0
         self.next_plan_id = 1
         self.inflight: PlanJob | None = None
@@ -185,7 +187,7 @@ class Node:
         if self.mode == HOLD:
             self.stats.hold_ticks += 1
         self._write_inner(targets, 0)
-        self._housekeeping(tick, measured)
+        self._housekeeping(tick, measured, frame)
         if self.telemetry.records:
             self._log_tick(tick, frame, targets, measured, late_us, policy_us)
         for j in range(1, self.ratio):
@@ -231,15 +233,18 @@ class Node:
 
     # --- housekeeping: inputs, planner, watchdogs -----------------------------------------------
 
-    def _housekeeping(self, tick: int, measured: Measured) -> None:
+    def _housekeeping(self, tick: int, measured: Measured, frame: int | None) -> None:
         slot = tick % self.config.history_frames
         self._hist_qpos[slot] = measured.qpos
         self._hist_qvel[slot] = measured.qvel
         t_s = (tick + 1) * self.dt_s
-        if measured.fall.fallen:
+        if measured.fall.fallen and not self._posture_planned(measured, frame):
             self._fell(tick, t_s, measured)
         if self.waypoints and np.hypot(*(measured.qpos[:2] - self.waypoints[0])) < self.config.waypoint_reach_m:
             self._reached()
+        if (len(self.waypoints) == 1 and not self.arrived and self.config.arrive_m is not None
+                and np.hypot(*(measured.qpos[:2] - self.waypoints[0])) < self.config.arrive_m):
+            self._arrive(t_s)
         self._read_inputs(t_s)
         if self.safe_reason is not None:
             return
@@ -247,6 +252,20 @@ class Node:
         self._check_planner(t_s)
         if self.safe_reason is None:
             self._request(tick)
+
+    def _posture_planned(self, measured: Measured, frame: int | None) -> bool:
+        """Whether the plan being tracked calls for the fallen-looking pose: each part of the fall
+        test that the measured pose breaks (pelvis low, torso tilted) is broken by the plan itself
+        within `planned_posture_window_s` of the tracked frame (the body lags its plan)."""
+        plan = self.buffer.active
+        if frame is None or plan is None or plan.posture is None or self.config.planned_posture_window_s is None:
+            return False
+        w = int(round(self.config.planned_posture_window_s * self.robot.control_hz))
+        near = slice(max(frame - w, 0), frame + w + 1)
+        fall, test = measured.fall, self.robot.fall
+        low_ok = fall.pelvis_height_m >= test.min_pelvis_height_m or bool(plan.posture.low[near].any())
+        tilt_ok = fall.torso_tilt_rad <= test.max_torso_tilt_rad or bool(plan.posture.tilted[near].any())
+        return low_ok and tilt_ok
 
     def _fell(self, tick: int, t_s: float, measured: Measured) -> None:
         """A fall: counted and reported; then the safe state and the end of the run, or (with
@@ -292,6 +311,7 @@ class Node:
             if self.waypoints:
                 self.last_waypoint = self.waypoints[-1]
             self.last_waypoint_reached = False
+            self.arrived = False
             self.generation += 1
             self.wanted = "instruction" if msg.text is not None else "waypoint"
             self._instruction_log(self.text, self.waypoints, t_s)
@@ -359,9 +379,20 @@ class Node:
             self.stats.waypoints_reached += 1
             self.last_waypoint_reached = True
 
+    def _arrive(self, t_s: float) -> None:
+        """The character is within `arrive_m` of its last waypoint: the plans are dropped (the one in
+        flight superseded) and it holds the standing pose where it is until a new instruction or
+        waypoint comes."""
+        self.arrived = True
+        self.stats.arrived_at_s = round(t_s, 6)
+        self.buffer = PlanBuffer()
+        self.generation += 1
+        self.wanted = None
+        self.telemetry.write("plan", {"t_s": round(t_s, 6), "event": "arrived", "waypoints_xy": [list(self.waypoints[0])]})
+
     def _request(self, tick: int) -> None:
         """Ask for a plan when one is wanted (start, instruction, waypoint, retry) or the plan runs low."""
-        if self.inflight is not None or self._stand_up_at is not None:
+        if self.inflight is not None or self._stand_up_at is not None or self.arrived:
             return
         if self.wanted is None and self.buffer.pending is None and self.buffer.frames_left(tick) <= self.lead_frames:
             self.wanted = "horizon"

@@ -37,13 +37,22 @@ class PlanJob:
 
 
 @dataclass(frozen=True)
+class PlannedPosture:
+    """Per plan frame, whether the plan itself has the pelvis below the fall test's height (`low`)
+    or the torso tilted past its angle (`tilted`): the node does not call those a fall."""
+
+    low: np.ndarray
+    tilted: np.ndarray
+
+
+@dataclass(frozen=True)
 class PlanResult:
     """A finished plan, stamped: frame `history_frames - 1` is the state measured at `request_tick`.
 
     `targets` is what the loop tracks; `states` are the plan's states (world frame, sim/state.py
     layout), kept by a thread worker and dropped by a process worker (the loop does not need them,
     and would nearly double the bytes); `error` is set instead when planning raised (a user error
-    such as a waypoint too far)."""
+    such as a waypoint too far); `posture` says which frames break the fall test by design."""
 
     plan_id: int
     request_tick: int
@@ -57,6 +66,7 @@ class PlanResult:
     unknown_words: tuple[str, ...]
     planner_ms: float
     error: str | None = None
+    posture: PlannedPosture | None = None
 
     @property
     def start_tick(self) -> int:

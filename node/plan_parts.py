@@ -7,6 +7,8 @@ import mujoco
 import numpy as np
 
 from insactor.controller.reference import TargetParts
+from insactor.node.messages import PlannedPosture
+from insactor.robot import FallConfig
 from insactor.sim.model import ModelIndex
 from insactor.sim.rotations import hinge_angles, quat_normalize, quat_to_mat
 from insactor.sim.state import StateLayout, heading_to_world, world_to_heading
@@ -63,3 +65,13 @@ def plan_hinges(model: mujoco.MjModel, index: ModelIndex, states: np.ndarray) ->
 def plan_parts(model: mujoco.MjModel, index: ModelIndex, states: np.ndarray) -> TargetParts:
     """The pieces of a plan's frames that the skill target features are made of."""
     return TargetParts.from_states(states, plan_hinges(model, index, states), StateLayout(index.body_names))
+
+
+def planned_posture(index: ModelIndex, states: np.ndarray, fall: FallConfig) -> PlannedPosture:
+    """Which of a plan's frames break the robot's fall test by design (a crawl's low pelvis, a
+    cartwheel's inverted torso): pelvis height and torso tilt of each frame against `fall`."""
+    parts = StateLayout(index.body_names).split(np.asarray(states, dtype=float))
+    torso = int(np.flatnonzero(index.body_ids == index.torso_body)[0])
+    up_z = quat_to_mat(quat_normalize(parts["body_quat"][:, torso]))[:, 2, 2]
+    tilt = np.arccos(np.clip(up_z, -1.0, 1.0))
+    return PlannedPosture(low=parts["root_pos"][:, 2] < fall.min_pelvis_height_m, tilted=tilt > fall.max_torso_tilt_rad)

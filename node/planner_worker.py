@@ -24,7 +24,7 @@ import numpy as np
 from insactor.errors import UserError
 from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanJob, PlanResult
-from insactor.node.plan_parts import plan_parts, states_from_joints
+from insactor.node.plan_parts import plan_parts, planned_posture, states_from_joints
 
 READY_TIMEOUT_S = 120.0
 """How long starting a worker may take (spawn, imports, model and text encoder load)."""
@@ -59,6 +59,7 @@ class PlanService:
         from insactor.sim.model import build_model, model_index
 
         robot = load_robot(robot_path)
+        self.fall = robot.fall
         self.planner = planner
         self.model = build_model(robot)
         self.index = model_index(self.model, robot)
@@ -81,6 +82,7 @@ class PlanService:
             waypoints_xy=job.waypoints_xy, states=states, targets=PlanTargets(plan_parts(self.model, self.index, states)),
             history_frames=plan.history_frames, waypoint_errors_m=tuple(plan.waypoint_errors_m),
             unknown_words=tuple(plan.unknown_words), planner_ms=(time.perf_counter() - t0) * 1e3,
+            posture=planned_posture(self.index, states, self.fall),
         )
 
 

@@ -105,6 +105,7 @@ def summary_json(node: Node, stats: NodeStats, controller: str, final_xy: np.nda
         "waypoints_xy": [list(w) for w in options.waypoints_xy],
         "waypoint_error_m": None if waypoint is None else round(float(np.hypot(final[0] - waypoint[0], final[1] - waypoint[1])), 4),
         "waypoints_reached": stats.waypoints_reached,
+        "arrived_at_s": stats.arrived_at_s,
         "replans": stats.replans,
         "plans_installed": stats.plans_installed,
         "plans_rejected": stats.plans_rejected,

@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from insactor.cli import main
+from insactor.cli import build_parser, main
+from insactor.evaluation.commands import waypoint_config
 
 
 def test_eval_waypoint_prints_the_issue_keys_as_json(capsys):
@@ -32,3 +33,20 @@ def test_a_bad_number_is_refused_by_the_parser(capsys):
         main(["eval", "waypoint", "--episodes", "0"])
     assert exc.value.code == 2
     assert "must be >= 1, got 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, arrive_m, window_s", [
+    ([], 0.3, 0.5),
+    (["--no-arrive"], None, 0.5),
+    (["--arrive-m", "0.2", "--absolute-falls"], 0.2, None),
+])
+def test_eval_waypoint_node_settings_default_to_the_nodes(argv, arrive_m, window_s):
+    config = waypoint_config(build_parser().parse_args(["eval", "waypoint", *argv]))
+    assert (config.arrive_m, config.planned_posture_window_s) == (arrive_m, window_s)
+
+
+def test_arriving_and_never_arriving_exclude_each_other(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["eval", "waypoint", "--no-arrive", "--arrive-m", "0.2"])
+    assert exc.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err

@@ -1,10 +1,18 @@
 """Falls on real MuJoCo, made certain by a limp robot (every gain 0): the safe state and the end
-of the run; with recovery, the character back on its feet where it lay and a new plan from there."""
+of the run; with recovery, the character back on its feet where it lay and a new plan from there;
+a fallen-looking pose the plan itself has (a crawl) is no fall."""
 
+import dataclasses
+
+import mujoco
 import numpy as np
 import pytest
 
+from insactor.datasets.deepmimic import clip_states, load_clips
+from insactor.node.messages import PlannedPosture
+from insactor.node.plan_parts import planned_posture
 from insactor.node.session import standing_qpos
+from insactor.sim.world import World
 
 from .conftest import Recording
 from .test_node import FAST, RecordingService
@@ -73,3 +81,48 @@ def test_with_recovery_the_next_plan_starts_from_the_standing_pose_alone(make_no
     np.testing.assert_array_equal(job.history_qpos[0, 2:3], standing_qpos(robot)[2:3])
     np.testing.assert_array_equal(job.history_qpos[0, 7:], standing_qpos(robot)[7:])
     np.testing.assert_array_equal(job.history_qvel[0], 0.0)
+
+
+class PostureService:
+    """A real plan service whose plans say every frame has the pose a crawl has: pelvis low, torso tilted."""
+
+    def __init__(self, service, low, tilted):
+        self.service = service
+        self.low, self.tilted = low, tilted
+
+    def run(self, job):
+        result = self.service.run(job)
+        n = result.targets.frames
+        return dataclasses.replace(result, posture=PlannedPosture(np.full(n, self.low), np.full(n, self.tilted)))
+
+
+def test_a_fallen_pose_that_the_plan_calls_for_is_not_a_fall(make_node, service):
+    node, world = make_node(svc=PostureService(service, low=True, tilted=True), **FAST)
+    _limp(node)
+    stats = node.run(3.0)
+    assert world.fall_status().fallen
+    assert (stats.falls, stats.ticks, node.safe_reason) == (0, 90, None)
+
+
+def test_a_fallen_pose_breaking_a_part_of_the_test_the_plan_keeps_is_a_fall(make_node, service):
+    node, world = make_node(svc=PostureService(service, low=False, tilted=True), **FAST)
+    _limp(node)
+    stats = node.run(3.0)
+    assert stats.falls == 1 and node.ended_by_fall
+    assert stats.ticks < 90
+
+
+def test_the_planned_posture_of_a_crawl_clip_is_the_fall_test_of_its_frames(robot):
+    clip = load_clips(robot)["humanoid3d_crawl"]
+    world = World(robot)
+    expected_low, expected_tilted = [], []
+    for q in clip.qpos:
+        world.data.qpos[:] = q
+        mujoco.mj_kinematics(world.model, world.data)
+        status = world.fall_status()
+        expected_low.append(status.pelvis_height_m < robot.fall.min_pelvis_height_m)
+        expected_tilted.append(status.torso_tilt_rad > robot.fall.max_torso_tilt_rad)
+    posture = planned_posture(world.index, clip_states(clip, robot), robot.fall)
+    np.testing.assert_array_equal(posture.low, expected_low)
+    np.testing.assert_array_equal(posture.tilted, expected_tilted)
+    assert (posture.low | posture.tilted).all()

@@ -89,11 +89,41 @@ def test_waypoints_in_a_row_go_to_the_planner_and_a_typed_one_is_appended(make_n
 
 def test_a_reached_waypoint_is_dropped_but_the_last_one_stays_the_goal_of_later_plans(make_node, service):
     recorder = RecordingService(service)
-    node, _ = make_node(svc=recorder, waypoints=((0.1, 0.0),), replan_lead_s=6.0, **FAST)
+    node, _ = make_node(svc=recorder, waypoints=((0.1, 0.0),), replan_lead_s=6.0, arrive_m=None, **FAST)
     stats = node.run(1.0)
     assert [job.reason for job, _ in recorder.pairs[:2]] == ["start", "horizon"]
     assert recorder.pairs[1][0].waypoints_xy == ((0.1, 0.0),)
     assert stats.waypoints_reached == 1
+
+
+def test_at_the_last_waypoint_the_node_plans_no_more_and_holds_the_standing_pose(make_node):
+    log = Recording()
+    node, _ = make_node(telemetry=log, waypoints=((0.1, 0.0),), **FAST)
+    stats = node.run(1.0)
+    assert log.of("plan", event="arrived") == [{"t_s": pytest.approx(1 / 30, abs=1e-6), "event": "arrived", "waypoints_xy": [[0.1, 0.0]]}]
+    assert stats.arrived_at_s == pytest.approx(1 / 30, abs=1e-6)
+    assert log.of("plan", event="requested") == []
+    assert stats.hold_ticks == 30
+
+
+def test_a_plan_in_flight_at_arrival_is_superseded_not_installed(make_node):
+    log = Recording()
+    node, world = make_node(telemetry=log, waypoints=((2.0, 0.0),), **FAST)
+    node.on_tick = at_tick(node, 2, lambda: node.waypoints.__setitem__(0, tuple(world.data.qpos[:2])))
+    stats = node.run(1.0)
+    assert [m["event"] for m in log.of("plan") if m["event"] != "arrived"] == ["requested", "superseded"]
+    assert stats.plans_installed == 0
+
+
+def test_a_new_waypoint_after_arrival_is_planned_toward(make_node):
+    inputs = queue.SimpleQueue()
+    log = Recording()
+    node, _ = make_node(telemetry=log, waypoints=((0.1, 0.0),), inputs=inputs, **FAST)
+    node.on_tick = at_tick(node, 9, lambda: inputs.put(Instruction(None, ((2.0, 1.0),))))
+    stats = node.run(1.0)
+    requested = log.of("plan", event="requested")
+    assert [(r["reason"], r["waypoints_xy"]) for r in requested] == [("waypoint", [[2.0, 1.0]])]
+    assert stats.plans_installed == 1
 
 
 def test_a_reached_waypoint_before_others_is_dropped_from_later_plans(make_node, service):

@@ -1,0 +1,23 @@
+"""NodeConfig refuses settings that cannot work, naming the field and the value."""
+
+import pytest
+
+from insactor.errors import UserError
+from insactor.node.config import NodeConfig
+
+
+@pytest.mark.parametrize("settings, message", [
+    ({"arrive_m": 0.0}, "arrive_m must be positive, got 0.0"),
+    ({"planned_posture_window_s": -0.1}, "planned_posture_window_s must be >= 0, got -0.1"),
+    ({"goal_replan_s": 0.1}, "goal_replan_s must be longer than plan_budget_s (0.2 s), got 0.1"),
+    ({"history_frames": 0}, "history_frames must be >= 1, got 0"),
+])
+def test_a_setting_that_cannot_work_is_refused_with_its_name_and_value(settings, message):
+    with pytest.raises(UserError) as exc:
+        NodeConfig(**settings)
+    assert str(exc.value) == message
+
+
+def test_arriving_and_the_planned_posture_can_be_switched_off():
+    config = NodeConfig(arrive_m=None, planned_posture_window_s=None)
+    assert (config.arrive_m, config.planned_posture_window_s) == (None, None)
