@@ -48,6 +48,7 @@ def add_eval_waypoint(eval_sub: argparse._SubParsersAction) -> None:
     arrive = p.add_mutually_exclusive_group()
     arrive.add_argument("--arrive-m", type=positive_float, help="stop and stand this close to the goal (default: the node's)")
     arrive.add_argument("--no-arrive", action="store_true", help="never stop: keep planning toward the goal")
+    p.add_argument("--skills", type=Path, help="full skill model folder for the latent rows (default: the committed one)")
     p.add_argument("--absolute-falls", action="store_true",
                    help="count every fallen-looking pose as a fall, also one the plan calls for (a crawl)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
@@ -64,6 +65,8 @@ def waypoint_config(args: argparse.Namespace):
         node_settings["arrive_m"] = None if args.no_arrive else args.arrive_m
     if args.absolute_falls:
         node_settings["planned_posture_window_s"] = None
+    if args.skills is not None:
+        node_settings["full_skills_folder"] = str(args.skills)
     return WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed, perturb=args.perturb, **node_settings)
 
 
@@ -73,6 +76,11 @@ def run_eval_waypoint(args: argparse.Namespace) -> int:
     from insactor.evaluation.waypoint import run_waypoint
 
     config = waypoint_config(args)
+    if config.full_skills_folder is not None:
+        from insactor.controller.skill_model import SkillModel
+        from insactor.robot import load_robot
+
+        SkillModel(Path(config.full_skills_folder), load_robot())
     scorer = None if args.no_fidelity else _scorer(args, config.ticks)
     summary, _ = run_waypoint(config, args.workers, scorer)
     _emit(summary, waypoint_table(summary), args.json)

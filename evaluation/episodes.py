@@ -10,6 +10,7 @@ rendered frames for a filmstrip. Models are loaded once per process (`Resources`
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from dataclasses import dataclass, field
 import mujoco
 import numpy as np
@@ -40,7 +41,8 @@ FILM_SIZE_PX = (240, 320)
 class EpisodeSpec:
     """What one episode runs (`repeat`: which of the evaluation's seeds it belongs to): `text` is the instruction (and the caption it is scored against),
     `clip` the clip that caption describes; the node is given `goal_xy` as its waypoint only when
-    `use_waypoint` (success is scored against `goal_xy` either way)."""
+    `use_waypoint` (success is scored against `goal_xy` either way); `full_skills_folder` replaces
+    the committed full skill model (a folder with skill.onnx and manifest.json)."""
 
     variant: str
     index: int
@@ -50,6 +52,7 @@ class EpisodeSpec:
     clip: str
     ticks: int
     skills: str = "full"
+    full_skills_folder: str | None = None
     planner: str = "diffusion"
     goal_xy: tuple[float, float] | None = None
     use_waypoint: bool = False
@@ -99,15 +102,17 @@ class Resources:
         self._skills: dict[str, object] = {}
         self._planners: dict[str, ThreadPlanner] = {}
 
-    def skill(self, variant: str):
-        """The committed skill model of `variant` (full | no-latent), bound for one character per call as the node runs it."""
-        if variant not in self._skills:
+    def skill(self, variant: str, folder: str | None = None):
+        """The skill model in `folder`, or the committed one of `variant` (full | no-latent), bound
+        for one character per call as the node runs it."""
+        key = (variant, folder)
+        if key not in self._skills:
             from insactor.controller.commands import default_skill_folder
             from insactor.controller.skill_model import SkillModel
             from insactor.node.policy import BoundSkill
 
-            self._skills[variant] = BoundSkill(SkillModel(default_skill_folder(variant), self.robot))
-        return self._skills[variant]
+            self._skills[key] = BoundSkill(SkillModel(Path(folder) if folder else default_skill_folder(variant), self.robot))
+        return self._skills[key]
 
     def planner(self, kind: str) -> ThreadPlanner:
         """A thread planner of `kind` (one of PLANNERS), its model loaded once."""
@@ -209,7 +214,7 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
                         planned_posture_window_s=spec.planned_posture_window_s)
     started = time.perf_counter()
     planner = resources.planner(spec.planner)
-    node = build_node(robot, SimBackend(world), options, config, resources.skill(spec.skills), NullTelemetry(),
+    node = build_node(robot, SimBackend(world), options, config, resources.skill(spec.skills, spec.full_skills_folder if spec.skills == "full" else None), NullTelemetry(),
                       planner=planner, log=lambda _m: None)
     recorder = EpisodeRecorder(node, world, spec.film_ticks)
     node.on_tick = recorder

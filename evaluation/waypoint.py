@@ -63,6 +63,7 @@ class WaypointConfig:
     goal_replan_s: float | None = NodeConfig.goal_replan_s
     arrive_m: float | None = NodeConfig.arrive_m
     planned_posture_window_s: float | None = NodeConfig.planned_posture_window_s
+    full_skills_folder: str | None = None
 
 
 def goals(seed: int, count: int) -> np.ndarray:
@@ -86,6 +87,7 @@ def waypoint_specs(config: WaypointConfig) -> list[EpisodeSpec]:
                     skills=variant.skills, planner=variant.planner, goal_xy=(float(targets[e, 0]), float(targets[e, 1])),
                     use_waypoint=variant.waypoint, perturb=config.perturb, goal_replan_s=config.goal_replan_s,
                     arrive_m=config.arrive_m, planned_posture_window_s=config.planned_posture_window_s,
+                    full_skills_folder=config.full_skills_folder,
                 ))
     return specs
 
@@ -121,7 +123,7 @@ def summarize_waypoint(config: WaypointConfig, results: list[EpisodeResult], sco
     return {
         "protocol": "waypoint", "episodes": config.episodes, "seeds": config.seeds, "seed": config.seed, "perturb": config.perturb,
         "ticks": config.ticks, "goal_replan_s": config.goal_replan_s, "arrive_m": config.arrive_m,
-        "planned_posture_window_s": config.planned_posture_window_s, "success_radius_m": 0.5, "square_half_m": SQUARE_HALF_M,
+        "planned_posture_window_s": config.planned_posture_window_s, "full_skills_folder": config.full_skills_folder, "success_radius_m": 0.5, "square_half_m": SQUARE_HALF_M,
         "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
         "per_episode": [episode_json(r) for r in results],
     }

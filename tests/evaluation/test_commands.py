@@ -6,6 +6,7 @@ import pytest
 
 from insactor.cli import build_parser, main
 from insactor.evaluation.commands import waypoint_config
+from insactor.evaluation.waypoint import waypoint_specs
 
 
 def test_eval_waypoint_prints_the_issue_keys_as_json(capsys):
@@ -21,6 +22,7 @@ def test_eval_waypoint_prints_the_issue_keys_as_json(capsys):
 @pytest.mark.parametrize("argv, message", [
     (["eval", "instructions", "--texts", "1"], "--texts must be at least 2"),
     (["report", "pyproject.toml"], "pyproject.toml: exists and is not a folder"),
+    (["eval", "waypoint", "--skills", "tests"], "tests: not a skill model folder (no manifest.json)"),
 ])
 def test_bad_values_give_one_line_and_exit_2(capsys, argv, message):
     assert main(argv) == 2
@@ -42,7 +44,13 @@ def test_a_bad_number_is_refused_by_the_parser(capsys):
 ])
 def test_eval_waypoint_node_settings_default_to_the_nodes(argv, arrive_m, window_s):
     config = waypoint_config(build_parser().parse_args(["eval", "waypoint", *argv]))
-    assert (config.arrive_m, config.planned_posture_window_s) == (arrive_m, window_s)
+    assert (config.arrive_m, config.planned_posture_window_s, config.full_skills_folder) == (arrive_m, window_s, None)
+
+
+def test_eval_waypoint_takes_another_full_skill_model(tmp_path):
+    config = waypoint_config(build_parser().parse_args(["eval", "waypoint", "--skills", str(tmp_path)]))
+    assert config.full_skills_folder == str(tmp_path)
+    assert {s.full_skills_folder for s in waypoint_specs(config)} == {str(tmp_path)}
 
 
 def test_arriving_and_never_arriving_exclude_each_other(capsys):

@@ -63,3 +63,12 @@ def test_the_progress_bar_redraws_one_line_and_ends_it_at_the_total():
     first, second = stream.getvalue().split("\r")[1:]
     assert first.startswith("x [" + "#" * 15 + "." * 15 + "] 1/2 ") and first.endswith(" left")
     assert second.startswith("x [" + "#" * 30 + "] 2/2 ") and second.endswith(" left\n")
+
+
+def test_a_full_skills_folder_replaces_the_committed_full_model(resources):
+    from insactor.controller.commands import default_skill_folder
+
+    other = run_episode(spec(full_skills_folder=str(default_skill_folder("no-latent"))), resources)
+    baseline = run_episode(spec(skills="no-latent"), resources)
+    np.testing.assert_array_equal(other.states, baseline.states)
+    assert not np.array_equal(other.states, run_episode(spec(), resources).states)
