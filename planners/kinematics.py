@@ -13,7 +13,7 @@ from itertools import product
 
 import numpy as np
 
-from insactor.sim.rotations import heading_angle, quat_to_mat, rotate, yaw_quat
+from insactor.sim.rotations import heading_angle, quat_normalize, quat_to_mat, rotate, yaw_quat
 from insactor.sim.state import StateLayout
 
 FOOT_BODIES = ("right_foot", "left_foot")
@@ -81,9 +81,10 @@ def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> Kine
 def velocity_path_xy(states: np.ndarray, layout: StateLayout, fps: float) -> np.ndarray:
     """Where the root's own velocity takes it: frame 0's root x, y plus the integrated root body's
     (the layout's first body's) velocity (turned from the heading frame into the world), (T, 2). A plan whose root is dragged by
-    inpainting while its body walks elsewhere ends away from its root here."""
+    inpainting while its body walks elsewhere ends away from its root here. The heading is that of
+    the normalised root quaternion (a plan's are not unit before the sampler normalises them)."""
     parts = layout.split(np.asarray(states, dtype=float))
     velocity = parts["body_linvel"][:, 0]
-    world = rotate(yaw_quat(heading_angle(parts["root_quat"])), velocity)[:, :2]
+    world = rotate(yaw_quat(heading_angle(quat_normalize(parts["root_quat"]))), velocity)[:, :2]
     steps = np.concatenate([np.zeros((1, 2)), np.cumsum(world[:-1], axis=0) / fps])
     return parts["root_pos"][0, :2] + steps

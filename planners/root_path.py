@@ -21,6 +21,11 @@ linear spread above is small (200 goals: the velocity path ends a median 0.70 m 
 1.88 m with the network's heading; skating 0.42 m/s against 0.60). The sampler uses the rebuilt
 heading for plans without a goal only: through the whole node the committed skill models reach
 waypoints more often on the network's heading (docs/planner.md).
+
+Both repair a finished plan. `walk_to_goal` works during sampling instead: it shifts the predicted
+body velocities so that the root's own velocity path ends on the goal, and the network, given the
+shifted x0 at the next step, redraws the legs to match; the linear spread above then has nothing
+left to spread.
 """
 
 from __future__ import annotations
@@ -75,4 +80,27 @@ def root_from_velocity(plan: np.ndarray, layout: StateLayout, fps: float, start:
         ramp = np.linspace(0.0, 1.0, len(path))[:, None]
         path = path + ramp * (np.asarray(goal_xy, dtype=float) - path[-1])
     out[start:, layout.root_pos.start : layout.root_pos.start + 2] = path
+    return out
+
+
+def walk_to_goal(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray) -> np.ndarray:
+    """`plan` (L, dim) with one constant world-frame velocity added to every body's linear velocity
+    from frame `start + 1` on (turned into each frame's heading frame by the plan's own heading), the
+    one that makes the root's own velocity path from frame `start` end on `goal_xy`. Applied to the
+    predicted x0 at every DDIM step, the network redraws the legs for the faster (or turned) body,
+    so the body walks to the goal instead of the root being dragged there at the end."""
+    out = np.array(plan, dtype=float, copy=True)
+    moving = len(out) - 2 - start
+    if moving < 1:
+        return out
+    yaw = heading_angle(quat_normalize(out[start:, layout.root_quat]))
+    c, s = np.cos(yaw), np.sin(yaw)
+    velocity = out[start:, layout.body_linvel].reshape(len(yaw), layout.n_bodies, 3)
+    root = velocity[:, 0]
+    world = np.stack([c * root[:, 0] - s * root[:, 1], s * root[:, 0] + c * root[:, 1]], axis=-1)
+    end = out[start, layout.root_pos][:2] + world[:-1].sum(axis=0) / fps
+    dv = (np.asarray(goal_xy, dtype=float) - end) * fps / moving
+    local = np.stack([c * dv[0] + s * dv[1], -s * dv[0] + c * dv[1]], axis=-1)
+    velocity[1:, :, :2] += local[1:, None, :]
+    out[start:, layout.body_linvel] = velocity.reshape(len(yaw), -1)
     return out

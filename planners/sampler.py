@@ -7,8 +7,11 @@ every step the known entries of x_t are overwritten with the targets noised to t
 predicted x0 is made equal to the targets on the known entries. By default that last step is
 smooth (`planners.inpainting`: the correction is spread over the neighbouring frames, so the plan
 does not jump where a pinned stretch ends); `smooth_inpainting=False` overwrites the entries only,
-as Diffuser does. After sampling, the root x, y past the known frames is rebuilt from the plan's
-own root velocity, with the goal's remaining offset spread evenly, and in a plan without a goal
+as Diffuser does. In a goal plan every predicted x0 also gets the one constant velocity added to
+its bodies that makes the root's own velocity path end on the goal (`root_path.walk_to_goal`; off
+with `walk_to_goal=False`), so the network draws legs that walk there. After sampling, the root x,
+y past the known frames is rebuilt from the plan's own root velocity, with the goal's remaining
+offset spread evenly, and in a plan without a goal
 the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the
 heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
 heading of goal plans, steered to the goal), so root and legs agree. Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
@@ -42,7 +45,7 @@ from insactor.planners import motion
 from insactor.planners.inpainting import SmoothInpainting
 from insactor.planners.known_frames import known_mask
 from insactor.planners.manifest import PlannerManifest, load_manifest
-from insactor.planners.root_path import heading_from_yaw_rate, root_from_velocity
+from insactor.planners.root_path import heading_from_yaw_rate, root_from_velocity, walk_to_goal
 from insactor.planners.text_encoder import TextEncoder, unknown_words
 from insactor.sim.state import StateLayout
 
@@ -100,6 +103,7 @@ class Planner:
     def __init__(
         self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True,
         root_from_velocity: bool = True, heading_from_yaw_rate: bool = True, steer_goal_heading: bool = False,
+        walk_to_goal: bool = True,
     ):
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
@@ -125,6 +129,7 @@ class Planner:
         self.root_from_velocity = root_from_velocity
         self.heading_from_yaw_rate = heading_from_yaw_rate
         self.steer_goal_heading = steer_goal_heading
+        self.walk_to_goal = walk_to_goal
 
     def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Guided x0 prediction for one normalised plan (L, dim); `known` and `mask` (float32, L x dim)
@@ -138,9 +143,12 @@ class Planner:
         return out[0] if n == 1 else out[1] + guidance * (out[0] - out[1])
 
     def sample(
-        self, text: np.ndarray, known: np.ndarray, target: np.ndarray, rng: np.random.Generator, steps: int, guidance: float
+        self, text: np.ndarray, known: np.ndarray, target: np.ndarray, rng: np.random.Generator, steps: int, guidance: float,
+        walk_from: int | None = None,
     ) -> np.ndarray:
-        """DDIM with inpainting in normalised units: entries where `known` is True end equal to `target`."""
+        """DDIM with inpainting in normalised units: entries where `known` is True end equal to `target`.
+        With `walk_from` (a goal plan's last known frame), every predicted x0 also walks to the goal
+        in the last frame's root x, y (`root_path.walk_to_goal`)."""
         x = rng.standard_normal(target.shape).astype(np.float32)
         mask = known.astype(np.float32)
         clean_known = self.manifest.known_inputs
@@ -155,6 +163,8 @@ class Planner:
                 x = np.where(known, np.sqrt(ab) * target + np.sqrt(1.0 - ab) * rng.standard_normal(target.shape), x).astype(np.float32)
             x0 = self.denoise(x, int(t), text, guidance, known_values, mask)
             x0 = smooth.apply(x0, target) if smooth is not None else np.where(known, target, x0)
+            if walk_from is not None:
+                x0 = np.where(known, x0, self._walking_to_goal(x0, target, walk_from))
             if i == len(timesteps) - 1:
                 x = x0
                 break
@@ -162,6 +172,13 @@ class Planner:
             eps = (x - np.sqrt(ab) * x0) / np.sqrt(1.0 - ab)
             x = (np.sqrt(ab_prev) * x0 + np.sqrt(1.0 - ab_prev) * eps).astype(np.float32)
         return x.astype(np.float64)
+
+    def _walking_to_goal(self, x0: np.ndarray, target: np.ndarray, start: int) -> np.ndarray:
+        """Normalised x0 with its body velocities shifted to reach the goal (`target`'s last root x, y)."""
+        states = x0 * self.std + self.mean
+        goal = target[-1, ROOT_XY] * self.std[ROOT_XY] + self.mean[ROOT_XY]
+        walked = walk_to_goal(states, self.layout, self.manifest.fps, start, goal)
+        return ((walked - self.mean) / self.std).astype(np.float32)
 
     def segment(
         self, text: np.ndarray, history: np.ndarray | None, goal_xy: np.ndarray | None, rng: np.random.Generator, steps: int, guidance: float
@@ -187,7 +204,8 @@ class Planner:
             target[goal_frames, ROOT_XY] = (c * d[0] - s * d[1], s * d[0] + c * d[1])
             known[goal_frames, ROOT_XY] = True
         normed = np.where(known, (target - self.mean) / self.std, 0.0)
-        x = self.sample(text, known, normed, rng, steps, guidance) * self.std + self.mean
+        walk_from = max(h - 1, 0) if goal_xy is not None and self.walk_to_goal else None
+        x = self.sample(text, known, normed, rng, steps, guidance, walk_from) * self.std + self.mean
         x[known] = target[known]
         if self.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None

@@ -5,7 +5,7 @@ import pytest
 
 from insactor.planners import motion
 from insactor.planners.kinematics import velocity_path_xy
-from insactor.planners.root_path import heading_from_yaw_rate, root_from_velocity
+from insactor.planners.root_path import heading_from_yaw_rate, root_from_velocity, walk_to_goal
 from insactor.planners.synthetic import posed_clip
 from insactor.sim.rotations import heading_angle, quat_mul, yaw_quat
 
@@ -69,3 +69,28 @@ def test_with_a_goal_a_straight_walk_is_turned_at_the_rate_that_walks_it_there()
     steered = heading_from_yaw_rate(walk, L, 30.0, start=0, goal_xy=turn[-1, :2])
     assert np.abs(_headings(steered) - _headings(turn)).max() < 0.025 * 2.0
     assert np.linalg.norm(velocity_path_xy(steered, L, 30.0)[-1] - turn[-1, :2]) < 0.05
+
+
+def test_walking_to_the_goal_ends_the_roots_own_velocity_path_on_it():
+    walk = posed_clip("walk", 60, 1.0, 0.0, 0.3).states
+    walked = walk_to_goal(walk, L, 30.0, start=0, goal_xy=np.array([1.0, 2.0]))
+    assert velocity_path_xy(walked, L, 30.0)[-1] == pytest.approx([1.0, 2.0], abs=1e-9)
+
+
+def test_walking_to_the_goal_moves_every_body_alike_and_changes_nothing_else():
+    turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
+    walked = walk_to_goal(turn, L, 30.0, start=5, goal_xy=np.array([-1.0, 2.0]))
+    assert np.array_equal(walked[:6], turn[:6])
+    others = np.ones(turn.shape[1], dtype=bool)
+    others[L.body_linvel] = False
+    assert np.array_equal(walked[:, others], turn[:, others])
+    shift = (walked - turn)[:, L.body_linvel].reshape(60, L.n_bodies, 3)
+    assert np.abs(shift - shift[:, :1]).max() < 1e-12
+    assert np.abs(shift[..., 2]).max() == 0.0
+
+
+def test_the_velocity_path_does_not_depend_on_the_length_of_the_root_quaternion():
+    turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
+    shrunk = turn.copy()
+    shrunk[:, L.root_quat] *= 0.5
+    np.testing.assert_allclose(velocity_path_xy(shrunk, L, 30.0), velocity_path_xy(turn, L, 30.0), atol=1e-12)

@@ -59,6 +59,19 @@ def test_the_root_follows_the_plans_own_velocity_and_the_goal_offset_is_spread_e
     assert np.abs(plan.states[-1, :2] - [2.0, 1.0]).max() < 1e-9
 
 
+def test_a_waypoint_plans_body_walks_to_the_goal_so_its_root_needs_no_drift(planner):
+    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
+    path = velocity_path_xy(plan.states, planner.layout, plan.fps)
+    assert np.abs(path[-1] - [2.0, 1.0]).max() < 1e-3
+    assert np.abs(plan.states[:, :2] - path).max() < 1e-3
+
+
+def test_without_walking_to_the_goal_the_root_drifts_from_its_velocity_path(planner):
+    request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
+    plan = Planner(planner.manifest_path, walk_to_goal=False).plan(request)
+    assert np.abs(plan.states[:, :2] - velocity_path_xy(plan.states, planner.layout, plan.fps)).max() > 0.01
+
+
 def test_a_waypoint_plan_uses_the_models_waypoint_guidance(planner):
     assert planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),))).guidance == planner.manifest.goal_guidance == 1.0
     assert planner.plan(PlanRequest("a person walks forward")).guidance == planner.manifest.guidance == 2.5
