@@ -214,7 +214,8 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
                         planned_posture_window_s=spec.planned_posture_window_s)
     started = time.perf_counter()
     planner = resources.planner(spec.planner)
-    node = build_node(robot, SimBackend(world), options, config, resources.skill(spec.skills, spec.full_skills_folder if spec.skills == "full" else None), NullTelemetry(),
+    skill = resources.skill(spec.skills, spec.full_skills_folder if spec.skills == "full" else None)
+    node = build_node(robot, SimBackend(world), options, config, skill, NullTelemetry(),
                       planner=planner, log=lambda _m: None)
     recorder = EpisodeRecorder(node, world, spec.film_ticks)
     node.on_tick = recorder

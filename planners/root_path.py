@@ -93,13 +93,11 @@ def walk_to_goal(plan: np.ndarray, layout: StateLayout, fps: float, start: int, 
     moving = len(out) - 2 - start
     if moving < 1:
         return out
+    end = velocity_path_xy(out[start:], layout, fps)[-1]
+    dv = (np.asarray(goal_xy, dtype=float) - end) * fps / moving
     yaw = heading_angle(quat_normalize(out[start:, layout.root_quat]))
     c, s = np.cos(yaw), np.sin(yaw)
     velocity = out[start:, layout.body_linvel].reshape(len(yaw), layout.n_bodies, 3)
-    root = velocity[:, 0]
-    world = np.stack([c * root[:, 0] - s * root[:, 1], s * root[:, 0] + c * root[:, 1]], axis=-1)
-    end = out[start, layout.root_pos][:2] + world[:-1].sum(axis=0) / fps
-    dv = (np.asarray(goal_xy, dtype=float) - end) * fps / moving
     local = np.stack([c * dv[0] + s * dv[1], -s * dv[0] + c * dv[1]], axis=-1)
     velocity[1:, :, :2] += local[1:, None, :]
     out[start:, layout.body_linvel] = velocity.reshape(len(yaw), -1)
