@@ -1,4 +1,4 @@
-"""The plan's root path, heading and x, y, rebuilt from the plan's own root velocities.
+"""The plan's root path, heading and x, y, rebuilt from the plan's own root velocities or its standing feet.
 
 A diffused plan's root x, y and its body velocities can disagree: the network's root channel
 jumps at patch seams, and inpainting drags the root toward a pinned goal while the legs walk
@@ -22,7 +22,12 @@ linear spread above is small (200 goals: the velocity path ends a median 0.70 m 
 heading for plans without a goal only: through the whole node the committed skill models reach
 waypoints more often on the network's heading (docs/planner.md).
 
-Both repair a finished plan. `walk_to_goal` works during sampling instead: it shifts the predicted
+The root's own velocity and the network's legs disagree too: a foot on the floor slides under a
+root that follows the velocity. `root_from_feet` rebuilds the path from the feet instead: each
+frame's root step keeps the foot that stands where it stands, and follows the velocity where no
+foot is down.
+
+These repair a finished plan. `walk_to_goal` works during sampling instead: it shifts the predicted
 body velocities so that the root's own velocity path ends on the goal, and the network, given the
 shifted x0 at the next step, redraws the legs to match; the linear spread above then has nothing
 left to spread.
@@ -32,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from insactor.planners.kinematics import velocity_path_xy
+from insactor.planners.kinematics import CONTACT_HEIGHT_M, foot_corners, velocity_path_xy
 from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, yaw_quat
 from insactor.sim.state import StateLayout
 
@@ -79,6 +84,44 @@ def root_from_velocity(plan: np.ndarray, layout: StateLayout, fps: float, start:
     if goal_xy is not None and len(path) > 1:
         ramp = np.linspace(0.0, 1.0, len(path))[:, None]
         path = path + ramp * (np.asarray(goal_xy, dtype=float) - path[-1])
+    out[start:, layout.root_pos.start : layout.root_pos.start + 2] = path
+    return out
+
+
+FOOT_SLIP_LIMIT_M_S = 1.0
+"""How far (m/s) a frame's root step taken from the feet may depart from the root's own velocity."""
+
+
+def root_from_feet(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray | None,
+                   slip_limit_m_s: float = FOOT_SLIP_LIMIT_M_S) -> np.ndarray:
+    """`plan` (L, dim) with root x, y from frame `start` on moved so that a foot standing on the floor
+    stays where it stands: each frame's root step is the one that keeps the lowest corner of every
+    foot in contact (below CONTACT_HEIGHT_M in both frames) in place, averaged over such feet, and the
+    root's own velocity step where no foot is down; a step departs from the velocity step by at most
+    `slip_limit_m_s` (a foot that touches down or lifts off in one frame would otherwise kick the
+    root). With a goal, what is left between the path's end and the goal is spread linearly, as in
+    `root_from_velocity`."""
+    out = np.array(plan, dtype=float, copy=True)
+    seq = out[start:]
+    if len(seq) < 2:
+        return out
+    velocity_steps = np.diff(velocity_path_xy(seq, layout, fps), axis=0)
+    corners = foot_corners(seq, layout)
+    corners[..., :2] -= seq[:, None, None, :2]
+    lowest = np.argmin(corners[:-1, ..., 2], axis=-1)[..., None, None]
+    now = np.take_along_axis(corners[:-1], lowest, axis=2)[:, :, 0]
+    nxt = np.take_along_axis(corners[1:], lowest, axis=2)[:, :, 0]
+    down = (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
+    feet = down.sum(axis=1)
+    stance_steps = -((nxt - now)[..., :2] * down[..., None]).sum(axis=1) / np.maximum(feet, 1)[:, None]
+    steps = np.where(feet[:, None] > 0, stance_steps, velocity_steps)
+    slip = steps - velocity_steps
+    slip_m = np.linalg.norm(slip, axis=-1, keepdims=True)
+    limit_m = slip_limit_m_s / fps
+    steps = velocity_steps + slip * np.minimum(1.0, limit_m / np.maximum(slip_m, 1e-12))
+    path = seq[0, :2] + np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+    if goal_xy is not None:
+        path = path + np.linspace(0.0, 1.0, len(path))[:, None] * (np.asarray(goal_xy, dtype=float) - path[-1])
     out[start:, layout.root_pos.start : layout.root_pos.start + 2] = path
     return out
 

@@ -1,11 +1,12 @@
-"""The root path rebuilt from the plan's own velocity."""
+"""The root path rebuilt from the plan's own velocity or from its standing feet."""
 
 import numpy as np
 import pytest
 
 from insactor.planners import motion
-from insactor.planners.kinematics import velocity_path_xy
-from insactor.planners.root_path import heading_from_yaw_rate, root_from_velocity, walk_to_goal
+from insactor.planners.corpus import deepmimic_clips
+from insactor.planners.kinematics import CONTACT_HEIGHT_M, foot_corners, velocity_path_xy
+from insactor.planners.root_path import FOOT_SLIP_LIMIT_M_S, heading_from_yaw_rate, root_from_feet, root_from_velocity, walk_to_goal
 from insactor.planners.synthetic import posed_clip
 from insactor.sim.rotations import heading_angle, quat_mul, yaw_quat
 
@@ -33,6 +34,55 @@ def test_with_a_goal_the_path_ends_on_it():
     rebuilt = root_from_velocity(walk, L, 30.0, start=0, goal_xy=np.array([1.0, 2.0]))
     assert rebuilt[-1, :2] == pytest.approx([1.0, 2.0], abs=1e-12)
     assert np.abs(rebuilt[0, :2]).max() < 1e-12
+
+
+def _dragged_walk() -> tuple[np.ndarray, np.ndarray]:
+    """The DeepMimic walk, and the same with its root dragged sideways 1 cm a frame (its feet skate)."""
+    walk = deepmimic_clips()["humanoid3d_walk"].states
+    dragged = walk.copy()
+    dragged[:, 1] += 0.01 * np.arange(len(walk))
+    return walk, dragged
+
+
+def _standing_corner_steps(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame pair and foot: whether its lowest corner is down in both frames, and how far it moves (m)."""
+    corners = foot_corners(states, L)
+    lowest = np.argmin(corners[:-1, ..., 2], axis=-1)[..., None, None]
+    now = np.take_along_axis(corners[:-1], lowest, axis=2)[:, :, 0]
+    nxt = np.take_along_axis(corners[1:], lowest, axis=2)[:, :, 0]
+    down = (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
+    return down, np.linalg.norm((nxt - now)[..., :2], axis=-1)
+
+
+def test_a_foot_standing_alone_stays_where_it_stands():
+    _, dragged = _dragged_walk()
+    rebuilt = root_from_feet(dragged, L, 30.0, start=0, goal_xy=None, slip_limit_m_s=np.inf)
+    down, moved_m = _standing_corner_steps(rebuilt)
+    alone = down & (down.sum(axis=1, keepdims=True) == 1)
+    assert alone.sum() > 20
+    assert moved_m[alone].max() < 1e-9
+
+
+def test_a_dragged_root_is_put_back_under_the_walking_feet():
+    walk, dragged = _dragged_walk()
+    rebuilt = root_from_feet(dragged, L, 30.0, start=0, goal_xy=None)
+    assert np.abs(rebuilt[:, :2] - walk[:, :2]).max() < 0.05
+    assert np.abs(dragged[:, :2] - walk[:, :2]).max() > 0.35
+
+
+def test_a_root_step_from_the_feet_departs_from_the_velocity_step_by_at_most_the_slip_limit():
+    _, dragged = _dragged_walk()
+    rebuilt = root_from_feet(dragged, L, 30.0, start=0, goal_xy=None)
+    departure_m = np.linalg.norm(np.diff(rebuilt[:, :2], axis=0) - np.diff(velocity_path_xy(dragged, L, 30.0), axis=0), axis=-1)
+    assert departure_m.max() <= FOOT_SLIP_LIMIT_M_S / 30.0 + 1e-12
+    assert departure_m.max() > 0.5 * FOOT_SLIP_LIMIT_M_S / 30.0
+
+
+def test_the_path_from_the_feet_keeps_the_frames_before_the_start_and_ends_on_the_goal():
+    _, dragged = _dragged_walk()
+    rebuilt = root_from_feet(dragged, L, 30.0, start=4, goal_xy=np.array([1.0, 2.0]))
+    assert np.array_equal(rebuilt[:5], dragged[:5])
+    assert rebuilt[-1, :2] == pytest.approx([1.0, 2.0], abs=1e-12)
 
 
 def _headings(states: np.ndarray) -> np.ndarray:

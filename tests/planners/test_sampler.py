@@ -5,6 +5,7 @@ import pytest
 
 from insactor.errors import ConfigError, UserError
 from insactor.planners.kinematics import velocity_path_xy
+from insactor.planners.root_path import root_from_feet
 from insactor.planners.sampler import Planner, PlanRequest
 from insactor.planners.schedule import Schedule
 from insactor.planners.synthetic import posed_clip
@@ -53,17 +54,26 @@ def test_smooth_inpainting_never_steps_further_than_hard_inpainting(planner):
 
 
 def test_the_root_follows_the_plans_own_velocity_and_the_goal_offset_is_spread_evenly(planner):
-    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
+    request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
+    plan = Planner(planner.manifest_path, root_from_feet=False).plan(request)
     drift = plan.states[:, :2] - velocity_path_xy(plan.states, planner.layout, plan.fps)
     assert np.allclose(np.diff(drift, axis=0), drift[-1] / (N - 1), atol=1e-3)
     assert np.abs(plan.states[-1, :2] - [2.0, 1.0]).max() < 1e-9
 
 
 def test_a_waypoint_plans_body_walks_to_the_goal_so_its_root_needs_no_drift(planner):
-    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
+    request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
+    plan = Planner(planner.manifest_path, root_from_feet=False).plan(request)
     path = velocity_path_xy(plan.states, planner.layout, plan.fps)
     assert np.abs(path[-1] - [2.0, 1.0]).max() < 1e-3
     assert np.abs(plan.states[:, :2] - path).max() < 1e-3
+
+
+def test_by_default_the_root_is_rebuilt_from_the_plans_standing_feet(planner):
+    request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
+    from_velocity = Planner(planner.manifest_path, root_from_feet=False).plan(request).states
+    expected = root_from_feet(from_velocity, planner.layout, planner.manifest.fps, 0, np.array([2.0, 1.0]))
+    assert np.allclose(planner.plan(request).states, expected, atol=1e-9)
 
 
 def test_without_walking_to_the_goal_the_root_drifts_from_its_velocity_path(planner):
