@@ -39,14 +39,14 @@ class KinematicStats:
 
 
 def foot_corners(states: np.ndarray, layout: StateLayout) -> np.ndarray:
-    """World positions (T, 2, 8, 3) of the 8 corners of each foot box."""
+    """World positions (T, 2, 8, 3) of the 8 corners of each foot box (quaternions taken at unit length)."""
     parts = layout.split(states)
     ids = [layout.body_names.index(n) for n in FOOT_BODIES]
     pos = parts["body_pos"][:, ids]
-    rot = quat_to_mat(parts["body_quat"][:, ids])
+    rot = quat_to_mat(quat_normalize(parts["body_quat"][:, ids]))
     corners = np.array([FOOT_BOX_CENTRE_M + FOOT_BOX_HALF_M * np.array(s) for s in product((-1, 1), repeat=3)])
     local = pos[:, :, None, :] + np.einsum("tfij,cj->tfci", rot, corners)
-    yaw = yaw_quat(heading_angle(parts["root_quat"]))[:, None, None, :].repeat(len(ids), axis=1).repeat(len(corners), axis=2)
+    yaw = yaw_quat(heading_angle(quat_normalize(parts["root_quat"])))[:, None, None, :].repeat(len(ids), axis=1).repeat(len(corners), axis=2)
     world = rotate(yaw, local)
     world[..., :2] += parts["root_pos"][:, None, None, :2]
     return world

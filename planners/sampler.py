@@ -10,9 +10,9 @@ does not jump where a pinned stretch ends); `smooth_inpainting=False` overwrites
 as Diffuser does. In a goal plan every predicted x0 also gets the one constant velocity added to
 its bodies that makes the root's own velocity path end on the goal (`root_path.walk_to_goal`; off
 with `walk_to_goal=False`), so the network draws legs that walk there. After sampling, the root x,
-y past the known frames is rebuilt so that a foot standing on the floor stays in place (the
-root's own velocity where no foot is down; `root_path.root_from_feet`, the velocity alone with
-`root_from_feet=False`), with the goal's remaining offset spread evenly, and in a plan without a goal
+y past the known frames is rebuilt from the plan's own root velocity (or, with
+`root_from_feet=True`, so that a foot standing on the floor stays in place: `root_path.root_from_feet`),
+with the goal's remaining offset spread evenly, and in a plan without a goal
 the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the
 heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
 heading of goal plans, steered to the goal), so root and legs agree. Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
@@ -104,7 +104,7 @@ class Planner:
     def __init__(
         self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True,
         root_from_velocity: bool = True, heading_from_yaw_rate: bool = True, steer_goal_heading: bool = False,
-        walk_to_goal: bool = True, root_from_feet: bool = True,
+        walk_to_goal: bool = True, root_from_feet: bool = False,
     ):
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
@@ -209,14 +209,14 @@ class Planner:
         walk_from = max(h - 1, 0) if goal_xy is not None and self.walk_to_goal else None
         x = self.sample(text, known, normed, rng, steps, guidance, walk_from) * self.std + self.mean
         x[known] = target[known]
-        x = motion.normalise_quats(x, self.layout)
         if self.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
             if self.heading_from_yaw_rate and (goal is None or self.steer_goal_heading):
                 x = heading_from_yaw_rate(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
             rebuild = root_from_feet if self.root_from_feet else root_from_velocity
             x = rebuild(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
-        return motion.move_on_floor(x, self.layout, yaw, xy), h
+        canon = motion.normalise_quats(x, self.layout)
+        return motion.move_on_floor(canon, self.layout, yaw, xy), h
 
     def plan(self, request: PlanRequest) -> Plan:
         """Plan for one request (text encoding included in the latency)."""

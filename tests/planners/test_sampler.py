@@ -54,26 +54,23 @@ def test_smooth_inpainting_never_steps_further_than_hard_inpainting(planner):
 
 
 def test_the_root_follows_the_plans_own_velocity_and_the_goal_offset_is_spread_evenly(planner):
-    request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    plan = Planner(planner.manifest_path, root_from_feet=False).plan(request)
+    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
     drift = plan.states[:, :2] - velocity_path_xy(plan.states, planner.layout, plan.fps)
     assert np.allclose(np.diff(drift, axis=0), drift[-1] / (N - 1), atol=1e-3)
     assert np.abs(plan.states[-1, :2] - [2.0, 1.0]).max() < 1e-9
 
 
 def test_a_waypoint_plans_body_walks_to_the_goal_so_its_root_needs_no_drift(planner):
-    request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    plan = Planner(planner.manifest_path, root_from_feet=False).plan(request)
+    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
     path = velocity_path_xy(plan.states, planner.layout, plan.fps)
     assert np.abs(path[-1] - [2.0, 1.0]).max() < 1e-3
     assert np.abs(plan.states[:, :2] - path).max() < 1e-3
 
 
-def test_by_default_the_root_is_rebuilt_from_the_plans_standing_feet(planner):
+def test_a_planner_asked_to_can_rebuild_the_root_from_the_plans_standing_feet(planner):
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    from_velocity = Planner(planner.manifest_path, root_from_feet=False).plan(request).states
-    expected = root_from_feet(from_velocity, planner.layout, planner.manifest.fps, 0, np.array([2.0, 1.0]))
-    assert np.allclose(planner.plan(request).states, expected, atol=1e-9)
+    expected = root_from_feet(planner.plan(request).states, planner.layout, planner.manifest.fps, 0, np.array([2.0, 1.0]))
+    assert np.allclose(Planner(planner.manifest_path, root_from_feet=True).plan(request).states, expected, atol=1e-9)
 
 
 def test_without_walking_to_the_goal_the_root_drifts_from_its_velocity_path(planner):
