@@ -11,8 +11,10 @@ Per row: episodes, fall rate, success rate (final pelvis within 0.5 m of the goa
 distance to the goal at the end, and per episode the caption, goal, fall time and end distance.
 `--max-velocity-rad-s V` runs the deploys on copies of the hardware configs with every joint's
 `max_velocity_rad_s` (the safety layer's rate limit on targets) set to V, to measure what that
-limit costs. `--skills DIR` runs every row with that skill model instead of the committed one.
-Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--episodes 16] [--seconds 6.5] [--seed 0] [--max-velocity-rad-s V] [--skills DIR]
+limit costs. `--true-root` adds the two deploy rows again with `--true-root-state` (the policy
+sees the emulated robot's true root instead of the estimator's), to measure what the estimator
+costs. `--skills DIR` runs every row with that skill model instead of the committed one.
+Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--episodes 16] [--seconds 6.5] [--seed 0] [--max-velocity-rad-s V] [--true-root] [--skills DIR]
 """
 
 from __future__ import annotations
@@ -37,10 +39,13 @@ SUCCESS_RADIUS_M = 0.5
 HARDWARE_CONFIGS = {"deploy_dynamixel": "humanoid_dynamixel", "deploy_can": "humanoid_can"}
 
 
-def rows(config_dir: Path, skills: Path | None) -> dict[str, list[str]]:
-    """The command of each row, deploys on the hardware configs in `config_dir`, with `skills` if given."""
+def rows(config_dir: Path, skills: Path | None, true_root: bool) -> dict[str, list[str]]:
+    """The command of each row, deploys on the hardware configs in `config_dir`, with `skills` if
+    given, and with `true_root` the deploys again on the true root state."""
     model = [] if skills is None else ["--skills", str(skills.resolve())]
     deploys = {row: ["deploy", "--robot", str(config_dir / f"{name}.toml"), "--emulate", "--arm", *model] for row, name in HARDWARE_CONFIGS.items()}
+    if true_root:
+        deploys.update({f"{row}_true_root": [*command, "--true-root-state"] for row, command in list(deploys.items())})
     return {"sim": ["sim", "--headless", *model], **deploys}
 
 
@@ -68,6 +73,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=6.5)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-velocity-rad-s", type=float, default=None)
+    parser.add_argument("--true-root", action="store_true", help="also run the deploys on the true root state")
     parser.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
     args = parser.parse_args()
     scratch = tempfile.TemporaryDirectory()
@@ -78,7 +84,7 @@ def main() -> None:
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
     texts = caption_texts(list(WALK_CLIPS), args.episodes, heldout=True)
     results = {}
-    for row, command in rows(config_dir, args.skills).items():
+    for row, command in rows(config_dir, args.skills, args.true_root).items():
         episodes = []
         for k, (text, goal) in enumerate(zip(texts, goals)):
             out = run(command, text, goal, args.seconds, args.seed + k)

@@ -92,14 +92,18 @@ class SimBackend:
 
 
 class HalBackend:
-    """The safety layer over a HAL, with the state estimator; `plant_step` advances an emulated plant."""
+    """The safety layer over a HAL, with the state estimator; `plant_step` advances an emulated plant.
+    `true_root` (an emulated plant's root qpos (7) and qvel (6)) replaces the estimated root: a
+    diagnostic that measures what the estimator costs, the joints still coming from the buses."""
 
     estimated = True
 
-    def __init__(self, safety: SafetyLayer, estimator: StateEstimator, plant_step: Callable[[int], None] | None = None):
+    def __init__(self, safety: SafetyLayer, estimator: StateEstimator, plant_step: Callable[[int], None] | None = None,
+                 true_root: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None):
         self.safety = safety
         self.estimator = estimator
         self.plant_step = plant_step
+        self.true_root = true_root
 
     @property
     def passing(self) -> bool:
@@ -120,6 +124,8 @@ class HalBackend:
         """Joints and IMU through the safety layer (stop request, tilt and watchdog applied), estimated."""
         joints, imu = self.safety.read()
         est = self.estimator.update(joints, imu)
+        if self.true_root is not None:
+            est = self.estimator.override_root(*self.true_root())
         features = current_features(est.qpos, est.qvel, self.estimator.data.xpos[self.estimator.index.body_ids])
         return Measured(est.qpos, est.qvel, features, self.estimator.fall_status())
 

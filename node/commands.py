@@ -199,6 +199,9 @@ def add_deploy(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-gantry", dest="gantry", action="store_false",
                    help="with --emulate: soft start standing on the floor instead of hanging in a gantry (the emulated "
                         "robot's root is held during the soft start by default and let go when the run starts)")
+    p.add_argument("--true-root-state", action="store_true",
+                   help="with --emulate, a diagnostic: the policy sees the emulated robot's true root pose and velocity "
+                        "instead of the estimator's (the joints still come from the buses)")
     add_run_options(p, "emulated: ")
     add_node_options(p, simulated=False)
     p.set_defaults(func=run_deploy)
@@ -265,7 +268,7 @@ def _check_hardware(robot, log) -> int:
                     "out (above). Add one (see configs/robots/humanoid_dynamixel.toml), or run with --emulate")
 
 
-_SIMULATOR_OPTIONS = (("render", "--render"), ("viewer", "--viewer"), ("perturb", "--perturb"))
+_SIMULATOR_OPTIONS = (("render", "--render"), ("viewer", "--viewer"), ("perturb", "--perturb"), ("true_root_state", "--true-root-state"))
 
 
 class _Plant:
@@ -289,6 +292,10 @@ class _Plant:
         if self.world.thrower is not None:
             self.world.thrower.maybe_throw(self.world.data)
         self.plant.step(substeps)
+
+    def true_root(self) -> tuple[np.ndarray, np.ndarray]:
+        """The simulated robot's root pose (7) and velocity (6)."""
+        return self.world.data.qpos[:7].copy(), self.world.data.qvel[:6].copy()
 
     def close(self) -> None:
         """Finish the video and close the viewer."""
@@ -321,7 +328,8 @@ def _deploy(args: argparse.Namespace, robot) -> int:
         rig = hardware_rig(robot)
     clock = time.monotonic if config.realtime else (lambda: float(sim.world.data.time))
     safety = SafetyLayer(rig.hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock)
-    backend = HalBackend(safety, StateEstimator(robot), sim.step if sim is not None else None)
+    true_root = sim.true_root if sim is not None and args.true_root_state else None
+    backend = HalBackend(safety, StateEstimator(robot), sim.step if sim is not None else None, true_root)
     skill = _skill_model(args, robot)
     telemetry = open_telemetry(options.log_path)
     node, result = None, None
@@ -355,6 +363,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                               str(options.render_path) if sim is not None and sim.video is not None else None)
         result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "gantry": bool(sim is not None and args.gantry),
                        "imu": "witmotion" if rig.imu is not None else "mujoco",
+                       "root_state": "true (diagnostic)" if true_root is not None else "estimated",
                        "estimated_final_root_xy": [float(v) for v in estimated_xy]})
     finally:
         if node is not None:

@@ -108,6 +108,15 @@ class StateEstimator:
         v[0:3] = self._fused_velocity(-(self._jacp @ v), imu.velocity_integral_m_s)
         return Estimate(q[:35].copy(), v[:34].copy())
 
+    def override_root(self, root_qpos: np.ndarray, root_qvel: np.ndarray) -> Estimate:
+        """The last estimate with its root pose (7) and velocity (6) replaced, kinematics redone."""
+        self.data.qpos[0:7] = root_qpos
+        self.data.qvel[0:6] = root_qvel
+        self.root_xy = np.array(root_qpos[:2], dtype=float)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_comPos(self.model, self.data)
+        return Estimate(self.data.qpos[:35].copy(), self.data.qvel[:34].copy())
+
     def _fused_velocity(self, kinematic: np.ndarray, integral: np.ndarray | None) -> np.ndarray:
         """The root velocity: the last one moved on by the IMU's velocity change, corrected toward
         the kinematic one (see the module docstring)."""

@@ -42,6 +42,8 @@ def test_sim_with_an_instruction_runs_the_node_and_prints_the_issue_fields(capsy
     (["deploy", "walk", "--robot", "configs/robots/humanoid.toml", "--emulate"], "buses: none configured"),
     (["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--render", "x.mp4"],
      "--render needs --emulate: there is no simulator behind the real robot"),
+    (["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--true-root-state"],
+     "--true-root-state needs --emulate: there is no simulator behind the real robot"),
 ])
 def test_bad_node_input_is_one_line_and_exit_2(argv, message, capsys):
     assert main(argv) == 2
@@ -57,6 +59,15 @@ def test_deploy_emulated_soft_starts_runs_and_ends_damped_and_closed(robot, bus,
     out = _json(capsys)
     assert SIM_FIELDS <= set(out)
     assert (out["buses"], out["soft_start_ticks"], out["ticks"], out["safety_state"], out["gantry"]) == ([bus], 7, 15, "closed", True)
+    assert out["root_state"] == "estimated"
+
+
+def test_deploy_emulated_can_run_on_the_true_root_state_and_says_so(capsys):
+    argv = ["deploy", "a person walks forward", "--robot", "configs/robots/humanoid_dynamixel.toml", "--emulate", "--arm",
+            "--soft-start-s", "0.2", "--seconds", "0.5", "--true-root-state", "--json"]
+    assert main(argv) == 0
+    out = _json(capsys)
+    assert (out["root_state"], out["ticks"], out["safety_state"]) == ("true (diagnostic)", 15, "closed")
 
 
 def test_deploy_does_not_arm_without_arm_when_no_one_can_be_asked(capsys, monkeypatch):

@@ -111,3 +111,16 @@ def test_standing_pose_has_the_lower_foot_on_the_floor(robot):
     feet = [g for g in range(world.model.ngeom) if world.model.geom_bodyid[g] in world.index.body_ids[[9, 12]]]
     lowest = min(world.data.geom_xpos[g][2] - world.model.geom_size[g][2] for g in feet)
     assert lowest == pytest.approx(0.0, abs=1e-9)
+
+
+def test_an_overridden_root_replaces_the_estimate_and_its_kinematics(robot):
+    world = World(robot)
+    clip = import_clip("humanoid3d_walk", robot)
+    world.reset_to_qpos(clip.qpos[5], clip.qvel[5])
+    hal = MujocoHal(robot, world.model, world.data)
+    hal.connect()
+    estimator = StateEstimator(robot)
+    estimator.update(hal.read(), hal.read_imu())
+    est = estimator.override_root(world.data.qpos[:7], world.data.qvel[:6])
+    assert np.array_equal(est.qpos, world.data.qpos[:35]) and np.array_equal(est.qvel, world.data.qvel[:34])
+    assert np.allclose(estimator.data.xpos[estimator.index.body_ids], world.data.xpos[world.index.body_ids], atol=1e-12)
