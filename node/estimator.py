@@ -5,8 +5,12 @@ Per reading, on the robot's own MuJoCo model (kinematics only, no physics):
 - root orientation = the IMU's orientation (the IMU site sits on the pelvis, axes aligned);
 - root height: the hinge angles are applied with the root at height 0, and the root is raised until
   the lowest corner of the lower foot box touches the floor (z = 0);
-- root x, y by leg odometry: the lower foot is taken as standing still, so the root moves by the
-  opposite of that foot's motion relative to the root since the last reading;
+- root x, y: the integral of the root linear velocity below (each reading advances it by the last
+  reading's velocity times the control tick). Leg odometry (the lower foot taken as standing still,
+  the root moved by the opposite of that foot's motion) jumps where the stance foot changes or
+  slides, and the skill controller, which follows the plan's global root path, answers each jump
+  as a root error: on 16 emulated Dynamixel waypoint episodes it fell in 7 and reached 2 goals;
+  with this integral 3 falls and 10 goals, the simulator's own 4 and 9 (docs/node.md);
 - root linear velocity: the IMU's velocity change since the last reading (the difference of its
   velocity integral; the IMU sits at the root) carries the last estimate forward, and leg
   kinematics corrects it by a fraction `VELOCITY_CORRECTION_GAIN` of the disagreement each tick.
@@ -63,7 +67,6 @@ class StateEstimator:
         self._foot_geoms = [self._foot_geom(name) for name in FOOT_BODIES]
         self._foot_bodies = [int(self.model.geom_bodyid[g]) for g in self._foot_geoms]
         self._jacp = np.zeros((3, self.model.nv))
-        self._last_feet_rel: np.ndarray | None = None
         self._velocity: np.ndarray | None = None
         self._last_velocity_integral: np.ndarray | None = None
         self._skipped_ticks = 0
@@ -73,14 +76,13 @@ class StateEstimator:
         geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == body_id]
         return geoms[0]
 
-    def _feet_lowest(self) -> tuple[np.ndarray, np.ndarray]:
-        """World position of the lowest corner of each foot box (2, 3), and each foot geom's centre."""
-        lowest, centres = [], []
+    def _feet_lowest(self) -> np.ndarray:
+        """World position of the lowest corner of each foot box (2, 3)."""
+        lowest = []
         for g in self._foot_geoms:
             corners = self.data.geom_xpos[g] + (BOX_CORNERS * self.model.geom_size[g]) @ self.data.geom_xmat[g].reshape(3, 3).T
             lowest.append(corners[np.argmin(corners[:, 2])])
-            centres.append(self.data.geom_xpos[g].copy())
-        return np.asarray(lowest), np.asarray(centres)
+        return np.asarray(lowest)
 
     def update(self, joints: JointState, imu: ImuReading) -> Estimate:
         """The estimate for one reading (call once per control tick)."""
@@ -89,13 +91,11 @@ class StateEstimator:
         q[3:7] = np.asarray(imu.quat_wxyz, dtype=float) / np.linalg.norm(imu.quat_wxyz)
         q[self.index.qpos_adr] = joints.positions_rad
         mujoco.mj_kinematics(self.model, self.data)
-        lowest, centres = self._feet_lowest()
+        lowest = self._feet_lowest()
         stance = int(np.argmin(lowest[:, 2]))
         height = -float(lowest[stance, 2])
-        feet_rel = centres[:, :2]
-        if self._last_feet_rel is not None:
-            self.root_xy = self.root_xy + (self._last_feet_rel[stance] - feet_rel[stance])
-        self._last_feet_rel = feet_rel
+        if self._velocity is not None:
+            self.root_xy = self.root_xy + self._velocity[:2] * self.robot.control_dt_s
         q[0:3] = (self.root_xy[0], self.root_xy[1], height)
         v = self.data.qvel
         v[0:3] = 0.0

@@ -39,8 +39,8 @@ def test_root_height_from_the_lowest_foot_is_within_2_cm(walk_errors):
     assert walk_errors[:, 0].max() < 0.02
 
 
-def test_leg_odometry_drifts_less_than_12_cm_over_one_walk_cycle(walk_errors):
-    assert walk_errors[:, 1].max() < 0.12
+def test_the_root_x_y_integrated_from_the_velocity_drifts_less_than_4_cm_over_one_walk_cycle(walk_errors):
+    assert walk_errors[:, 1].max() < 0.04
 
 
 def test_root_velocity_from_the_imu_and_the_stance_foot_is_off_by_under_0_05_m_s_typically_and_0_2_m_s_at_worst(walk_errors):
