@@ -93,6 +93,15 @@ def test_the_imu_velocity_change_carries_the_estimate_and_the_legs_correct_a_ten
     assert est.qvel[:3] == pytest.approx([0.5 * (1 - VELOCITY_CORRECTION_GAIN), 0.0, 0.0], abs=1e-9)
 
 
+def test_the_root_x_y_advances_by_the_last_readings_velocity_times_the_tick(robot):
+    estimator = StateEstimator(robot, (1.0, 2.0))
+    estimator.update(*_standing_readings(robot, 0.0, np.zeros(3)))
+    moving = estimator.update(*_standing_readings(robot, 0.0, np.array([0.5, -0.3, 0.0])))
+    assert moving.qpos[:2] == pytest.approx([1.0, 2.0], abs=1e-12)
+    after = estimator.update(*_standing_readings(robot, 0.0, np.array([0.5, -0.3, 0.0])))
+    assert after.qpos[:2] == pytest.approx(np.array([1.0, 2.0]) + moving.qvel[:2] * robot.control_dt_s, abs=1e-12)
+
+
 def test_without_an_integrating_imu_the_velocity_is_the_legs_alone(robot):
     estimator = StateEstimator(robot)
     estimator.update(*_standing_readings(robot, 0.0, None))
