@@ -37,6 +37,9 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plans", type=int, default=d.plans,
                    help="also train on this many diffused plans of the clips' training captions, from the standing pose, "
                         "every other one to a waypoint (default: %(default)s)")
+    p.add_argument("--plan-root", choices=("velocity", "feet"), default=d.plan_root,
+                   help="the plans' root path: from the root's own velocity (the planner's default) or from the "
+                        "standing feet (default: %(default)s)")
     p.add_argument("--errands", type=int, default=d.errands,
                    help="also train on this many errands of the planner's corpus: walks of the walker clips that start "
                         "and stop standing (default: %(default)s)")
@@ -68,7 +71,7 @@ def run_train_skills(args: argparse.Namespace) -> int:
         if getattr(args, name) < 0:
             raise UserError(f"--{name} must be >= 0, got {getattr(args, name)}")
     config = SkillTrainConfig(
-        clips=tuple(args.clips), plans=args.plans, errands=args.errands, variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
+        clips=tuple(args.clips), plans=args.plans, plan_root=args.plan_root, errands=args.errands, variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
         rounds=args.rounds, worlds=args.worlds, ticks_per_round=args.ticks_per_round, wm_steps=args.wm_steps,
         policy_steps=args.policy_steps, warm_start_steps=args.warm_start_steps, seed=args.seed,
         rate_limit=args.rate_limit,

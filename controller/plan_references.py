@@ -55,9 +55,10 @@ def evaluation_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str]
 
 
 def training_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], count: int, seed: int,
-                   planner_path: Path | None = None) -> list[ReferenceMotion]:
-    """`count` plans of training captions from the standing pose; every other one to a waypoint."""
-    planner = Planner(planner_path)
+                   planner_path: Path | None = None, root_from_feet: bool = False) -> list[ReferenceMotion]:
+    """`count` plans of training captions from the standing pose; every other one to a waypoint;
+    with `root_from_feet`, their root path rebuilt from the standing feet."""
+    planner = Planner(planner_path, root_from_feet=root_from_feet)
     start = standing_state(robot, model)[None]
     rng = np.random.default_rng(seed)
     refs = []

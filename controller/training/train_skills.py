@@ -82,7 +82,8 @@ class SkillTrainer:
         self.index = model_index(self.model, self.robot)
         self.refs = [reference_from_clip(import_clip(c, self.robot), self.robot, model=self.model) for c in config.clips]
         if config.plans:
-            self.refs += training_plans(self.robot, self.model, list(config.clips), config.plans, config.seed)
+            self.refs += training_plans(self.robot, self.model, list(config.clips), config.plans, config.seed,
+                                        root_from_feet=config.plan_root == "feet")
         if config.errands:
             self.refs += training_errands(self.robot, self.model, config.errands, config.seed)
         self.fk = HumanoidFK(self.model, self.index)
