@@ -2,7 +2,8 @@
 
 Both kinds share one interface (`submit`, `poll`, `alive`, `restart`, `close`); the control loop
 only ever polls, so it never waits on the planner. The process kind talks over a pipe (a job is
-~40 KB of history, a result ~1.6 KB of plan targets a frame; pickling both is a memory copy); the
+~40 KB of history, a result ~1.6 KB of plan targets a frame; pickling both is a memory copy),
+through two threads of the loop's process so that the loop never blocks on it; the
 thread kind keeps the planner's work inside onnxruntime and numpy, but the parts of planning that
 run Python bytecode hold the interpreter lock against the loop (benchmarks/node_planner_mode.py).
 """
@@ -115,7 +116,11 @@ def serve(conn, spec: PlannerSpec) -> None:
 
 
 class ProcessPlanner:
-    """The planner in a spawned child process (its own interpreter, so no lock shared with the loop)."""
+    """The planner in a spawned child process (its own interpreter, so no lock shared with the loop).
+    Two threads of the loop's process move jobs and results through the pipe, so the loop never
+    waits on it: a pipe holds 64 KB, a job is ~40 KB and a result ~300 KB, and a worker starved of
+    CPU would otherwise block the loop's send, or its receive of a half-written result (a 1.7 s
+    stall in a soak while other jobs starved the niced worker)."""
 
     kind = "process"
 
@@ -124,6 +129,9 @@ class ProcessPlanner:
         self._ctx = multiprocessing.get_context("spawn")
         self.process = None
         self.conn = None
+        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._inbox: queue.Queue = queue.Queue()
+        self._threads: list[threading.Thread] = []
 
     def start(self, wait: bool = True) -> None:
         """Start the child; with `wait`, block until its planner is loaded (jobs sent before that
@@ -132,42 +140,48 @@ class ProcessPlanner:
         self.process = self._ctx.Process(target=serve, args=(child, self.spec), daemon=True, name="insactor-planner")
         self.process.start()
         child.close()
-        if not wait:
-            return
-        if not self.conn.poll(READY_TIMEOUT_S):
-            raise UserError(f"planner worker did not start within {READY_TIMEOUT_S:g} s")
-        try:
-            message = self.conn.recv()
-        except EOFError:
-            raise UserError(f"planner worker exited while starting (exit code {self.process.exitcode})") from None
-        if message != "ready":
-            raise UserError(f"planner worker sent {message!r} instead of ready")
+        if wait:
+            if not self.conn.poll(READY_TIMEOUT_S):
+                raise UserError(f"planner worker did not start within {READY_TIMEOUT_S:g} s")
+            try:
+                message = self.conn.recv()
+            except EOFError:
+                raise UserError(f"planner worker exited while starting (exit code {self.process.exitcode})") from None
+            if message != "ready":
+                raise UserError(f"planner worker sent {message!r} instead of ready")
+        self._outbox, self._inbox = queue.SimpleQueue(), queue.Queue()
+        self._threads = [
+            threading.Thread(target=_send_jobs, args=(self.conn, self._outbox), daemon=True, name="insactor-planner-send"),
+            threading.Thread(target=_receive_results, args=(self.conn, self._inbox), daemon=True, name="insactor-planner-receive"),
+        ]
+        for thread in self._threads:
+            thread.start()
 
-    def submit(self, job: PlanJob) -> None:
-        """Send a job (the pipe buffers it; a dead worker is noticed by `alive`)."""
-        try:
-            self.conn.send(job)
-        except (BrokenPipeError, OSError):
-            pass
+    def submit(self, job: PlanJob | None) -> None:
+        """Queue a job for the sender thread (None stops the worker); never waits on the pipe."""
+        self._outbox.put(job)
 
     def poll(self) -> list[PlanResult]:
         """Finished results, without waiting."""
         out = []
-        try:
-            while self.conn.poll(0):
-                message = self.conn.recv()
-                if message != "ready":
-                    out.append(message)
-        except (EOFError, OSError):
-            pass
-        return out
+        while True:
+            try:
+                message = self._inbox.get_nowait()
+            except queue.Empty:
+                return out
+            if message != "ready":
+                out.append(message)
 
     def wait(self, timeout_s: float) -> bool:
         """Block up to timeout_s for a result to be ready (headless runs only)."""
-        try:
-            return self.conn.poll(timeout_s)
-        except (EOFError, OSError):
-            return False
+        deadline = time.monotonic() + timeout_s
+        with self._inbox.not_empty:
+            while not any(m != "ready" for m in self._inbox.queue):
+                left = deadline - time.monotonic()
+                if left <= 0 or not self._threads[1].is_alive():
+                    return False
+                self._inbox.not_empty.wait(min(left, 0.05))
+            return True
 
     def alive(self) -> bool:
         """Whether the worker process runs."""
@@ -184,7 +198,7 @@ class ProcessPlanner:
         self.start(wait=False)
 
     def close(self) -> None:
-        """Stop the worker."""
+        """Stop the worker and the pipe's threads."""
         if self.process is None:
             return
         if self.process.is_alive():
@@ -193,8 +207,33 @@ class ProcessPlanner:
             if self.process.is_alive():
                 self.process.kill()
                 self.process.join(2.0)
+        self._outbox.put(None)
+        for thread in self._threads:
+            thread.join(2.0)
         self.conn.close()
         self.process = None
+
+
+def _send_jobs(conn, outbox: queue.SimpleQueue) -> None:
+    """Sender thread: jobs from `outbox` into the pipe until a None (sent on: it stops the worker) or a broken pipe."""
+    while True:
+        job = outbox.get()
+        try:
+            conn.send(job)
+        except (BrokenPipeError, OSError):
+            return
+        if job is None:
+            return
+
+
+def _receive_results(conn, inbox: queue.Queue) -> None:
+    """Receiver thread: every message of the pipe into `inbox` until the worker's end closes."""
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return
+        inbox.put(message)
 
 
 class ThreadPlanner:

@@ -128,3 +128,21 @@ def test_a_killed_planner_process_is_restarted_and_planning_goes_on(robot, skill
     assert stats.planner_restarts == 1
     assert stats.plans_installed >= 2
     assert node.safe_reason is None
+
+
+def test_jobs_for_a_worker_that_does_not_read_never_block_the_loop(robot):
+    from insactor.node.messages import PlanJob
+
+    planner = ProcessPlanner()
+    planner.start()
+    history = np.tile(standing_qpos(robot), (49, 1)), np.zeros((49, 34))
+    os.kill(planner.pid, signal.SIGSTOP)
+    try:
+        started = time.perf_counter()
+        for k in range(20):
+            planner.submit(PlanJob(k, "a person walks forward", (), *history, request_tick=0, seed=k, reason="instruction"))
+            assert planner.poll() == []
+        assert time.perf_counter() - started < 1.0
+    finally:
+        os.kill(planner.pid, signal.SIGCONT)
+        planner.close()
