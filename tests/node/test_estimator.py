@@ -15,15 +15,21 @@ from insactor.node.session import standing_qpos
 from insactor.sim.world import World
 
 
-@pytest.fixture(scope="module")
-def walk_errors(robot):
-    """Per tick over the clip's 1.2 s: |height error|, xy error, root velocity error, max orientation+hinge error, hinge-rate error."""
+def _walk_rig(robot, frame: int):
+    """A world on frame `frame` of the walk clip, the clip, and a connected, armed MuJoCo HAL on that world."""
     world = World(robot)
     clip = import_clip("humanoid3d_walk", robot)
-    world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
+    world.reset_to_qpos(clip.qpos[frame], clip.qvel[frame])
     hal = MujocoHal(robot, world.model, world.data)
     hal.connect()
     hal.arm()
+    return world, clip, hal
+
+
+@pytest.fixture(scope="module")
+def walk_errors(robot):
+    """Per tick over the clip's 1.2 s: |height error|, xy error, root velocity error, max orientation+hinge error, hinge-rate error."""
+    world, clip, hal = _walk_rig(robot, 0)
     estimator = StateEstimator(robot, tuple(world.data.qpos[:2]))
     rows = []
     for tick in range(len(clip.qpos)):
@@ -123,11 +129,7 @@ def test_standing_pose_has_the_lower_foot_on_the_floor(robot):
 
 
 def test_an_overridden_root_replaces_the_estimate_and_its_kinematics(robot):
-    world = World(robot)
-    clip = import_clip("humanoid3d_walk", robot)
-    world.reset_to_qpos(clip.qpos[5], clip.qvel[5])
-    hal = MujocoHal(robot, world.model, world.data)
-    hal.connect()
+    world, _, hal = _walk_rig(robot, 5)
     estimator = StateEstimator(robot)
     estimator.update(hal.read(), hal.read_imu())
     est = estimator.override_root(world.data.qpos[:7], world.data.qvel[:6])
