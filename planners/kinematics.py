@@ -52,6 +52,16 @@ def foot_corners(states: np.ndarray, layout: StateLayout) -> np.ndarray:
     return world
 
 
+def lowest_corner_steps(states: np.ndarray, layout: StateLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame pair and foot, the foot's lowest corner at the first frame: its world position there
+    and at the next frame (T-1, 2, 3 each), and whether it is below CONTACT_HEIGHT_M in both (T-1, 2)."""
+    corners = foot_corners(states, layout)
+    low_idx = np.argmin(corners[:-1, ..., 2], axis=-1)[..., None, None]
+    now = np.take_along_axis(corners[:-1], low_idx, axis=2)[:, :, 0]
+    nxt = np.take_along_axis(corners[1:], low_idx, axis=2)[:, :, 0]
+    return now, nxt, (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
+
+
 def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> KinematicStats:
     """The figures of one (T, dim) sequence at `fps`.
 
@@ -61,13 +71,9 @@ def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> Kine
     states = np.asarray(states, dtype=float)
     root_speed = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=-1) * fps
     heading_step = np.abs(np.diff(np.unwrap(heading_angle(states[:, layout.root_quat]))))
-    corners = foot_corners(states, layout)
-    low_idx = np.argmin(corners[..., 2], axis=-1)
-    low = np.take_along_axis(corners[..., 2], low_idx[..., None], axis=-1)[..., 0]
-    now = np.take_along_axis(corners[:-1], low_idx[:-1, :, None, None], axis=2)[:, :, 0]
-    nxt = np.take_along_axis(corners[1:], low_idx[:-1, :, None, None], axis=2)[:, :, 0]
+    low = foot_corners(states, layout)[..., 2].min(axis=-1)
+    now, nxt, contact = lowest_corner_steps(states, layout)
     speed = np.linalg.norm((nxt - now)[..., :2], axis=-1) * fps
-    contact = (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
     pen = np.maximum(-low, 0.0)
     return KinematicStats(
         root_speed_p99_m_s=float(np.percentile(root_speed, 99)) if len(root_speed) else 0.0,

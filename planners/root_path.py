@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from insactor.planners.kinematics import CONTACT_HEIGHT_M, foot_corners, velocity_path_xy
+from insactor.planners.kinematics import lowest_corner_steps, velocity_path_xy
 from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, yaw_quat
 from insactor.sim.state import StateLayout
 
@@ -106,14 +106,10 @@ def root_from_feet(plan: np.ndarray, layout: StateLayout, fps: float, start: int
     if len(seq) < 2:
         return out
     velocity_steps = np.diff(velocity_path_xy(seq, layout, fps), axis=0)
-    corners = foot_corners(seq, layout)
-    corners[..., :2] -= seq[:, None, None, :2]
-    lowest = np.argmin(corners[:-1, ..., 2], axis=-1)[..., None, None]
-    now = np.take_along_axis(corners[:-1], lowest, axis=2)[:, :, 0]
-    nxt = np.take_along_axis(corners[1:], lowest, axis=2)[:, :, 0]
-    down = (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
+    now, nxt, down = lowest_corner_steps(seq, layout)
+    relative_steps = (nxt - now)[..., :2] - np.diff(seq[:, :2], axis=0)[:, None, :]
     feet = down.sum(axis=1)
-    stance_steps = -((nxt - now)[..., :2] * down[..., None]).sum(axis=1) / np.maximum(feet, 1)[:, None]
+    stance_steps = -(relative_steps * down[..., None]).sum(axis=1) / np.maximum(feet, 1)[:, None]
     steps = np.where(feet[:, None] > 0, stance_steps, velocity_steps)
     slip = steps - velocity_steps
     slip_m = np.linalg.norm(slip, axis=-1, keepdims=True)

@@ -5,7 +5,7 @@ import pytest
 
 from insactor.planners import motion
 from insactor.planners.corpus import deepmimic_clips
-from insactor.planners.kinematics import CONTACT_HEIGHT_M, foot_corners, velocity_path_xy
+from insactor.planners.kinematics import lowest_corner_steps, velocity_path_xy
 from insactor.planners.root_path import FOOT_SLIP_LIMIT_M_S, heading_from_yaw_rate, root_from_feet, root_from_velocity, walk_to_goal
 from insactor.planners.synthetic import posed_clip
 from insactor.sim.rotations import heading_angle, quat_mul, yaw_quat
@@ -44,20 +44,11 @@ def _dragged_walk() -> tuple[np.ndarray, np.ndarray]:
     return walk, dragged
 
 
-def _standing_corner_steps(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame pair and foot: whether its lowest corner is down in both frames, and how far it moves (m)."""
-    corners = foot_corners(states, L)
-    lowest = np.argmin(corners[:-1, ..., 2], axis=-1)[..., None, None]
-    now = np.take_along_axis(corners[:-1], lowest, axis=2)[:, :, 0]
-    nxt = np.take_along_axis(corners[1:], lowest, axis=2)[:, :, 0]
-    down = (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
-    return down, np.linalg.norm((nxt - now)[..., :2], axis=-1)
-
-
 def test_a_foot_standing_alone_stays_where_it_stands():
     _, dragged = _dragged_walk()
     rebuilt = root_from_feet(dragged, L, 30.0, start=0, goal_xy=None, slip_limit_m_s=np.inf)
-    down, moved_m = _standing_corner_steps(rebuilt)
+    now, nxt, down = lowest_corner_steps(rebuilt, L)
+    moved_m = np.linalg.norm((nxt - now)[..., :2], axis=-1)
     alone = down & (down.sum(axis=1, keepdims=True) == 1)
     assert alone.sum() > 20
     assert moved_m[alone].max() < 1e-9
