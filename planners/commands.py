@@ -87,6 +87,8 @@ def run_plan(args: argparse.Namespace) -> int:
     err = max(plan.waypoint_errors_m) if plan.waypoint_errors_m else None
     if plan.unknown_words:
         print(f"note: words the training captions never use: {', '.join(plan.unknown_words)}", file=sys.stderr)
+    if plan.read_as != plan.text:
+        print(f"note: planned for \"{plan.read_as}\" (inflections of training words read as those words)", file=sys.stderr)
     print(
         f"{len(plan.states)} frames at {plan.fps:g} Hz ({len(plan.states) / plan.fps:.1f} s), root ends at ({x:.2f}, {y:.2f}) m, "
         f"{plan.ddim_steps} DDIM steps, {plan.latency_ms:.0f} ms" + (f", written to {args.out}" if args.out else "")
@@ -104,6 +106,7 @@ def run_plan(args: argparse.Namespace) -> int:
                     "latency_ms": round(plan.latency_ms, 2),
                     "model": model,
                     "text": plan.text,
+                    "read_as": plan.read_as,
                     "unknown_words": list(plan.unknown_words),
                     "history_frames": plan.history_frames,
                     "ddim_steps": plan.ddim_steps,

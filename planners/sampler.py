@@ -47,7 +47,7 @@ from insactor.planners.inpainting import SmoothInpainting
 from insactor.planners.known_frames import known_mask
 from insactor.planners.manifest import PlannerManifest, load_manifest
 from insactor.planners.root_path import heading_from_yaw_rate, root_from_feet, root_from_velocity, walk_to_goal
-from insactor.planners.text_encoder import TextEncoder, unknown_words
+from insactor.planners.text_encoder import TextEncoder, clean_text, read_in_vocabulary, unknown_words
 from insactor.sim.state import StateLayout
 
 DEFAULT_MODEL_DIR = Path(str(resources.files("insactor.models") / "planner"))
@@ -72,7 +72,9 @@ class PlanRequest:
 
 @dataclass(frozen=True)
 class Plan:
-    """A plan in the world frame: `states` (N, dim) at `fps`; the first `history_frames` repeat the history."""
+    """A plan in the world frame: `states` (N, dim) at `fps`; the first `history_frames` repeat the history.
+    `text` is the cleaned instruction, `read_as` the text the model was conditioned on (`text` with
+    inflections of training words read as those words; "" from a planner deaf to the text)."""
 
     states: np.ndarray
     fps: float
@@ -81,6 +83,7 @@ class Plan:
     waypoints_xy: tuple[tuple[float, float], ...]
     waypoint_errors_m: tuple[float, ...]
     text: str
+    read_as: str
     unknown_words: tuple[str, ...]
     latency_ms: float
     ddim_steps: int
@@ -229,7 +232,8 @@ class Planner:
         history = self._check_history(request.history)
         waypoints = [np.asarray(w, dtype=float) for w in request.waypoints_xy]
         self._check_waypoints(waypoints, history)
-        encoded = self.encoder.encode(request.text)
+        text = clean_text(request.text)
+        encoded = self.encoder.encode(read_in_vocabulary(text, self.vocabulary)[0])
         rng = np.random.default_rng(request.seed)
         quarter = self.manifest.plan_frames // 4
         pieces, starts, errors = [], [], []
@@ -253,8 +257,9 @@ class Planner:
             segment_starts=tuple(starts),
             waypoints_xy=tuple((float(w[0]), float(w[1])) for w in waypoints),
             waypoint_errors_m=tuple(errors),
-            text=encoded.text,
-            unknown_words=tuple(unknown_words(encoded.text, self.vocabulary)),
+            text=text,
+            read_as=encoded.text,
+            unknown_words=tuple(unknown_words(text, self.vocabulary)),
             latency_ms=(time.perf_counter() - t0) * 1e3,
             ddim_steps=steps,
             guidance=guidance,

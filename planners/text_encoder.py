@@ -10,7 +10,10 @@ numpy (no torch). Rules for the text, applied the same way in training and at ru
 - empty text is refused (an unconditional plan is asked for with `encode_null`, not with "");
 - text longer than MAX_INSTRUCTION_CHARS characters is refused, not cut silently;
 - unknown words are accepted: the tokenizer splits any word into known sub-words, and
-  `unknown_words` lists the words the training captions never used, so callers can warn.
+  `unknown_words` lists the words the training captions never used, so callers can warn;
+- the planner reads an unknown word that is another inflection of a training word as that word
+  (`read_in_vocabulary`: "paces" -> "pace", "twirls" -> "twirl"), since the captions it learned
+  from are its only grounding of a word's meaning in motion.
 """
 
 from __future__ import annotations
@@ -29,6 +32,9 @@ ENCODER_ID = "wordllama-0.4.0.post1-l2_supercat-256"
 EMBED_DIM = 256
 MAX_INSTRUCTION_CHARS = 300
 _WORD = re.compile(r"[a-z]+(?:'[a-z]+)?")
+_INFLECTION_SUFFIXES = ("ing", "ed", "es", "ly", "s", "d")
+_SUFFIXES_THAT_DROP_E = ("ing", "ed")
+_MIN_STEM_CHARS = 3
 
 
 @dataclass(frozen=True)
@@ -71,6 +77,55 @@ def unknown_words(text: str, vocabulary: frozenset[str]) -> list[str]:
         if w not in vocabulary and w not in seen:
             seen.append(w)
     return seen
+
+
+def word_forms(word: str) -> frozenset[str]:
+    """The word and its candidate stems with one English inflection removed: "paces" -> {paces,
+    pace, pac}, "taking" -> {taking, tak, take}; stems shorter than three letters are not formed."""
+    forms = {word}
+    for suffix in _INFLECTION_SUFFIXES:
+        stem = word[: -len(suffix)]
+        if word.endswith(suffix) and len(stem) >= _MIN_STEM_CHARS:
+            forms.add(stem)
+            if suffix in _SUFFIXES_THAT_DROP_E:
+                forms.add(stem + "e")
+    return frozenset(forms)
+
+
+def _shared_prefix_chars(a: str, b: str) -> int:
+    n = 0
+    while n < min(len(a), len(b)) and a[n] == b[n]:
+        n += 1
+    return n
+
+
+def vocabulary_form(word: str, vocabulary: frozenset[str]) -> str | None:
+    """The vocabulary word that is another inflection of `word` (they share a form of `word_forms`),
+    the one sharing the longest prefix with it, then the shortest, then the first alphabetically;
+    None if there is none."""
+    forms = word_forms(word)
+    related = [v for v in vocabulary if word_forms(v) & forms]
+    if not related:
+        return None
+    return min(related, key=lambda v: (-_shared_prefix_chars(word, v), len(v), v))
+
+
+def read_in_vocabulary(text: str, vocabulary: frozenset[str]) -> tuple[str, dict[str, str]]:
+    """`text` (cleaned) with each unknown word that has a `vocabulary_form` replaced by it, and the
+    replacements made ({unknown word: vocabulary word})."""
+    replaced: dict[str, str] = {}
+
+    def replace(match: re.Match) -> str:
+        w = match.group(0)
+        if w in vocabulary:
+            return w
+        form = vocabulary_form(w, vocabulary)
+        if form is None:
+            return w
+        replaced[w] = form
+        return form
+
+    return _WORD.sub(replace, text), replaced
 
 
 @lru_cache(maxsize=1)

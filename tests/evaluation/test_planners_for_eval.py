@@ -11,7 +11,7 @@ def test_the_unconditional_planner_ignores_the_instruction():
     a = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=5, ddim_steps=2))
     b = planner.plan(PlanRequest("someone does a cartwheel", waypoints_xy=((2.0, 1.0),), seed=5, ddim_steps=2))
     np.testing.assert_array_equal(a.states, b.states)
-    assert a.text == ""
+    assert a.read_as == "" and a.text == "a person walks forward"
     assert not NullTextEncoder().encode("anything").embedding.any()
 
 

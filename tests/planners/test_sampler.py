@@ -133,6 +133,13 @@ def test_unknown_words_are_reported(planner):
     assert planner.plan(PlanRequest("a person walks like a zombie")).unknown_words == ("like", "zombie")
 
 
+def test_an_inflection_of_a_training_word_is_planned_as_that_word(planner):
+    assert "walks" in planner.vocabulary and "walkss" not in planner.vocabulary
+    plan = planner.plan(PlanRequest("a person walkss forward", seed=2))
+    assert plan.read_as == "a person walks forward" and plan.unknown_words == ("walkss",)
+    assert np.array_equal(plan.states, planner.plan(PlanRequest("a person walks forward", seed=2)).states)
+
+
 def test_far_waypoint_is_refused(planner):
     with pytest.raises(UserError, match="waypoint 1 \\(30, 0\\) is 30.0 m from the previous one"):
         planner.plan(PlanRequest("walk", waypoints_xy=((30.0, 0.0),)))

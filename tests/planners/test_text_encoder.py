@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from insactor.errors import UserError
-from insactor.planners.text_encoder import EMBED_DIM, MAX_INSTRUCTION_CHARS, TextEncoder, clean_text, unknown_words
+from insactor.planners.text_encoder import (
+    EMBED_DIM, MAX_INSTRUCTION_CHARS, TextEncoder, clean_text, read_in_vocabulary, unknown_words, vocabulary_form, word_forms,
+)
 
 ENC = TextEncoder()
 
@@ -58,6 +60,49 @@ def test_non_latin_text_is_refused_naming_the_character():
 
 def test_unknown_words_are_listed_once_in_order():
     assert unknown_words("zombie walks like a zombie blorp", frozenset({"walks", "like", "a"})) == ["zombie", "blorp"]
+
+
+def test_word_forms_strip_one_inflection_and_restore_a_dropped_e():
+    assert word_forms("paces") == {"paces", "pace", "pac"}
+    assert word_forms("taking") == {"taking", "tak", "take"}
+
+
+def test_word_forms_keep_stems_of_three_letters_or_more():
+    assert word_forms("runs") == {"runs", "run"}
+    assert word_forms("is") == {"is"}
+
+
+@pytest.mark.parametrize(
+    "word, vocabulary, form",
+    [
+        ("paces", {"pace", "walks"}, "pace"),
+        ("twirls", {"twirl", "twirling"}, "twirl"),
+        ("taking", {"take", "walk"}, "take"),
+        ("danced", {"dancing", "dance"}, "dance"),
+        ("strolls", {"walks", "stroll"}, "stroll"),
+    ],
+)
+def test_vocabulary_form_is_the_inflection_of_the_word_sharing_the_longest_prefix(word, vocabulary, form):
+    assert vocabulary_form(word, frozenset(vocabulary)) == form
+
+
+def test_between_forms_sharing_as_long_a_prefix_the_shorter_is_taken():
+    assert vocabulary_form("walking", frozenset({"walked", "walks"})) == "walks"
+
+
+def test_a_word_with_no_inflection_in_the_vocabulary_has_no_form():
+    assert vocabulary_form("zombie", frozenset({"zombies_are", "walk"})) is None
+
+
+def test_reading_in_vocabulary_replaces_only_unknown_inflections():
+    text, replaced = read_in_vocabulary("the person paces forward, like a zombie", frozenset({"the", "person", "pace", "forward", "a"}))
+    assert text == "the person pace forward, like a zombie"
+    assert replaced == {"paces": "pace"}
+
+
+def test_known_words_are_read_as_they_are():
+    vocabulary = frozenset({"walks", "walk", "forward", "a", "person"})
+    assert read_in_vocabulary("a person walks forward", vocabulary) == ("a person walks forward", {})
 
 
 def test_unknown_words_still_embed():
