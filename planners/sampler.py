@@ -233,7 +233,7 @@ class Planner:
         waypoints = [np.asarray(w, dtype=float) for w in request.waypoints_xy]
         self._check_waypoints(waypoints, history)
         text = clean_text(request.text)
-        encoded = self.encoder.encode(read_in_vocabulary(text, self.vocabulary)[0])
+        encoded = self.encoder.encode(read_in_vocabulary(text, self.vocabulary))
         rng = np.random.default_rng(request.seed)
         quarter = self.manifest.plan_frames // 4
         pieces, starts, errors = [], [], []

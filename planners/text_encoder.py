@@ -110,22 +110,14 @@ def vocabulary_form(word: str, vocabulary: frozenset[str]) -> str | None:
     return min(related, key=lambda v: (-_shared_prefix_chars(word, v), len(v), v))
 
 
-def read_in_vocabulary(text: str, vocabulary: frozenset[str]) -> tuple[str, dict[str, str]]:
-    """`text` (cleaned) with each unknown word that has a `vocabulary_form` replaced by it, and the
-    replacements made ({unknown word: vocabulary word})."""
-    replaced: dict[str, str] = {}
+def read_in_vocabulary(text: str, vocabulary: frozenset[str]) -> str:
+    """`text` (cleaned) with each unknown word that has a `vocabulary_form` replaced by it."""
 
     def replace(match: re.Match) -> str:
         w = match.group(0)
-        if w in vocabulary:
-            return w
-        form = vocabulary_form(w, vocabulary)
-        if form is None:
-            return w
-        replaced[w] = form
-        return form
+        return w if w in vocabulary else (vocabulary_form(w, vocabulary) or w)
 
-    return _WORD.sub(replace, text), replaced
+    return _WORD.sub(replace, text)
 
 
 @lru_cache(maxsize=1)

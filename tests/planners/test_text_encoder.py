@@ -95,14 +95,13 @@ def test_a_word_with_no_inflection_in_the_vocabulary_has_no_form():
 
 
 def test_reading_in_vocabulary_replaces_only_unknown_inflections():
-    text, replaced = read_in_vocabulary("the person paces forward, like a zombie", frozenset({"the", "person", "pace", "forward", "a"}))
+    text = read_in_vocabulary("the person paces forward, like a zombie", frozenset({"the", "person", "pace", "forward", "a"}))
     assert text == "the person pace forward, like a zombie"
-    assert replaced == {"paces": "pace"}
 
 
 def test_known_words_are_read_as_they_are():
     vocabulary = frozenset({"walks", "walk", "forward", "a", "person"})
-    assert read_in_vocabulary("a person walks forward", vocabulary) == ("a person walks forward", {})
+    assert read_in_vocabulary("a person walks forward", vocabulary) == "a person walks forward"
 
 
 def test_unknown_words_still_embed():
