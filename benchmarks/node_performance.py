@@ -24,6 +24,7 @@ import json
 import os
 
 from insactor.evaluation.bench_node import public, run_node
+from insactor.sim.pacing import SPIN_S
 
 
 def main() -> None:
@@ -36,6 +37,7 @@ def main() -> None:
     p.add_argument("--headless-every-s", type=float, default=5.0, help="a new instruction this often in the headless run (s)")
     p.add_argument("--inner-hz", type=float, default=480.0)
     p.add_argument("--cpu", type=int, default=1)
+    p.add_argument("--spin-ms", type=float, default=SPIN_S * 1e3, help="busy-wait before each paced deadline (ms)")
     args = p.parse_args()
     out = {"cpus": sorted(os.sched_getaffinity(0)), "load_avg_before": round(os.getloadavg()[0], 2)}
     if "headless" in args.parts:
@@ -43,11 +45,11 @@ def main() -> None:
     if "profile" in args.parts:
         out["profile"] = public(run_node("process", args.headless_s, args.headless_every_s, None, False, None, profile=True))
     if "paced" in args.parts:
-        out["paced"] = public(run_node("process", args.paced_s, args.every_s, None, True, args.cpu))
+        out["paced"] = public(run_node("process", args.paced_s, args.every_s, None, True, args.cpu, spin_ms=args.spin_ms))
     if "inner" in args.parts:
-        out["inner"] = public(run_node("process", args.paced_s, args.every_s, args.inner_hz, True, args.cpu))
+        out["inner"] = public(run_node("process", args.paced_s, args.every_s, args.inner_hz, True, args.cpu, spin_ms=args.spin_ms))
     if "modes" in args.parts:
-        out["modes"] = {m: public(run_node(m, args.paced_s, args.every_s, args.inner_hz, True, args.cpu)) for m in ("process", "thread")}
+        out["modes"] = {m: public(run_node(m, args.paced_s, args.every_s, args.inner_hz, True, args.cpu, spin_ms=args.spin_ms)) for m in ("process", "thread")}
     out["load_avg_after"] = round(os.getloadavg()[0], 2)
     print(json.dumps(out))
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from node_performance import run_node
 
 from insactor.node.log_summary import summarize_log
+from insactor.sim.pacing import SPIN_S
 
 
 def rss_mb(pid: int) -> float | None:
@@ -34,6 +35,7 @@ def main() -> None:
     p.add_argument("--every-s", type=float, default=5.0)
     p.add_argument("--cpu", type=int, default=1)
     p.add_argument("--log", type=Path, default=Path("runs/soak.mcap"))
+    p.add_argument("--spin-ms", type=float, default=SPIN_S * 1e3, help="busy-wait before each deadline (ms)")
     args = p.parse_args()
     samples: dict[str, dict] = {}
     warm_tick, last_tick = 60 * 30, int(round(args.minutes * 60.0 * 30)) - 1
@@ -47,7 +49,7 @@ def main() -> None:
         sampled.count = hook.count
         return sampled
 
-    result = run_node("process", args.minutes * 60.0, args.every_s, None, True, args.cpu, log_path=args.log, on_start=with_rss)
+    result = run_node("process", args.minutes * 60.0, args.every_s, None, True, args.cpu, log_path=args.log, on_start=with_rss, spin_ms=args.spin_ms)
     node = result.pop("_node")
     log = summarize_log(args.log)
     base = samples.get("after_1_min", samples["start"])

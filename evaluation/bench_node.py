@@ -24,6 +24,7 @@ from insactor.node.realtime import prepare_realtime, restore_normal_scheduling
 from insactor.node.session import NodeOptions, build_node, open_telemetry
 from insactor.node.stats import LatencyHistogram
 from insactor.robot import load_robot
+from insactor.sim.pacing import SPIN_S
 from insactor.sim.standing import standing_qpos
 from insactor.sim.world import World
 
@@ -85,7 +86,7 @@ def add_timers(node) -> dict[str, float]:
 
 
 def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, realtime: bool, cpu: int | None,
-             log_path=None, on_start=None, profile: bool = False) -> dict:
+             log_path=None, on_start=None, profile: bool = False, spin_ms: float = SPIN_S * 1e3) -> dict:
     """One run of the node on MuJoCo with a new instruction every `every_s` of node time; the key
     "_node" holds the node itself (its stats and histograms)."""
     import queue
@@ -93,7 +94,8 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
     robot = load_robot()
     world = World(robot)
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
-    config = NodeConfig(planner_mode=mode, inner_hz=inner_hz, realtime=realtime, overrun_storm=(10**9, 30), recover_falls=True)
+    config = NodeConfig(planner_mode=mode, inner_hz=inner_hz, realtime=realtime, overrun_storm=(10**9, 30), recover_falls=True,
+                        spin_ms=spin_ms)
     telemetry = open_telemetry(log_path)
     node = build_node(robot, SimBackend(world), NodeOptions(instruction=TEXTS[0], seconds=seconds), config,
                       BoundSkill(SkillModel(default_skill_folder("full"), robot)), telemetry, inputs=queue.SimpleQueue(), log=lambda m: None)
@@ -113,7 +115,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
         node.planner.close()
         telemetry.close()
     out = {
-        "planner_mode": mode, "realtime": realtime, "inner_hz": inner_hz, "notes": notes, "ticks": stats.ticks,
+        "planner_mode": mode, "realtime": realtime, "inner_hz": inner_hz, "spin_ms": spin_ms if realtime else None, "notes": notes, "ticks": stats.ticks,
         "sim_s": round(stats.ticks * robot.control_dt_s, 3), "wall_s": round(wall_s, 3),
         "realtime_factor": round(stats.ticks * robot.control_dt_s / wall_s, 2),
         "final_root_xy": node.final_xy.tolist(), "instructions": hook.count[0] + 1, "falls": stats.falls, "replans": stats.replans, "plans_installed": stats.plans_installed,

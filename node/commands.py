@@ -14,6 +14,7 @@ import numpy as np
 from insactor.errors import UserError
 from insactor.node.config import PLANNER_MODES, NodeConfig
 from insactor.node.session import NodeOptions, build_node, open_telemetry, standing_qpos, summary_json
+from insactor.sim.pacing import SPIN_S
 
 EMULATOR_SWITCH_INTERVAL_S = 0.0005
 """--emulate: the emulated servos answer from threads of this interpreter (real ones have their own
@@ -68,6 +69,9 @@ def add_node_options(p: argparse.ArgumentParser, simulated: bool = True) -> None
     p.add_argument("--planner-mode", choices=PLANNER_MODES, default="process", help="planner in a child process or a thread (default: %(default)s)")
     p.add_argument("--inner-hz", type=float, help="inner loop rate interpolating PD targets (a multiple of the skill rate, e.g. 240)")
     p.add_argument("--cpu", type=int, help="pin the node to this CPU (paced runs)")
+    p.add_argument("--spin-ms", type=float, default=SPIN_S * 1e3, metavar="MS",
+                   help="busy-wait this last part of each paced wait instead of sleeping (default: %(default)g; "
+                        "raise it where wake-ups run late, e.g. 2 on a VM)")
 
 
 def node_options(args: argparse.Namespace) -> NodeOptions:
@@ -80,8 +84,10 @@ def node_options(args: argparse.Namespace) -> NodeOptions:
 def node_config(args: argparse.Namespace, robot) -> NodeConfig:
     """NodeConfig from parsed arguments (the inner rate is checked against the robot's rates)."""
     config = NodeConfig(planner_mode=args.planner_mode, inner_hz=args.inner_hz, seed=args.seed,
-                        realtime=bool(args.realtime or args.viewer), recover_falls=getattr(args, "recover", False))
+                        realtime=bool(args.realtime or args.viewer), recover_falls=getattr(args, "recover", False),
+                        spin_ms=args.spin_ms)
     config.inner_ratio(robot.control_hz, robot.physics_substeps)
+    config.check_spin(robot.control_hz)
     return config
 
 

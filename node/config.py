@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from insactor.errors import UserError
+from insactor.sim.pacing import SPIN_S
 
 PLANNER_MODES = ("process", "thread")
 
@@ -48,6 +49,8 @@ class NodeConfig:
       the planner as crashed.
     - `recover_falls` (sim only): after a fall, put the character back on its feet where it lies
       and replan, instead of damping and ending the run.
+    - `spin_ms`: paced runs busy-wait this last part of every wait for a deadline instead of
+      sleeping; raise it where the kernel wakes a sleeper late (a VM: docs/node.md, "Spin").
     """
 
     planner_mode: str = "process"
@@ -67,6 +70,7 @@ class NodeConfig:
     seed: int = 0
     realtime: bool = False
     recover_falls: bool = False
+    spin_ms: float = SPIN_S * 1e3
     limits: PlanLimits = field(default_factory=PlanLimits)
 
     def __post_init__(self) -> None:
@@ -76,6 +80,8 @@ class NodeConfig:
             raise UserError(f"history_frames must be >= 1, got {self.history_frames}")
         if self.goal_replan_s is not None and self.goal_replan_s <= self.plan_budget_s:
             raise UserError(f"goal_replan_s must be longer than plan_budget_s ({self.plan_budget_s} s), got {self.goal_replan_s}")
+        if self.spin_ms < 0:
+            raise UserError(f"--spin-ms must be >= 0, got {self.spin_ms:g}")
         if self.planned_posture_window_s is not None and self.planned_posture_window_s < 0:
             raise UserError(f"planned_posture_window_s must be >= 0, got {self.planned_posture_window_s}")
         if self.arrive_m is not None and self.arrive_m <= 0:
@@ -96,3 +102,9 @@ class NodeConfig:
                 f"--inner-hz {self.inner_hz:g}: {ratio} inner ticks per skill tick do not divide the {physics_substeps} physics substeps"
             )
         return ratio
+
+    def check_spin(self, control_hz: float) -> None:
+        """The spin must be shorter than the paced loop's period (the inner loop's, if any)."""
+        hz = self.inner_hz or control_hz
+        if self.spin_ms >= 1e3 / hz:
+            raise UserError(f"--spin-ms {self.spin_ms:g} must be shorter than the loop period ({1e3 / hz:.2f} ms at {hz:g} Hz)")

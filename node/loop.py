@@ -135,7 +135,7 @@ class Node:
         """Hold `pose_rad` (the safety layer ramps from the armed pose to it) for `seconds` of
         ticks, paced in paced runs; returns the ticks it took."""
         ticks = int(np.ceil(seconds * self.robot.control_hz)) + 1
-        clock = DeadlineClock(self.dt_s, keep_lateness=False) if self.config.realtime else None
+        clock = self._clock(self.dt_s)
         for _ in range(ticks):
             if clock is not None:
                 clock.wait()
@@ -145,13 +145,17 @@ class Node:
         self._last_targets = np.asarray(pose_rad, dtype=float)
         return ticks
 
+    def _clock(self, period_s: float) -> DeadlineClock | None:
+        """The deadline clock of a paced run (None headless)."""
+        return DeadlineClock(period_s, spin_s=self.config.spin_ms / 1e3, keep_lateness=False) if self.config.realtime else None
+
     # --- the loop -------------------------------------------------------------------------------
 
     def run(self, seconds: float) -> NodeStats:
         """Run `seconds` of node time (ticks at the skill rate); ends early on a fall (unless
         `recover_falls`), a hardware fault or a stop."""
         ticks = int(round(seconds * self.robot.control_hz))
-        clock = DeadlineClock(self.dt_s / self.ratio, keep_lateness=False) if self.config.realtime else None
+        clock = self._clock(self.dt_s / self.ratio)
         try:
             for self.tick in range(ticks):
                 if not self._one_tick(clock):

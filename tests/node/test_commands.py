@@ -39,6 +39,7 @@ def test_sim_with_an_instruction_runs_the_node_and_prints_the_issue_fields(capsy
     (["sim", "--recover"], "--recover needs an instruction"),
     (["sim", "walk", "--clip", "humanoid3d_walk"], "--clip and --controller are for following a clip"),
     (["sim", "walk", "--inner-hz", "500"], "--inner-hz must be a whole multiple of the 30 Hz skill rate, got 500"),
+    (["sim", "walk", "--realtime", "--spin-ms", "40"], "--spin-ms 40 must be shorter than the loop period (33.33 ms at 30 Hz)"),
     (["deploy", "walk", "--robot", "configs/robots/humanoid.toml", "--emulate"], "buses: none configured"),
     (["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--render", "x.mp4"],
      "--render needs --emulate: there is no simulator behind the real robot"),
@@ -122,6 +123,16 @@ def test_recover_is_a_sim_option_that_turns_fall_recovery_on(robot):
     assert not node_config(parser.parse_args(["sim", "walk"]), robot).recover_falls
     with pytest.raises(SystemExit):
         parser.parse_args(["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--recover"])
+
+
+def test_spin_ms_reaches_the_node_config_of_sim_and_deploy(robot):
+    from insactor.cli import build_parser
+    from insactor.node.commands import node_config
+
+    parser = build_parser()
+    assert node_config(parser.parse_args(["sim", "walk", "--spin-ms", "2"]), robot).spin_ms == 2.0
+    deploy = ["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--spin-ms", "1.5"]
+    assert node_config(parser.parse_args(deploy), robot).spin_ms == 1.5
 
 
 def test_interactive_lines_become_instructions_and_waypoints():

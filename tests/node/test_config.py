@@ -11,6 +11,7 @@ from insactor.node.config import NodeConfig
     ({"planned_posture_window_s": -0.1}, "planned_posture_window_s must be >= 0, got -0.1"),
     ({"goal_replan_s": 0.1}, "goal_replan_s must be longer than plan_budget_s (0.2 s), got 0.1"),
     ({"history_frames": 0}, "history_frames must be >= 1, got 0"),
+    ({"spin_ms": -1.0}, "--spin-ms must be >= 0, got -1"),
 ])
 def test_a_setting_that_cannot_work_is_refused_with_its_name_and_value(settings, message):
     with pytest.raises(UserError) as exc:
@@ -21,3 +22,13 @@ def test_a_setting_that_cannot_work_is_refused_with_its_name_and_value(settings,
 def test_arriving_and_the_planned_posture_can_be_switched_off():
     config = NodeConfig(arrive_m=None, planned_posture_window_s=None)
     assert (config.arrive_m, config.planned_posture_window_s) == (None, None)
+
+
+def test_a_spin_as_long_as_the_loop_period_is_refused():
+    with pytest.raises(UserError) as exc:
+        NodeConfig(inner_hz=480.0, spin_ms=2.5).check_spin(30.0)
+    assert str(exc.value) == "--spin-ms 2.5 must be shorter than the loop period (2.08 ms at 480 Hz)"
+
+
+def test_a_spin_shorter_than_the_skill_period_is_accepted_without_an_inner_loop():
+    NodeConfig(spin_ms=2.5).check_spin(30.0)

@@ -35,6 +35,16 @@ class RecordingService:
         return result
 
 
+def test_a_paced_node_spins_the_configured_time_before_each_deadline(make_node):
+    node, _ = make_node(realtime=True, spin_ms=2.0)
+    assert node._clock(node.dt_s).spin_s == 0.002
+
+
+def test_a_headless_node_has_no_deadline_clock(make_node):
+    node, _ = make_node()
+    assert node._clock(node.dt_s) is None
+
+
 def test_headless_node_holds_the_standing_pose_until_the_first_plan_is_due(make_node):
     node, world = make_node(**FAST)
     stats = node.run(1.0)
