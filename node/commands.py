@@ -71,7 +71,7 @@ def add_node_options(p: argparse.ArgumentParser, simulated: bool = True) -> None
     p.add_argument("--cpu", type=int, help="pin the node to this CPU (paced runs)")
     p.add_argument("--spin-ms", type=float, default=SPIN_S * 1e3, metavar="MS",
                    help="busy-wait this last part of each paced wait instead of sleeping (default: %(default)g; "
-                        "raise it where wake-ups run late, e.g. 2 on a VM)")
+                        "raise it where wake-ups run late, e.g. 2 on a VM; at most half the loop period)")
 
 
 def node_options(args: argparse.Namespace) -> NodeOptions:

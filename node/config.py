@@ -104,7 +104,8 @@ class NodeConfig:
         return ratio
 
     def check_spin(self, control_hz: float) -> None:
-        """The spin must be shorter than the paced loop's period (the inner loop's, if any)."""
+        """The spin may take at most half the paced loop's period (the inner loop's, if any): a loop
+        that busy-waits nearly always starves the planner and its own pipe threads on a shared core."""
         hz = self.inner_hz or control_hz
-        if self.spin_ms >= 1e3 / hz:
-            raise UserError(f"--spin-ms {self.spin_ms:g} must be shorter than the loop period ({1e3 / hz:.2f} ms at {hz:g} Hz)")
+        if self.spin_ms > 0.5e3 / hz:
+            raise UserError(f"--spin-ms {self.spin_ms:g} is more than half the loop period ({1e3 / hz:.2f} ms at {hz:g} Hz)")

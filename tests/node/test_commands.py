@@ -39,7 +39,7 @@ def test_sim_with_an_instruction_runs_the_node_and_prints_the_issue_fields(capsy
     (["sim", "--recover"], "--recover needs an instruction"),
     (["sim", "walk", "--clip", "humanoid3d_walk"], "--clip and --controller are for following a clip"),
     (["sim", "walk", "--inner-hz", "500"], "--inner-hz must be a whole multiple of the 30 Hz skill rate, got 500"),
-    (["sim", "walk", "--realtime", "--spin-ms", "40"], "--spin-ms 40 must be shorter than the loop period (33.33 ms at 30 Hz)"),
+    (["sim", "walk", "--realtime", "--spin-ms", "20"], "--spin-ms 20 is more than half the loop period (33.33 ms at 30 Hz)"),
     (["deploy", "walk", "--robot", "configs/robots/humanoid.toml", "--emulate"], "buses: none configured"),
     (["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--render", "x.mp4"],
      "--render needs --emulate: there is no simulator behind the real robot"),

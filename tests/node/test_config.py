@@ -24,11 +24,11 @@ def test_arriving_and_the_planned_posture_can_be_switched_off():
     assert (config.arrive_m, config.planned_posture_window_s) == (None, None)
 
 
-def test_a_spin_as_long_as_the_loop_period_is_refused():
+def test_a_spin_of_more_than_half_the_inner_period_is_refused():
     with pytest.raises(UserError) as exc:
-        NodeConfig(inner_hz=480.0, spin_ms=2.5).check_spin(30.0)
-    assert str(exc.value) == "--spin-ms 2.5 must be shorter than the loop period (2.08 ms at 480 Hz)"
+        NodeConfig(inner_hz=480.0, spin_ms=2.0).check_spin(30.0)
+    assert str(exc.value) == "--spin-ms 2 is more than half the loop period (2.08 ms at 480 Hz)"
 
 
-def test_a_spin_shorter_than_the_skill_period_is_accepted_without_an_inner_loop():
-    NodeConfig(spin_ms=2.5).check_spin(30.0)
+def test_the_same_spin_is_accepted_under_the_skill_rate_alone():
+    NodeConfig(spin_ms=2.0).check_spin(30.0)
