@@ -99,12 +99,22 @@ def _shared_prefix_chars(a: str, b: str) -> int:
     return n
 
 
+@lru_cache(maxsize=4)
+def _words_by_form(vocabulary: frozenset[str]) -> dict[str, tuple[str, ...]]:
+    """Each form of `word_forms` to the vocabulary words that have it (built once per vocabulary)."""
+    index: dict[str, list[str]] = {}
+    for v in sorted(vocabulary):
+        for form in word_forms(v):
+            index.setdefault(form, []).append(v)
+    return {form: tuple(words) for form, words in index.items()}
+
+
 def vocabulary_form(word: str, vocabulary: frozenset[str]) -> str | None:
     """The vocabulary word that is another inflection of `word` (they share a form of `word_forms`),
     the one sharing the longest prefix with it, then the shortest, then the first alphabetically;
     None if there is none."""
-    forms = word_forms(word)
-    related = [v for v in vocabulary if word_forms(v) & forms]
+    index = _words_by_form(vocabulary)
+    related = {v for form in word_forms(word) for v in index.get(form, ())}
     if not related:
         return None
     return min(related, key=lambda v: (-_shared_prefix_chars(word, v), len(v), v))
