@@ -100,10 +100,22 @@ def lower_priority() -> None:
     os.nice(PLANNER_NICE)
 
 
+@dataclass(frozen=True)
+class StartFailure:
+    """What a worker sends instead of "ready" when it cannot build its planner: the error in one line."""
+
+    error: str
+
+
 def serve(conn, spec: PlannerSpec) -> None:
-    """Child process main: lower priority, build, say ready, then answer jobs until a None job or a closed pipe."""
+    """Child process main: lower priority, build, say ready (or why not), then answer jobs until a
+    None job or a closed pipe."""
     lower_priority()
-    service = spec.build()
+    try:
+        service = spec.build()
+    except Exception as exc:  # any failure to load goes to the loop as one line, not a child's traceback
+        conn.send(StartFailure(str(exc) if isinstance(exc, UserError) else f"{type(exc).__name__}: {exc}"))
+        return
     conn.send("ready")
     while True:
         try:
@@ -147,6 +159,8 @@ class ProcessPlanner:
                 message = self.conn.recv()
             except EOFError:
                 raise UserError(f"planner worker exited while starting (exit code {self.process.exitcode})") from None
+            if isinstance(message, StartFailure):
+                raise UserError(f"the planner worker could not load the planner: {message.error}")
             if message != "ready":
                 raise UserError(f"planner worker sent {message!r} instead of ready")
         self._outbox, self._inbox = queue.SimpleQueue(), queue.Queue()
@@ -169,14 +183,14 @@ class ProcessPlanner:
                 message = self._inbox.get_nowait()
             except queue.Empty:
                 return out
-            if message != "ready":
+            if isinstance(message, PlanResult):
                 out.append(message)
 
     def wait(self, timeout_s: float) -> bool:
         """Block up to timeout_s for a result to be ready (headless runs only)."""
         deadline = time.monotonic() + timeout_s
         with self._inbox.not_empty:
-            while not any(m != "ready" for m in self._inbox.queue):
+            while not any(isinstance(m, PlanResult) for m in self._inbox.queue):
                 left = deadline - time.monotonic()
                 if left <= 0 or not self._threads[1].is_alive():
                     return False

@@ -6,12 +6,14 @@ import signal
 import time
 
 import numpy as np
+import pytest
 
+from insactor.errors import UserError
 from insactor.node.backends import SimBackend
 from insactor.node.config import NodeConfig
 from insactor.node.loop import HOLD, Node
 from insactor.node.messages import Instruction
-from insactor.node.planner_worker import ProcessPlanner
+from insactor.node.planner_worker import PlannerSpec, ProcessPlanner
 from insactor.node.session import standing_qpos, standing_targets
 from insactor.node.telemetry import NullTelemetry
 from insactor.sim.world import World
@@ -128,6 +130,16 @@ def test_a_killed_planner_process_is_restarted_and_planning_goes_on(robot, skill
     assert stats.planner_restarts == 1
     assert stats.plans_installed >= 2
     assert node.safe_reason is None
+
+
+def test_a_worker_that_cannot_load_its_planner_says_why_in_one_line(tmp_path):
+    manifest = tmp_path / "planner.json"
+    manifest.write_text("{}")
+    planner = ProcessPlanner(PlannerSpec(model_path=manifest))
+    with pytest.raises(UserError) as exc:
+        planner.start()
+    planner.close()
+    assert str(exc.value).startswith(f"the planner worker could not load the planner: {manifest}: ")
 
 
 def test_jobs_for_a_worker_that_does_not_read_never_block_the_loop(robot):
