@@ -18,6 +18,7 @@ numpy (no torch). Rules for the text, applied the same way in training and at ru
 
 from __future__ import annotations
 
+import os
 import re
 import unicodedata
 from dataclasses import dataclass
@@ -92,13 +93,6 @@ def word_forms(word: str) -> frozenset[str]:
     return frozenset(forms)
 
 
-def _shared_prefix_chars(a: str, b: str) -> int:
-    n = 0
-    while n < min(len(a), len(b)) and a[n] == b[n]:
-        n += 1
-    return n
-
-
 @lru_cache(maxsize=4)
 def _words_by_form(vocabulary: frozenset[str]) -> dict[str, tuple[str, ...]]:
     """Each form of `word_forms` to the vocabulary words that have it (built once per vocabulary)."""
@@ -117,7 +111,7 @@ def vocabulary_form(word: str, vocabulary: frozenset[str]) -> str | None:
     related = {v for form in word_forms(word) for v in index.get(form, ())}
     if not related:
         return None
-    return min(related, key=lambda v: (-_shared_prefix_chars(word, v), len(v), v))
+    return min(related, key=lambda v: (-len(os.path.commonprefix([word, v])), len(v), v))
 
 
 def read_in_vocabulary(text: str, vocabulary: frozenset[str]) -> str:
