@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -19,6 +20,22 @@ from insactor.sim.pacing import SPIN_S
 EMULATOR_SWITCH_INTERVAL_S = 0.0005
 """--emulate: the emulated servos answer from threads of this interpreter (real ones have their own
 CPU); a short GIL switch interval lets them answer within the buses' reply timeouts."""
+
+
+def _tune_interpreter_for_emulators(cpu: int | None) -> Callable[[], None]:
+    """--emulate: a short GIL switch interval, and the process on one CPU (`--cpu`, else the first it
+    may use): handing the GIL between threads on two cores was slow enough on a loaded 2-core VM that
+    CAN replies missed three cycles in a row and the HAL faulted. Returns what undoes both."""
+    interval, cpus = sys.getswitchinterval(), os.sched_getaffinity(0)
+    sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
+    os.sched_setaffinity(0, {cpu if cpu is not None else min(cpus)})
+
+    def restore() -> None:
+        sys.setswitchinterval(interval)
+        os.sched_setaffinity(0, cpus)
+
+    return restore
+
 
 ARM_PROMPT = "arm the robot (torque on, soft start into the first plan pose)? type 'arm': "
 
@@ -327,8 +344,8 @@ def _deploy(args: argparse.Namespace, robot) -> int:
         if not robot.imu:
             return _check_hardware(robot, log)
     sim = _Plant(robot, options, config.realtime, log) if args.emulate else None
+    untune = _tune_interpreter_for_emulators(args.cpu) if sim is not None else None
     if sim is not None:
-        sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
         rig = emulated_rig(robot, sim.plant, simulation_clock=not config.realtime)
     else:
         rig = hardware_rig(robot)
@@ -381,6 +398,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
         rig.stop()
         if sim is not None:
             sim.close()
+            untune()
         telemetry.close()
     log(f"safety: {safety.state.value} ({safety.reason})")
     _report(result, args.json)
