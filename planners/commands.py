@@ -140,6 +140,9 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint-every", type=positive_int, default=d.checkpoint_every)
     p.add_argument("--velocity-weight", type=float, default=d.velocity_weight,
                    help="weight of the frame-to-frame change error beside the per-frame error (default: %(default)s)")
+    p.add_argument("--foot-contact-weight", type=float, default=d.foot_contact_weight,
+                   help="weight of the squared world speed (m/s) of the feet that stand in the reference, "
+                        "under the root path the sampler rebuilds from velocity (default: %(default)s)")
     p.add_argument("--skip-connection", action="store_true",
                    help="output sqrt(alpha_bar) x_t plus a scaled correction instead of x0 directly (the first default model)")
     p.add_argument("--no-known-inputs", action="store_true",
@@ -159,6 +162,8 @@ def run_train_planner(args: argparse.Namespace) -> int:
         raise UserError("training needs torch: pip install 'insactor[train]'") from None
     if args.velocity_weight < 0:
         raise UserError(f"--velocity-weight must be >= 0, got {args.velocity_weight}")
+    if args.foot_contact_weight < 0:
+        raise UserError(f"--foot-contact-weight must be >= 0, got {args.foot_contact_weight}")
     from insactor.planners.config import DenoiserConfig
     from insactor.planners.corpus import CorpusConfig
 
@@ -170,6 +175,7 @@ def run_train_planner(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         lr=args.lr,
         velocity_weight=args.velocity_weight,
+        foot_contact_weight=args.foot_contact_weight,
         warmup_steps=min(500, max(args.steps // 10, 1)),
         checkpoint_every=args.checkpoint_every,
         max_minutes=args.max_minutes,

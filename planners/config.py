@@ -44,6 +44,7 @@ class TrainConfig:
     weight_decay: float = 0.01
     cond_drop: float = 0.1
     velocity_weight: float = 1.0
+    foot_contact_weight: float = 0.0
     ema_decay: float = 0.999
     checkpoint_every: int = 500
     max_minutes: float | None = None

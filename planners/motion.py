@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from insactor.planners.kinematics import CONTACT_HEIGHT_M, foot_corners
 from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, quat_slerp, rotate, yaw_quat
 from insactor.sim.state import StateLayout
 
@@ -100,13 +101,17 @@ def append_aligned(first: np.ndarray, second: np.ndarray, layout: StateLayout, b
     """`second` moved to continue from `first`'s last frame, cross-faded over `blend_frames` frames.
 
     The second sequence's first frame is put on the floor where `first` ends (same root position
-    and heading); the last `blend_frames` frames of `first` and first ones of `second` are blended
+    and heading), then moved so that the feet down in both `first`'s last frame and the frame that
+    follows it (`second`'s second) stay where they stand (`standing_foot_shift`, the mean over such feet): a cycle whose last
+    frame does not quite close on its first slid the standing foot at the seam by up to 0.13 m in
+    one frame of the walk clips when only the roots were put together. The last `blend_frames` frames of `first` and first ones of `second` are blended
     (positions and velocities linearly, orientations by slerp), so the result is
     len(first) + len(second) - blend_frames - 1 frames long.
     """
     yaw_a, xy_a = root_frame(first[-1], layout)
     moved = move_on_floor(canonicalise(second, layout), layout, yaw_a, xy_a)
     moved[:, layout.root_pos.start + 2] = second[:, layout.root_pos.start + 2]
+    moved[:, layout.root_pos.start : layout.root_pos.start + 2] += standing_foot_shift(first[-1], moved[min(1, len(moved) - 1)], layout)
     k = max(int(blend_frames), 0)
     head, tail = first[: len(first) - k], moved[1:]
     if k == 0:
@@ -119,6 +124,20 @@ def append_aligned(first: np.ndarray, second: np.ndarray, layout: StateLayout, b
         qb = b[:, sl].reshape(k, n, 4)
         blended[:, sl] = quat_slerp(qa, qb, np.broadcast_to(w, (k, n))).reshape(k, 4 * n)
     return np.concatenate([head, blended, tail[k:]])
+
+
+def standing_foot_shift(state_a: np.ndarray, state_b: np.ndarray, layout: StateLayout) -> np.ndarray:
+    """The floor shift (m) that puts each foot down in both states (its lowest corner in `state_a`
+    below the contact height there and in `state_b`) where it stands in `state_a`, averaged over
+    such feet; zero where no foot is down in both."""
+    corners = foot_corners(np.stack([state_a, state_b]), layout)
+    lowest = np.argmin(corners[0, :, :, 2], axis=-1)
+    feet = np.arange(corners.shape[1])
+    a, b = corners[0, feet, lowest], corners[1, feet, lowest]
+    down = (a[:, 2] < CONTACT_HEIGHT_M) & (b[:, 2] < CONTACT_HEIGHT_M)
+    if not down.any():
+        return np.zeros(2)
+    return (a[down, :2] - b[down, :2]).mean(axis=0)
 
 
 def loop_to_length(states: np.ndarray, layout: StateLayout, n_frames: int) -> np.ndarray:

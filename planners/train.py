@@ -1,7 +1,8 @@
 """Training of the plan denoiser (torch): `insactor train planner`.
 
 x0-prediction with the loss of the paper (eq. 3) plus `velocity_weight` times the same error on
-frame-to-frame changes, uniform diffusion steps, known-entry masks drawn from the runtime's
+frame-to-frame changes and `foot_contact_weight` times the squared world speed of the feet that
+stand in the reference (`planners.foot_contact_loss`), uniform diffusion steps, known-entry masks drawn from the runtime's
 patterns (`planners.known_frames`; known entries of x_t are the clean values, as the sampler sets
 them for such models), the text condition
 dropped (set to zeros) for `cond_drop` of the samples (classifier-free guidance), an EMA of the
@@ -29,6 +30,7 @@ from insactor.errors import UserError
 from insactor.planners import corpus as corpus_mod
 from insactor.planners.config import TrainConfig
 from insactor.planners.denoiser import Denoiser, export_onnx, widen_input_layer
+from insactor.planners.foot_contact_loss import FootContactLoss, reference_contacts
 from insactor.planners.known_frames import training_masks
 from insactor.planners.manifest import PlannerManifest, TrainingRecord, file_sha256, save_manifest
 from insactor.planners.motion import humanoid_layout
@@ -196,6 +198,9 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     embeddings = torch.tensor(TextEncoder().encode_many(caption_texts))
     window_captions = [np.array([caption_index[c] for c in caps]) for caps in corpus.captions]
     weights = corpus.sampling_weights()
+    foot_loss = FootContactLoss(layout, corpus_mod.PLAN_FPS, mean, std) if cfg.foot_contact_weight > 0 else None
+    if foot_loss is not None:
+        down, lowest = (torch.from_numpy(a) for a in reference_contacts(corpus.windows, layout))
     alpha_bar = torch.tensor(cfg.schedule.alpha_bar, dtype=torch.float32)
 
     torch.manual_seed(cfg.seed)
@@ -252,6 +257,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         else:
             x0_hat = net(x_t, t.to(dist.device), text.to(dist.device))
         loss = torch.mean((x0_hat - x0) ** 2) + cfg.velocity_weight * frame_difference_loss(x0_hat, x0)
+        if foot_loss is not None:
+            loss = loss + cfg.foot_contact_weight * foot_loss(x0_hat, down[idx].to(dist.device), lowest[idx].to(dist.device))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         nn.utils.clip_grad_norm_(model.parameters(), 1.0)

@@ -14,6 +14,13 @@ from insactor.sim.state import set_state, state_from_data
 L = motion.humanoid_layout()
 
 
+def airborne(states: np.ndarray) -> np.ndarray:
+    """The sequence with every body 1 m higher, so that no foot is down."""
+    out = states.copy()
+    out[:, L.body_pos.start + 2 : L.body_pos.stop : 3] += 1.0
+    return out
+
+
 @pytest.fixture(scope="module")
 def turn():
     return posed_clip("turn", 30, 1.0, 0.6, 0.5).states
@@ -65,10 +72,26 @@ def test_continuous_quats_never_flip_and_keep_rotations(turn):
 
 
 def test_loop_continues_each_cycle_from_the_last_frame():
-    walk = posed_clip("walk", 20, 1.0, 0.0, 0.4).states
+    walk = airborne(posed_clip("walk", 20, 1.0, 0.0, 0.4).states)
     long = motion.loop_to_length(walk, L, 50)
     assert long.shape == (50, L.dim)
     assert np.allclose(long[20:, 0] - long[19:-1, 0], walk[1, 0] - walk[0, 0], atol=1e-9)
+
+
+def test_loop_keeps_the_standing_foot_where_it_stands_across_the_seam():
+    from insactor.planners.corpus import deepmimic_clips
+    from insactor.planners.kinematics import lowest_corner_steps
+
+    walk = deepmimic_clips()["humanoid3d_walk"].states
+    now, nxt, down = lowest_corner_steps(motion.loop_to_length(walk, L, 2 * len(walk)), L)
+    seam = len(walk) - 1
+    assert down[seam].tolist() == [True, False]
+    assert np.linalg.norm(nxt[seam, 0, :2] - now[seam, 0, :2]) < 1e-9
+
+
+def test_standing_foot_shift_is_zero_when_no_foot_is_down(turn):
+    lifted = airborne(turn[:2])
+    assert motion.standing_foot_shift(lifted[0], lifted[1], L).tolist() == [0.0, 0.0]
 
 
 def test_hold_pads_with_the_last_pose_at_rest(turn):
@@ -85,8 +108,9 @@ def test_speed_change_shortens_and_scales_velocities():
 
 
 def test_append_aligned_starts_where_the_first_ends(turn):
-    joined = motion.append_aligned(turn, turn, L, blend_frames=0)
+    flying = airborne(turn)
+    joined = motion.append_aligned(flying, flying, L, blend_frames=0)
     assert len(joined) == 2 * len(turn) - 1
-    assert np.allclose(joined[len(turn) - 1], turn[-1])
+    assert np.allclose(joined[len(turn) - 1], flying[-1])
     step = joined[len(turn), :2] - joined[len(turn) - 1, :2]
     assert abs(float(np.linalg.norm(step)) - float(np.linalg.norm(turn[1, :2] - turn[0, :2]))) < 1e-9
