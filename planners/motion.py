@@ -140,6 +140,17 @@ def standing_foot_shift(state_a: np.ndarray, state_b: np.ndarray, layout: StateL
     return (a[down, :2] - b[down, :2]).mean(axis=0)
 
 
+def lift_onto_floor(states: np.ndarray, layout: StateLayout, start: int = 0) -> np.ndarray:
+    """The sequence with each frame from `start` on whose lowest foot corner is below the floor
+    raised (root and every body) by that depth, so no foot goes through the floor; other frames unchanged."""
+    out = np.array(states, dtype=float, copy=True)
+    depth = np.maximum(-foot_corners(out, layout)[..., 2].min(axis=(1, 2)), 0.0)
+    depth[:start] = 0.0
+    out[:, layout.root_pos.start + 2] += depth
+    out[:, layout.body_pos.start + 2 : layout.body_pos.stop : 3] += depth[:, None]
+    return out
+
+
 def loop_to_length(states: np.ndarray, layout: StateLayout, n_frames: int) -> np.ndarray:
     """A looping clip repeated cycle after cycle (each cycle starting where the last ended) to `n_frames`."""
     out = np.array(states, dtype=float, copy=True)

@@ -15,7 +15,8 @@ y past the known frames is rebuilt from the plan's own root velocity (or, with
 with the goal's remaining offset spread evenly, and in a plan without a goal
 the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the
 heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
-heading of goal plans, steered to the goal), so root and legs agree. Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
+heading of goal plans, steered to the goal), so root and legs agree. Before that, a frame whose foot goes through the floor is raised out of it
+(`motion.lift_onto_floor`). Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
 given the known values and their mask, and x_t carries the clean values there):
 
 - start: root x, y at the origin in frame 0 (no history);
@@ -212,6 +213,7 @@ class Planner:
         walk_from = max(h - 1, 0) if goal_xy is not None and self.walk_to_goal else None
         x = self.sample(text, known, normed, rng, steps, guidance, walk_from) * self.std + self.mean
         x[known] = target[known]
+        x = motion.lift_onto_floor(x, self.layout, start=h)
         if self.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
             if self.heading_from_yaw_rate and (goal is None or self.steer_goal_heading):

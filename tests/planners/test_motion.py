@@ -94,6 +94,19 @@ def test_standing_foot_shift_is_zero_when_no_foot_is_down(turn):
     assert motion.standing_foot_shift(lifted[0], lifted[1], L).tolist() == [0.0, 0.0]
 
 
+def test_lift_onto_floor_raises_only_the_frames_whose_foot_goes_through(turn):
+    from insactor.planners.kinematics import foot_corners
+
+    sunk = turn[:8].copy()
+    lowest = foot_corners(sunk, L)[..., 2].min(axis=(1, 2))
+    sunk[5:7, L.body_pos.start + 2 : L.body_pos.stop : 3] -= (lowest[5:7] + 0.03)[:, None]
+    sunk[5:7, 2] -= lowest[5:7] + 0.03
+    lifted = motion.lift_onto_floor(sunk, L, start=6)
+    assert np.array_equal(lifted[:6], sunk[:6]) and np.array_equal(lifted[7:], sunk[7:])
+    assert foot_corners(lifted[6:7], L)[..., 2].min() == pytest.approx(0.0, abs=1e-12)
+    assert lifted[6, 2] - sunk[6, 2] == pytest.approx(0.03, abs=1e-12)
+
+
 def test_hold_pads_with_the_last_pose_at_rest(turn):
     held = motion.hold_to_length(turn, L, 40)
     assert np.array_equal(held[-1, : L.body_linvel.start], turn[-1, : L.body_linvel.start])
