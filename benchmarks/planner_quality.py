@@ -31,11 +31,12 @@ SQUARE_HALF_M = 3.0
 
 
 def summary(stats: list) -> dict:
-    """Mean of skating and penetration; p99 root speed and heading step taken as the max of per-sequence p99s."""
+    """Mean of skating, contact share and penetration; p99 root speed and heading step taken as the max of per-sequence p99s."""
     return {
         "root_speed_p99_m_s": round(max(s.root_speed_p99_m_s for s in stats), 4),
         "heading_step_p99_deg": round(max(s.heading_step_p99_deg for s in stats), 3),
         "foot_skate_m_s": round(float(np.mean([s.foot_skate_m_s for s in stats])), 4),
+        "contact_fraction": round(float(np.mean([s.contact_fraction for s in stats])), 3),
         "penetration_mean_m": round(float(np.mean([s.penetration_mean_m for s in stats])), 5),
         "penetration_max_m": round(max(s.penetration_max_m for s in stats), 4),
     }

@@ -25,11 +25,14 @@ CONTACT_HEIGHT_M = 0.02
 @dataclass(frozen=True)
 class KinematicStats:
     """Per-sequence figures: root speed p99 (m/s), heading change between frames p99 (deg), mean foot
-    speed in contact (m/s), mean and max penetration (m)."""
+    speed in contact (m/s), the share of frame pairs in which a foot is in contact (mean over the
+    feet: a plan whose feet hover above the floor has none, and no skating to measure), mean and
+    max penetration (m)."""
 
     root_speed_p99_m_s: float
     heading_step_p99_deg: float
     foot_skate_m_s: float
+    contact_fraction: float
     penetration_mean_m: float
     penetration_max_m: float
 
@@ -79,6 +82,7 @@ def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> Kine
         root_speed_p99_m_s=float(np.percentile(root_speed, 99)) if len(root_speed) else 0.0,
         heading_step_p99_deg=float(np.degrees(np.percentile(heading_step, 99))) if len(heading_step) else 0.0,
         foot_skate_m_s=float(speed[contact].mean()) if contact.any() else 0.0,
+        contact_fraction=float(contact.mean()) if contact.size else 0.0,
         penetration_mean_m=float(pen.mean()),
         penetration_max_m=float(pen.max()),
     )

@@ -73,3 +73,12 @@ def test_evaluate_plans_reports_every_step_count_next_to_the_real_clips(tiny_mod
     result = evaluate_plans(Planner(tiny_model), corpus, held, (2, 3), EvaluatorConfig(steps=3))
     assert result["texts"] == 9 and set(result) == {"texts", "candidates", "real", "ddim_2", "ddim_3"}
     assert set(result["ddim_2"]) == {"r_precision_top1", "r_precision_top2", "r_precision_top3", "multimodal_distance", "fid", "diversity", "latency_p50_ms"}
+
+
+def test_feet_hovering_above_the_floor_have_no_contact_and_no_skating_to_measure():
+    walk = posed_clip("walk", 30, 1.0, 0.0, 0.3).states
+    hovering = walk.copy()
+    hovering[:, L.body_pos] += np.tile([0.0, 0.0, 0.1], L.n_bodies)
+    on_floor, above = kinematic_stats(walk, L, 30.0), kinematic_stats(hovering, L, 30.0)
+    assert on_floor.contact_fraction == 1.0 and on_floor.foot_skate_m_s > 0.5
+    assert (above.contact_fraction, above.foot_skate_m_s) == (0.0, 0.0)
