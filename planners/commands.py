@@ -141,14 +141,14 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--velocity-weight", type=float, default=d.velocity_weight,
                    help="weight of the frame-to-frame change error beside the per-frame error (default: %(default)s)")
     p.add_argument("--foot-contact-weight", type=float, default=d.foot_contact_weight,
-                   help="weight of the squared world speed (m/s) of the feet that stand in the reference, "
-                        "under the root path the sampler rebuilds from velocity (default: %(default)s)")
+                   help="weight of the squared error (m/s) of the world velocity of the feet that stand in the "
+                        "reference, under the root path the sampler rebuilds from velocity (default: %(default)s)")
     p.add_argument("--skip-connection", action="store_true",
                    help="output sqrt(alpha_bar) x_t plus a scaled correction instead of x0 directly (the first default model)")
     p.add_argument("--no-known-inputs", action="store_true",
                    help="the denoiser sees only x_t, not the known entries and their mask (models before session 3)")
     p.add_argument("--init-from", type=Path,
-                   help="start from this checkpoint's weights (a model of the same size, with or without known inputs)")
+                   help="start from the weights of this checkpoint or exported planner.onnx (a model of the same size; a checkpoint may be without known inputs)")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads per process (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run_train_planner)

@@ -128,3 +128,30 @@ def export_onnx(model: Denoiser, path: str) -> None:
             opset_version=17,
             dynamo=False,
         )
+
+
+def weights_from_onnx(path: str) -> dict[str, torch.Tensor]:
+    """The state dict of a denoiser exported by `export_onnx`, read back from the ONNX file: named
+    initializers are the parameters; a linear layer's weight, which the exporter stores transposed
+    under an anonymous name, is the initializer its MatMul node (named after the module) multiplies by."""
+    import onnx
+    from onnx import numpy_helper
+
+    graph = onnx.load(path).graph
+    values = {init.name: numpy_helper.to_array(init) for init in graph.initializer}
+    state = {name: torch.from_numpy(v.copy()) for name, v in values.items() if not name.startswith("onnx::")}
+    for node in graph.node:
+        anonymous = [x for x in node.input if x.startswith("onnx::") and x in values]
+        if node.op_type == "MatMul" and anonymous:
+            state[_module_of(node.name) + ".weight"] = torch.from_numpy(values[anonymous[0]].T.copy())
+    return state
+
+
+def _module_of(node_name: str) -> str:
+    """Dotted module name of an exported node: "/blocks.0/mlp/mlp.0/MatMul" -> "blocks.0.mlp.0"."""
+    scopes = node_name.strip("/").split("/")[:-1]
+    name, last = scopes[0], scopes[0]
+    for scope in scopes[1:]:
+        name += "." + (scope[len(last) + 1 :] if scope.startswith(last + ".") else scope)
+        last = scope
+    return name

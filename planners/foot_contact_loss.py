@@ -1,14 +1,17 @@
-"""Foot-contact loss of the planner's training (torch): a foot that stands in the data must not
-slide in the predicted plan under the root path the sampler rebuilds from the plan's velocity.
+"""Foot-contact loss of the planner's training (torch): where a foot stands in the reference, the
+predicted plan's foot must move over the floor as the reference's does, under the root path the
+sampler rebuilds from the plan's velocity.
 
 The sampler takes the root's x, y step from frame t to t+1 as the root body's velocity at t
 (heading frame) over one frame (`kinematics.velocity_path_xy`), so a foot's world step is, in
 frame t's heading frame, `v_root(t) / fps + Rz(dpsi) p_foot(t+1) - p_foot(t)`, dpsi being the
-heading change. Where the reference has that foot down in both frames (its lowest corner below
-`kinematics.CONTACT_HEIGHT_M`, the measure of foot skating), the loss is the mean square of that
-step as a speed (m/s), for the foot's lowest corner there (the point it stands or pivots on,
-as the skating measure takes it), so the network learns legs and root velocity that agree: the disagreement
-that made default waypoint plans skate 5x as much as the walk clips.
+heading change, taken for the foot's lowest corner (the point it stands or pivots on, as the
+skating measure takes it). Where the reference has that foot down in both frames (its lowest
+corner below `kinematics.CONTACT_HEIGHT_M`), the loss is the mean squared difference of that step
+(as a speed, m/s) between the prediction and the reference. It is zero on the reference itself, so
+it asks for legs and root velocity that agree as the data's do and nothing more. A first form, the
+predicted speed itself, has its minimum at a plan that stands still (the data's own is 0.17 m/s);
+a model trained from scratch with it drew plans that hardly walked, with hovering feet.
 """
 
 from __future__ import annotations
@@ -48,8 +51,8 @@ def rotate_by_quat(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
 
 
 class FootContactLoss:
-    """Mean squared world speed (m/s)^2 of the feet over the reference's contact frame pairs,
-    computed on predicted plans in normalised units (`mean`, `std` of the features)."""
+    """Mean squared difference (m/s)^2 between predicted and reference world velocities of the feet
+    over the reference's contact frame pairs, on plans in normalised units (`mean`, `std` of the features)."""
 
     def __init__(self, layout: StateLayout, fps: float, mean: np.ndarray, std: np.ndarray):
         self.fps = fps
@@ -79,9 +82,11 @@ class FootContactLoss:
         root_step = x[:, :-1][..., self.root_velocity_xy][:, :, None, :] / self.fps
         return (root_step + turned - now) * self.fps
 
-    def __call__(self, normalised: torch.Tensor, contacts: torch.Tensor, lowest: torch.Tensor) -> torch.Tensor:
-        """The loss of predicted plans (B, L, dim) against the references' contacts and lowest
-        corners (B, L-1, 2 each, `reference_contacts`)."""
-        speed_sq = (self.foot_steps_m_s(normalised, lowest) ** 2).sum(-1)
+    def __call__(self, predicted: torch.Tensor, reference: torch.Tensor, contacts: torch.Tensor, lowest: torch.Tensor) -> torch.Tensor:
+        """The loss of predicted plans (B, L, dim) against the reference plans, their contacts and
+        lowest corners (B, L-1, 2 each, `reference_contacts`)."""
+        with torch.no_grad():
+            want = self.foot_steps_m_s(reference, lowest)
+        speed_sq = ((self.foot_steps_m_s(predicted, lowest) - want) ** 2).sum(-1)
         mask = contacts.to(speed_sq)
         return (speed_sq * mask).sum() / mask.sum().clamp_min(1.0)

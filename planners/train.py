@@ -1,8 +1,8 @@
 """Training of the plan denoiser (torch): `insactor train planner`.
 
 x0-prediction with the loss of the paper (eq. 3) plus `velocity_weight` times the same error on
-frame-to-frame changes and `foot_contact_weight` times the squared world speed of the feet that
-stand in the reference (`planners.foot_contact_loss`), uniform diffusion steps, known-entry masks drawn from the runtime's
+frame-to-frame changes and `foot_contact_weight` times the same error on the world velocity of the
+feet that stand in the reference (`planners.foot_contact_loss`), uniform diffusion steps, known-entry masks drawn from the runtime's
 patterns (`planners.known_frames`; known entries of x_t are the clean values, as the sampler sets
 them for such models), the text condition
 dropped (set to zeros) for `cond_drop` of the samples (classifier-free guidance), an EMA of the
@@ -29,7 +29,7 @@ from torch import nn
 from insactor.errors import UserError
 from insactor.planners import corpus as corpus_mod
 from insactor.planners.config import TrainConfig
-from insactor.planners.denoiser import Denoiser, export_onnx, widen_input_layer
+from insactor.planners.denoiser import Denoiser, export_onnx, weights_from_onnx, widen_input_layer
 from insactor.planners.foot_contact_loss import FootContactLoss, reference_contacts
 from insactor.planners.known_frames import training_masks
 from insactor.planners.manifest import PlannerManifest, TrainingRecord, file_sha256, save_manifest
@@ -159,14 +159,20 @@ def frame_difference_loss(x0_hat: torch.Tensor, x0: torch.Tensor) -> torch.Tenso
 
 
 def init_weights(model: Denoiser, path: Path) -> None:
-    """Load a checkpoint's EMA weights into `model`. Into a known-inputs model, a plain model's input
+    """Load a checkpoint's EMA weights, or the weights of an exported `planner.onnx`, into `model`. Into a known-inputs model, a plain model's input
     layer is widened (zero weights for the new inputs) and the goal pathway starts with a zero
     output layer, so the model starts out computing what the plain one did."""
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        state = dict(ckpt["ema"])
-    except (OSError, KeyError, RuntimeError, ValueError) as exc:
-        raise UserError(f"--init-from {path}: not a planner checkpoint ({exc})") from None
+    if path.suffix == ".onnx":
+        try:
+            state = weights_from_onnx(str(path))
+        except Exception as exc:  # onnx raises its own error types for unreadable files
+            raise UserError(f"--init-from {path}: not a planner ONNX file ({exc})") from None
+    else:
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=False)
+            state = dict(ckpt["ema"])
+        except (OSError, KeyError, RuntimeError, ValueError) as exc:
+            raise UserError(f"--init-from {path}: not a planner checkpoint ({exc})") from None
     weight = state["inp.weight"]
     if model.cfg.known_inputs and weight.shape[1] * 3 == model.inp.weight.shape[1]:
         state["inp.weight"] = widen_input_layer(weight, model.cfg)
@@ -258,7 +264,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
             x0_hat = net(x_t, t.to(dist.device), text.to(dist.device))
         loss = torch.mean((x0_hat - x0) ** 2) + cfg.velocity_weight * frame_difference_loss(x0_hat, x0)
         if foot_loss is not None:
-            loss = loss + cfg.foot_contact_weight * foot_loss(x0_hat, down[idx].to(dist.device), lowest[idx].to(dist.device))
+            loss = loss + cfg.foot_contact_weight * foot_loss(x0_hat, x0, down[idx].to(dist.device), lowest[idx].to(dist.device))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         nn.utils.clip_grad_norm_(model.parameters(), 1.0)

@@ -1,4 +1,4 @@
-"""The foot-contact loss: the skating measure's foot speed, made differentiable, over the reference's contacts."""
+"""The foot-contact loss: the skating measure's foot velocity, made differentiable, matched to the reference's where its feet stand."""
 
 import numpy as np
 import pytest
@@ -33,18 +33,21 @@ def test_foot_speed_is_the_skating_measure_under_the_velocity_root_path(walk):
     assert down[0].any()
 
 
-def test_loss_is_the_mean_squared_speed_over_the_contact_pairs_only(walk):
-    down, lowest = reference_contacts(walk[None], L)
+def test_loss_is_zero_on_the_reference_itself(walk):
+    down, lowest = (torch.from_numpy(a) for a in reference_contacts(walk[None], L))
     x = torch.tensor(walk[None], dtype=torch.float32)
-    speed_sq = (unit_loss().foot_steps_m_s(x, torch.from_numpy(lowest)) ** 2).sum(-1)
-    want = float(speed_sq[torch.from_numpy(down)].mean())
-    assert float(unit_loss()(x, torch.from_numpy(down), torch.from_numpy(lowest))) == pytest.approx(want, rel=1e-6)
+    assert float(unit_loss()(x, x, down, lowest)) == 0.0
 
 
-def test_loss_is_zero_without_contacts(walk):
-    down, lowest = reference_contacts(walk[None], L)
-    x = torch.tensor(walk[None], dtype=torch.float32)
-    assert float(unit_loss()(x, torch.zeros_like(torch.from_numpy(down)), torch.from_numpy(lowest))) == 0.0
+def test_loss_is_the_mean_squared_velocity_error_over_the_contact_pairs_only(walk):
+    down, lowest = (torch.from_numpy(a) for a in reference_contacts(walk[None], L))
+    reference = torch.tensor(walk[None], dtype=torch.float32)
+    predicted = reference.clone()
+    predicted[..., L.body_linvel.start] += 0.3
+    loss = unit_loss()
+    error_sq = ((loss.foot_steps_m_s(predicted, lowest) - loss.foot_steps_m_s(reference, lowest)) ** 2).sum(-1)
+    assert float(loss(predicted, reference, down, lowest)) == pytest.approx(float(error_sq[down].mean()), rel=1e-6)
+    assert float(error_sq[down].mean()) == pytest.approx(0.09, rel=1e-4)
 
 
 def test_a_training_run_with_the_foot_contact_loss_exports_a_model(tmp_path, tiny_config):

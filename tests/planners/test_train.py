@@ -109,3 +109,25 @@ def test_two_process_torchrun_trains_and_exports(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     manifest = json.loads((tmp_path / "model" / "planner.json").read_text())
     assert (manifest["training"]["world_size"], manifest["training"]["steps"]) == (2, 12)
+
+
+def test_the_weights_of_an_exported_model_read_back_from_its_onnx_file(tmp_path, tiny_config):
+    from insactor.planners.denoiser import weights_from_onnx
+    from insactor.planners.train import CHECKPOINT_NAME, train
+
+    manifest = train(tiny_config(tmp_path, steps=10), "pytest")
+    ema = torch.load(tmp_path / "ckpt" / CHECKPOINT_NAME, weights_only=False)["ema"]
+    recovered = weights_from_onnx(str(manifest.parent / "planner.onnx"))
+    assert set(recovered) == set(ema)
+    assert all(torch.equal(recovered[k], ema[k]) for k in ema)
+
+
+def test_init_from_an_onnx_file_that_is_not_one_names_it(tmp_path, tiny_config):
+    from insactor.errors import UserError
+    from insactor.planners.denoiser import Denoiser
+    from insactor.planners.train import init_weights
+
+    bad = tmp_path / "planner.onnx"
+    bad.write_bytes(b"not onnx")
+    with pytest.raises(UserError, match="planner.onnx: not a planner ONNX file"):
+        init_weights(Denoiser(tiny_config(tmp_path).model), bad)
