@@ -6,8 +6,9 @@ gets there plausibly: root speed p99 against the corpus's range, foot skating an
 penetration against the real clips', and whether the body itself walks there: the end of the root's
 own velocity integrated from the start (`velocity_path_xy`) against the goal. Samplers on the
 same goals and seeds: the default (smooth inpainting, the body velocities shifted at every step so
-the body walks to the goal, then the root path rebuilt from its velocity), the same with the
-root path rebuilt from the standing feet, the default without the walking, without it and with the heading rebuilt from the yaw rate and steered to the goal, smooth
+the body walks to the goal, then the root path rebuilt from its velocity), the same with frames
+whose foot goes through the floor raised out of it, the same with the root path rebuilt from the
+standing feet, the default without the walking, without it and with the heading rebuilt from the yaw rate and steered to the goal, smooth
 inpainting keeping the network's root, and hard inpainting (known entries overwritten only); the
 last three without the walking.
 Prints one JSON object.
@@ -53,14 +54,16 @@ def largest_root_step_m(states: np.ndarray) -> float:
 
 
 MODES = {
-    "plans": (True, True, False, True, False),
-    "plans_root_from_feet": (True, True, False, True, True),
-    "plans_without_walking_to_goal": (True, True, False, False, False),
-    "plans_steered_heading": (True, True, True, False, False),
-    "plans_network_root": (True, False, False, False, False),
-    "plans_hard_inpainting": (False, False, False, False, False),
+    "plans": (True, True, False, True, False, False),
+    "plans_lifted_onto_floor": (True, True, False, True, False, True),
+    "plans_root_from_feet": (True, True, False, True, True, False),
+    "plans_without_walking_to_goal": (True, True, False, False, False, False),
+    "plans_steered_heading": (True, True, True, False, False, False),
+    "plans_network_root": (True, False, False, False, False, False),
+    "plans_hard_inpainting": (False, False, False, False, False, False),
 }
-"""Sampler settings compared: (smooth_inpainting, root_from_velocity, steer_goal_heading, walk_to_goal, root_from_feet)."""
+"""Sampler settings compared: (smooth_inpainting, root_from_velocity, steer_goal_heading, walk_to_goal, root_from_feet,
+lift_feet_onto_floor)."""
 
 
 def plan_goals(planner: Planner, goals: np.ndarray, text: str, steps: int | None, guidance: float | None) -> list:
@@ -83,9 +86,9 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.goals, 2))
     by_mode = {}
-    for mode, (smooth, velocity_root, steered, walking, feet_root) in MODES.items():
+    for mode, (smooth, velocity_root, steered, walking, feet_root, lifted) in MODES.items():
         planner.smooth_inpainting, planner.root_from_velocity, planner.steer_goal_heading = smooth, velocity_root, steered
-        planner.walk_to_goal, planner.root_from_feet = walking, feet_root
+        planner.walk_to_goal, planner.root_from_feet, planner.lift_feet_onto_floor = walking, feet_root, lifted
         plans = plan_goals(planner, goals, args.text, args.steps, args.guidance)
         by_mode[mode] = {
             **summary([kinematic_stats(p.states, layout, fps) for p in plans]),

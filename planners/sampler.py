@@ -15,8 +15,8 @@ y past the known frames is rebuilt from the plan's own root velocity (or, with
 with the goal's remaining offset spread evenly, and in a plan without a goal
 the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the
 heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
-heading of goal plans, steered to the goal), so root and legs agree. Before that, a frame whose foot goes through the floor is raised out of it
-(`motion.lift_onto_floor`). Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
+heading of goal plans, steered to the goal), so root and legs agree. Before that, with `lift_feet_onto_floor=True`, a frame whose foot goes
+through the floor is raised out of it (`motion.lift_onto_floor`). Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
 given the known values and their mask, and x_t carries the clean values there):
 
 - start: root x, y at the origin in frame 0 (no history);
@@ -108,7 +108,7 @@ class Planner:
     def __init__(
         self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True,
         root_from_velocity: bool = True, heading_from_yaw_rate: bool = True, steer_goal_heading: bool = False,
-        walk_to_goal: bool = True, root_from_feet: bool = False,
+        walk_to_goal: bool = True, root_from_feet: bool = False, lift_feet_onto_floor: bool = False,
     ):
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
@@ -136,6 +136,7 @@ class Planner:
         self.steer_goal_heading = steer_goal_heading
         self.walk_to_goal = walk_to_goal
         self.root_from_feet = root_from_feet
+        self.lift_feet_onto_floor = lift_feet_onto_floor
 
     def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Guided x0 prediction for one normalised plan (L, dim); `known` and `mask` (float32, L x dim)
@@ -213,7 +214,8 @@ class Planner:
         walk_from = max(h - 1, 0) if goal_xy is not None and self.walk_to_goal else None
         x = self.sample(text, known, normed, rng, steps, guidance, walk_from) * self.std + self.mean
         x[known] = target[known]
-        x = motion.lift_onto_floor(x, self.layout, start=h)
+        if self.lift_feet_onto_floor:
+            x = motion.lift_onto_floor(x, self.layout, start=h)
         if self.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
             if self.heading_from_yaw_rate and (goal is None or self.steer_goal_heading):

@@ -164,3 +164,13 @@ def test_corrupt_onnx_file_is_refused(tiny_model, tmp_path):
     (tmp_path / "planner.json").write_text(json.dumps(raw))
     with pytest.raises(ConfigError, match="planner.onnx: file: onnxruntime cannot load it"):
         Planner(tmp_path)
+
+
+def test_a_planner_asked_to_keeps_every_foot_out_of_the_floor(planner):
+    from insactor.planners.kinematics import foot_corners
+
+    request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
+    lowest_default = foot_corners(planner.plan(request).states, planner.layout)[..., 2].min()
+    lifted = Planner(planner.manifest_path, lift_feet_onto_floor=True).plan(request).states
+    assert lowest_default < -0.01
+    assert foot_corners(lifted, planner.layout)[..., 2].min() > -1e-9
