@@ -78,7 +78,8 @@ class FootContactLoss:
         feet_pos, feet_quat = x[..., self.foot_pos], x[..., self.foot_quat]
         now = (feet_pos[:, :-1] + rotate_by_quat(feet_quat[:, :-1], offset))[..., :2]
         nxt = (feet_pos[:, 1:] + rotate_by_quat(feet_quat[:, 1:], offset))[..., :2]
-        turned = torch.stack([cos[..., None] * nxt[..., 0] - sin[..., None] * nxt[..., 1], sin[..., None] * nxt[..., 0] + cos[..., None] * nxt[..., 1]], -1)
+        c, s = cos[..., None], sin[..., None]
+        turned = torch.stack([c * nxt[..., 0] - s * nxt[..., 1], s * nxt[..., 0] + c * nxt[..., 1]], -1)
         root_step = x[:, :-1][..., self.root_velocity_xy][:, :, None, :] / self.fps
         return (root_step + turned - now) * self.fps
 

@@ -102,16 +102,18 @@ def append_aligned(first: np.ndarray, second: np.ndarray, layout: StateLayout, b
 
     The second sequence's first frame is put on the floor where `first` ends (same root position
     and heading), then moved so that the feet down in both `first`'s last frame and the frame that
-    follows it (`second`'s second) stay where they stand (`standing_foot_shift`, the mean over such feet): a cycle whose last
-    frame does not quite close on its first slid the standing foot at the seam by up to 0.13 m in
-    one frame of the walk clips when only the roots were put together. The last `blend_frames` frames of `first` and first ones of `second` are blended
-    (positions and velocities linearly, orientations by slerp), so the result is
-    len(first) + len(second) - blend_frames - 1 frames long.
+    follows it (`second`'s second) stay where they stand (`standing_foot_shift`, the mean over such
+    feet): a cycle whose last frame does not quite close on its first slid the standing foot at the
+    seam by up to 0.13 m in one frame of the walk clips when only the roots were put together. The
+    last `blend_frames` frames of `first` and first ones of `second` are blended (positions and
+    velocities linearly, orientations by slerp), so the result is len(first) + len(second) -
+    blend_frames - 1 frames long.
     """
     yaw_a, xy_a = root_frame(first[-1], layout)
     moved = move_on_floor(canonicalise(second, layout), layout, yaw_a, xy_a)
     moved[:, layout.root_pos.start + 2] = second[:, layout.root_pos.start + 2]
-    moved[:, layout.root_pos.start : layout.root_pos.start + 2] += standing_foot_shift(first[-1], moved[min(1, len(moved) - 1)], layout)
+    follower = moved[min(1, len(moved) - 1)]
+    moved[:, layout.root_pos.start : layout.root_pos.start + 2] += standing_foot_shift(first[-1], follower, layout)
     k = max(int(blend_frames), 0)
     head, tail = first[: len(first) - k], moved[1:]
     if k == 0:

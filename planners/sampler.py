@@ -15,9 +15,11 @@ y past the known frames is rebuilt from the plan's own root velocity (or, with
 with the goal's remaining offset spread evenly, and in a plan without a goal
 the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the
 heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
-heading of goal plans, steered to the goal), so root and legs agree. Before that, with `lift_feet_onto_floor=True`, a frame whose foot goes
-through the floor is raised out of it (`motion.lift_onto_floor`). Known entries, for a model trained with known inputs (`planners.known_frames`; the model is also
-given the known values and their mask, and x_t carries the clean values there):
+heading of goal plans, steered to the goal), so root and legs agree. Before that, with
+`lift_feet_onto_floor=True`, a frame whose foot goes through the floor is raised out of it
+(`motion.lift_onto_floor`). Known entries, for a model trained with known inputs
+(`planners.known_frames`; the model is also given the known values and their mask, and x_t
+carries the clean values there):
 
 - start: root x, y at the origin in frame 0 (no history);
 - goal: root x, y at the waypoint in the last frame;

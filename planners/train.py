@@ -2,8 +2,8 @@
 
 x0-prediction with the loss of the paper (eq. 3) plus `velocity_weight` times the same error on
 frame-to-frame changes and `foot_contact_weight` times the same error on the world velocity of the
-feet that stand in the reference (`planners.foot_contact_loss`), uniform diffusion steps, known-entry masks drawn from the runtime's
-patterns (`planners.known_frames`; known entries of x_t are the clean values, as the sampler sets
+feet that stand in the reference (`planners.foot_contact_loss`), uniform diffusion steps,
+known-entry masks drawn from the runtime's patterns (`planners.known_frames`; known entries of x_t are the clean values, as the sampler sets
 them for such models), the text condition
 dropped (set to zeros) for `cond_drop` of the samples (classifier-free guidance), an EMA of the
 weights for export. Runs unchanged under `torchrun` (DistributedDataParallel: gloo on CPU,
