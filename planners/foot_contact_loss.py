@@ -16,30 +16,23 @@ a model trained from scratch with it drew plans that hardly walked, with hoverin
 
 from __future__ import annotations
 
-from itertools import product
-
 import numpy as np
 import torch
 
-from insactor.planners.kinematics import FOOT_BODIES, FOOT_BOX_CENTRE_M, FOOT_BOX_HALF_M, foot_corners, lowest_corner_steps
+from insactor.planners.kinematics import FOOT_BODIES, foot_box_corners_m, foot_corners, lowest_corner_steps
 from insactor.sim.state import StateLayout
 
 
 def reference_contacts(windows: np.ndarray, layout: StateLayout) -> tuple[np.ndarray, np.ndarray]:
     """For each frame pair of each (L, dim) window and each foot of FOOT_BODIES: whether the foot is
     down in both frames by the skating measure's test (N, L-1, 2) bool, and which of its box's
-    corners is the lowest in the first frame (N, L-1, 2) int, the corner order of `foot_box_corners_m`."""
+    corners is the lowest in the first frame (N, L-1, 2) int, the corner order of `kinematics.foot_box_corners_m`."""
     down, lowest = [], []
     for w in windows:
         corners = foot_corners(w, layout)
         lowest.append(np.argmin(corners[:-1, ..., 2], axis=-1))
         down.append(lowest_corner_steps(w, layout)[2])
     return np.stack(down), np.stack(lowest)
-
-
-def foot_box_corners_m() -> np.ndarray:
-    """(8, 3) corners of the foot box in the foot frame, in the order `kinematics.foot_corners` uses."""
-    return np.array([FOOT_BOX_CENTRE_M + FOOT_BOX_HALF_M * np.array(s) for s in product((-1, 1), repeat=3)])
 
 
 def rotate_by_quat(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:

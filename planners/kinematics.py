@@ -41,13 +41,18 @@ class KinematicStats:
         return {k: round(v, 4) for k, v in asdict(self).items()}
 
 
+def foot_box_corners_m() -> np.ndarray:
+    """(8, 3) corners of the foot box in the foot frame, in the order `foot_corners` gives them."""
+    return np.array([FOOT_BOX_CENTRE_M + FOOT_BOX_HALF_M * np.array(s) for s in product((-1, 1), repeat=3)])
+
+
 def foot_corners(states: np.ndarray, layout: StateLayout) -> np.ndarray:
     """World positions (T, 2, 8, 3) of the 8 corners of each foot box (quaternions taken at unit length)."""
     parts = layout.split(states)
     ids = [layout.body_names.index(n) for n in FOOT_BODIES]
     pos = parts["body_pos"][:, ids]
     rot = quat_to_mat(quat_normalize(parts["body_quat"][:, ids]))
-    corners = np.array([FOOT_BOX_CENTRE_M + FOOT_BOX_HALF_M * np.array(s) for s in product((-1, 1), repeat=3)])
+    corners = foot_box_corners_m()
     local = pos[:, :, None, :] + np.einsum("tfij,cj->tfci", rot, corners)
     yaw = yaw_quat(heading_angle(quat_normalize(parts["root_quat"])))[:, None, None, :].repeat(len(ids), axis=1).repeat(len(corners), axis=2)
     world = rotate(yaw, local)
