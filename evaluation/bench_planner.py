@@ -13,25 +13,42 @@ from insactor.planners.sampler import Planner, PlanRequest
 INSTRUCTIONS = ("a person walks forward", "someone does a cartwheel", "a person turns left", "dance", "a person runs forward")
 
 
-def percentiles_ms(samples_ms: list[float]) -> dict[str, float]:
+def percentiles_ms(samples_ms) -> dict[str, float]:
     """p50, p99 and max of durations in ms, rounded to 0.01 ms."""
     return {"p50_ms": round(float(np.percentile(samples_ms, 50)), 2), "p99_ms": round(float(np.percentile(samples_ms, 99)), 2),
             "max_ms": round(float(np.max(samples_ms)), 2)}
 
 
-def planner_latency(model: Path | None = None, plans: int = 30, steps: tuple[int, ...] = (10,), threads: int = 1) -> dict:
+def _plan_ms(planners: list[Planner], k: int, steps: int, waypoint: bool) -> list[float]:
+    """Latency (ms) of plan `k` of the benchmark from each planner in turn."""
+    request = PlanRequest(INSTRUCTIONS[k % len(INSTRUCTIONS)], waypoints_xy=((2.0, 1.0),) if waypoint else (), seed=k, ddim_steps=steps)
+    return [p.plan(request).latency_ms for p in planners]
+
+
+def planner_latency(model: Path | None = None, plans: int = 30, steps: tuple[int, ...] = (10,), threads: int = 1,
+                    baseline: Path | None = None) -> dict:
     """Per DDIM step count: latency percentiles of `plans` waypoint plans and of `plans` plans
-    without a waypoint (`without_waypoint`), after a warm-up plan, and the model's facts."""
-    planner = Planner(model, threads=threads)
-    planner.plan(PlanRequest(INSTRUCTIONS[0], ddim_steps=2))
+    without a waypoint (`without_waypoint`), after a warm-up plan, and the model's facts. With
+    `baseline`, a second model is timed in the same run, plan by plan in turn with the first, and
+    each row gets its figures (`baseline`) and the ratio of the p50s (`p50_ratio_to_baseline`)."""
+    planners = [Planner(model, threads=threads)] + ([Planner(baseline, threads=threads)] if baseline is not None else [])
+    for planner in planners:
+        planner.plan(PlanRequest(INSTRUCTIONS[0], ddim_steps=2))
     rows = {}
     for n in steps:
-        ms = [planner.plan(PlanRequest(INSTRUCTIONS[k % len(INSTRUCTIONS)], waypoints_xy=((2.0, 1.0),), seed=k, ddim_steps=n)).latency_ms
-              for k in range(plans)]
-        free_ms = [planner.plan(PlanRequest(INSTRUCTIONS[k % len(INSTRUCTIONS)], seed=k, ddim_steps=n)).latency_ms for k in range(plans)]
-        rows[str(n)] = {**percentiles_ms(ms), "plans": plans, "without_waypoint": percentiles_ms(free_ms)}
-    m = planner.manifest
+        ms = np.array([_plan_ms(planners, k, n, True) for k in range(plans)])
+        free_ms = np.array([_plan_ms(planners, k, n, False) for k in range(plans)])
+        rows[str(n)] = {**percentiles_ms(ms[:, 0]), "plans": plans, "without_waypoint": percentiles_ms(free_ms[:, 0])}
+        if baseline is not None:
+            rows[str(n)]["baseline"] = {**percentiles_ms(ms[:, 1]), "without_waypoint": percentiles_ms(free_ms[:, 1])}
+            rows[str(n)]["p50_ratio_to_baseline"] = {
+                "waypoint": round(float(np.median(ms[:, 0]) / np.median(ms[:, 1])), 3),
+                "without_waypoint": round(float(np.median(free_ms[:, 0]) / np.median(free_ms[:, 1])), 3),
+            }
+    m = planners[0].manifest
     return {
+        "model": str(planners[0].manifest_path), "weights": m.quantization.weights if m.quantization else "float32",
+        **({"baseline_model": str(planners[1].manifest_path)} if baseline is not None else {}),
         "plan_frames": m.plan_frames, "guidance": m.guidance, "waypoint_guidance": m.goal_guidance,
         "denoiser_inputs_per_step": {"waypoint": 1 if m.goal_guidance == 1.0 else 2, "without_waypoint": 1 if m.guidance == 1.0 else 2},
         "onnx_intra_op_threads": threads, "model_corpus_hash": m.corpus_hash, "ddim_steps": rows,

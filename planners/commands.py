@@ -1,4 +1,5 @@
-"""Command-line front ends of the planner: `insactor plan` and `insactor train planner`.
+"""Command-line front ends of the planner: `insactor plan`, `insactor train planner`, `insactor eval
+plans` and `insactor quantize planner`.
 
 `register(subparsers)` adds both to the `insactor` parser; `python -m insactor.planners.commands`
 runs them standalone. With --json the last line of stdout is one JSON object.
@@ -230,11 +231,31 @@ def run_eval_plans(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_quantize_planner(quantize_sub: argparse._SubParsersAction) -> None:
+    """Add `planner` to the subparsers of `insactor quantize`."""
+    p = quantize_sub.add_parser("planner", help="write an int8 copy of a trained planner (needs the onnx package)")
+    p.add_argument("--model", type=Path, default=Path("models/planner"), help="the float32 planner's manifest or folder (default: %(default)s)")
+    p.add_argument("--out", type=Path, required=True, help="folder for the int8 planner.onnx + planner.json")
+    p.set_defaults(func=run_quantize_planner)
+
+
+def run_quantize_planner(args: argparse.Namespace) -> int:
+    """Quantize, print where the model went."""
+    from insactor.planners.quantize import quantize_planner
+
+    command = getattr(args, "command_line", None) or shlex.join(["insactor", *sys.argv[1:]])
+    manifest = quantize_planner(args.model, args.out, command)
+    print(f"int8 planner written to {manifest.parent} ({manifest.name})")
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> dict[str, argparse._SubParsersAction]:
-    """Add `plan`, `train planner` and `eval plans`; returns the `train` and `eval` subparsers for other commands."""
+    """Add `plan`, `train planner`, `eval plans` and `quantize planner`; returns the `train` and `eval`
+    subparsers for other commands."""
     add_plan(subparsers)
     groups = {}
-    for name, help_text, add in (("train", "train a model", add_train_planner), ("eval", "evaluate a model", add_eval_plans)):
+    for name, help_text, add in (("train", "train a model", add_train_planner), ("eval", "evaluate a model", add_eval_plans),
+                                 ("quantize", "quantize a trained model", add_quantize_planner)):
         parser = subparsers.add_parser(name, help=help_text)
         groups[name] = parser.add_subparsers(dest=name + "_target", required=True)
         add(groups[name])

@@ -93,13 +93,27 @@ def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> Kine
     )
 
 
+def heading_cos_sin(root_quats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of the heading (`heading_angle`) of root quaternions (..., 4) that need not be unit
+    (a plan's are not before the sampler normalises them); a body x axis pointing straight up or
+    down has heading 0."""
+    q = root_quats / np.linalg.norm(root_quats, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    along, across = 1 - 2 * (y * y + z * z), 2 * (w * z + x * y)
+    length = np.hypot(along, across)
+    upright = length > 1e-12
+    length = np.where(upright, length, 1.0)
+    return np.where(upright, along / length, 1.0), np.where(upright, across / length, 0.0)
+
+
 def velocity_path_xy(states: np.ndarray, layout: StateLayout, fps: float) -> np.ndarray:
     """Where the root's own velocity takes it: frame 0's root x, y plus the integrated root body's
     (the layout's first body's) velocity (turned from the heading frame into the world), (T, 2). A plan whose root is dragged by
     inpainting while its body walks elsewhere ends away from its root here. The heading is that of
     the normalised root quaternion (a plan's are not unit before the sampler normalises them)."""
-    parts = layout.split(np.asarray(states, dtype=float))
-    velocity = parts["body_linvel"][:, 0]
-    world = rotate(yaw_quat(heading_angle(quat_normalize(parts["root_quat"]))), velocity)[:, :2]
+    states = np.asarray(states, dtype=float)
+    c, s = heading_cos_sin(states[:, layout.root_quat])
+    vx, vy = states[:, layout.body_linvel.start], states[:, layout.body_linvel.start + 1]
+    world = np.stack([c * vx - s * vy, s * vx + c * vy], axis=-1)
     steps = np.concatenate([np.zeros((1, 2)), np.cumsum(world[:-1], axis=0) / fps])
-    return parts["root_pos"][0, :2] + steps
+    return states[0, layout.root_pos.start : layout.root_pos.start + 2] + steps

@@ -2,8 +2,10 @@
 
 It records the state layout (dim, body names), the plan rate and length, the feature
 normalisation, the text encoder, the diffusion schedule, the default sampling settings, the
-corpus hash, the training command, the ONNX file's sha256, and whether the denoiser takes the
-known entries as inputs (`known_inputs`; absent in older manifests, which means no).
+corpus hash, the training command, the ONNX file's sha256, whether the denoiser takes the
+known entries as inputs (`known_inputs`; absent in older manifests, which means no), and for a
+model whose weights were quantized after training (`planners.quantize`) how that was done
+(`quantization`; absent or null: float32 weights as trained).
 `load_manifest` validates every field before the runtime touches the model; a corrupt or
 mismatching file raises ConfigError naming the file and the field.
 """
@@ -24,6 +26,8 @@ from insactor.planners.text_encoder import EMBED_DIM, ENCODER_ID
 from insactor.sim.state import StateLayout
 
 MANIFEST_FORMAT = "insactor-planner/1"
+ONNX_NAME = "planner.onnx"
+MANIFEST_NAME = "planner.json"
 
 
 @dataclass(frozen=True)
@@ -35,6 +39,17 @@ class TrainingRecord:
     seconds: float
     world_size: int
     finished_utc: str
+
+
+@dataclass(frozen=True)
+class QuantizationRecord:
+    """How a trained model's ONNX file was quantized: the weight type, the activations, the float
+    model it came from (its ONNX sha256) and the exact command."""
+
+    weights: str
+    activations: str
+    source_onnx_sha256: str
+    command: str
 
 
 @dataclass(frozen=True)
@@ -60,6 +75,7 @@ class PlannerManifest:
     training: TrainingRecord
     known_inputs: bool = False
     waypoint_guidance: float | None = None
+    quantization: QuantizationRecord | None = None
     format: str = MANIFEST_FORMAT
 
     @property
@@ -130,6 +146,16 @@ def _optional_positive(path: Path, raw: dict, key: str) -> float | None:
     return float(value)
 
 
+def _quantization(path: Path, raw: dict) -> QuantizationRecord | None:
+    value = raw.get("quantization")
+    if value is None:
+        return None
+    fields = ("weights", "activations", "source_onnx_sha256", "command")
+    if not isinstance(value, dict) or any(not isinstance(value.get(k), str) for k in fields):
+        raise ConfigError(path, "quantization", f"expected null or an object with the strings {', '.join(fields)}")
+    return QuantizationRecord(*(value[k] for k in fields))
+
+
 def load_manifest(path: Path, layout: StateLayout | None = None, check_onnx: bool = True) -> PlannerManifest:
     """Read and validate a manifest; with `layout`, also check the model matches the runtime's state layout."""
     path = Path(path)
@@ -198,6 +224,7 @@ def load_manifest(path: Path, layout: StateLayout | None = None, check_onnx: boo
         training=training,
         known_inputs=_known_inputs(path, raw),
         waypoint_guidance=_optional_positive(path, raw, "waypoint_guidance"),
+        quantization=_quantization(path, raw),
     )
     if check_onnx:
         onnx_path = path.parent / manifest.onnx_file

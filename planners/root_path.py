@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from insactor.planners.kinematics import lowest_corner_steps, velocity_path_xy
+from insactor.planners.kinematics import heading_cos_sin, lowest_corner_steps, velocity_path_xy
 from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, yaw_quat
 from insactor.sim.state import StateLayout
 
@@ -134,10 +134,8 @@ def walk_to_goal(plan: np.ndarray, layout: StateLayout, fps: float, start: int, 
         return out
     end = velocity_path_xy(out[start:], layout, fps)[-1]
     dv = (np.asarray(goal_xy, dtype=float) - end) * fps / moving
-    yaw = heading_angle(quat_normalize(out[start:, layout.root_quat]))
-    c, s = np.cos(yaw), np.sin(yaw)
-    velocity = out[start:, layout.body_linvel].reshape(len(yaw), layout.n_bodies, 3)
-    local = np.stack([c * dv[0] + s * dv[1], -s * dv[0] + c * dv[1]], axis=-1)
-    velocity[1:, :, :2] += local[1:, None, :]
-    out[start:, layout.body_linvel] = velocity.reshape(len(yaw), -1)
+    c, s = heading_cos_sin(out[start + 1 :, layout.root_quat])
+    velocity = out[start + 1 :, layout.body_linvel].reshape(len(c), layout.n_bodies, 3)
+    velocity[:, :, :2] += np.stack([c * dv[0] + s * dv[1], -s * dv[0] + c * dv[1]], axis=-1)[:, None, :]
+    out[start + 1 :, layout.body_linvel] = velocity.reshape(len(c), -1)
     return out

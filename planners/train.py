@@ -32,13 +32,11 @@ from insactor.planners.config import TrainConfig
 from insactor.planners.denoiser import Denoiser, export_onnx, weights_from_onnx, widen_input_layer
 from insactor.planners.foot_contact_loss import FootContactLoss, reference_contacts
 from insactor.planners.known_frames import training_masks
-from insactor.planners.manifest import PlannerManifest, TrainingRecord, file_sha256, save_manifest
+from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, PlannerManifest, TrainingRecord, file_sha256, save_manifest
 from insactor.planners.motion import humanoid_layout
 from insactor.planners.text_encoder import ENCODER_ID, EMBED_DIM, TextEncoder
 
 STD_FLOOR = 1e-2
-ONNX_NAME = "planner.onnx"
-MANIFEST_NAME = "planner.json"
 CHECKPOINT_NAME = "checkpoint.pt"
 
 

@@ -1,0 +1,55 @@
+"""Int8 weights for a trained planner: `insactor quantize planner`.
+
+onnxruntime's dynamic quantization of every product of the denoiser with a weight (its input and
+output layers, the transformer's linear layers, the layers of the condition token): weights int8
+with one scale per tensor, activations quantized to uint8 when the model runs, one scale per
+tensor and call. The attention products (two activations) stay float32. The
+result is a model folder like the trained one (same manifest, the new ONNX file's sha256, and a
+`quantization` record with the source file's sha256 and the command), so everything that takes a
+planner folder takes it. Quantizing needs the `onnx` package (the `train` extra); running the
+quantized model needs onnxruntime only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+
+from insactor.errors import UserError
+from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, QuantizationRecord, file_sha256, load_manifest, save_manifest
+
+ACTIVATIONS = "uint8, dynamic, one scale per tensor"
+
+
+def quantize_planner(manifest_path: Path, out_dir: Path, command: str) -> Path:
+    """Write the int8 version of the planner at `manifest_path` into `out_dir`; returns its manifest path."""
+    manifest_path = Path(manifest_path)
+    if manifest_path.is_dir():
+        manifest_path = manifest_path / MANIFEST_NAME
+    manifest = load_manifest(manifest_path)
+    if manifest.quantization is not None:
+        raise UserError(f"{manifest_path}: already quantized ({manifest.quantization.weights} weights); quantize the float32 model")
+    out_dir = Path(out_dir)
+    if out_dir.resolve() == manifest_path.parent.resolve():
+        raise UserError(f"--out {out_dir} is the source model's folder; the float32 model would be overwritten")
+    try:
+        from onnxruntime.quantization import QuantType, quantize_dynamic
+    except ImportError:
+        raise UserError("quantizing needs the onnx package: pip install 'insactor[train]'") from None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    onnx_path = out_dir / ONNX_NAME
+    root_logger = logging.getLogger()
+    level = root_logger.level
+    root_logger.setLevel(logging.ERROR)
+    try:
+        quantize_dynamic(manifest_path.parent / manifest.onnx_file, onnx_path, weight_type=QuantType.QInt8, op_types_to_quantize=["MatMul"])
+    finally:
+        root_logger.setLevel(level)
+    quantized = dataclasses.replace(
+        manifest, onnx_file=ONNX_NAME, onnx_sha256=file_sha256(onnx_path),
+        quantization=QuantizationRecord("int8", ACTIVATIONS, manifest.onnx_sha256, command),
+    )
+    out = out_dir / MANIFEST_NAME
+    save_manifest(quantized, out)
+    return out
