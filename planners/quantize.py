@@ -1,9 +1,11 @@
 """Int8 weights for a trained planner: `insactor quantize planner`.
 
-onnxruntime's dynamic quantization of every product of the denoiser with a weight (its input and
-output layers, the transformer's linear layers, the layers of the condition token): weights int8
-with one scale per tensor, activations quantized to uint8 when the model runs, one scale per
-tensor and call. The attention products (two activations) stay float32. The
+onnxruntime's dynamic quantization of the denoiser's products with a weight (its input layer, the
+transformer's linear layers, the layers of the condition token): weights int8 with one scale per
+tensor, activations quantized to uint8 when the model runs, one scale per tensor and call. The
+output layer stays float32 (`FLOAT_NODES`): on the committed model's own DDIM inputs, quantizing it
+too doubled the error of the predicted x0 (7.0% of its rms against 3.0%) for about 3% of the
+network's arithmetic. The attention products (two activations) stay float32 as well. The
 result is a model folder like the trained one (same manifest, the new ONNX file's sha256, and a
 `quantization` record with the source file's sha256 and the command), so everything that takes a
 planner folder takes it. Quantizing needs the `onnx` package (the `train` extra); running the
@@ -20,6 +22,8 @@ from insactor.errors import UserError
 from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, QuantizationRecord, file_sha256, load_manifest, save_manifest
 
 ACTIVATIONS = "uint8, dynamic, one scale per tensor"
+FLOAT_NODES = ("/out/MatMul",)
+"""Nodes of the exported denoiser (named after its modules) left in float32: the output layer."""
 
 
 def quantize_planner(manifest_path: Path, out_dir: Path, command: str) -> Path:
@@ -43,7 +47,8 @@ def quantize_planner(manifest_path: Path, out_dir: Path, command: str) -> Path:
     level = root_logger.level
     root_logger.setLevel(logging.ERROR)
     try:
-        quantize_dynamic(manifest_path.parent / manifest.onnx_file, onnx_path, weight_type=QuantType.QInt8, op_types_to_quantize=["MatMul"])
+        quantize_dynamic(manifest_path.parent / manifest.onnx_file, onnx_path, weight_type=QuantType.QInt8, op_types_to_quantize=["MatMul"],
+                         nodes_to_exclude=list(FLOAT_NODES))
     finally:
         root_logger.setLevel(level)
     quantized = dataclasses.replace(

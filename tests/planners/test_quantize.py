@@ -34,11 +34,12 @@ def products_with_a_weight(path, ops):
     return sum(n.op_type in ops and any(name in weights for name in n.input[:2]) for n in graph.node)
 
 
-def test_every_product_with_a_weight_becomes_an_integer_one(tiny_model, int8_model):
+def test_every_product_with_a_weight_but_the_output_layer_becomes_an_integer_one(tiny_model, int8_model):
     float_products = products_with_a_weight(tiny_model.parent / "planner.onnx", ("MatMul", "Gemm"))
-    assert float_products > 0
-    assert products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMulInteger",)) == float_products
-    assert products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMul", "Gemm")) == 0
+    assert float_products > 1
+    assert products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMulInteger",)) == float_products - 1
+    assert products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMul", "Gemm")) == 1
+    assert "/out/MatMul" in {n.name for n in onnx.load(int8_model.parent / "planner.onnx").graph.node}
 
 
 def test_the_int8_denoiser_computes_the_float_ones_function(tiny_model, int8_model):
