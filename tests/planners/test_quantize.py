@@ -97,3 +97,12 @@ def test_the_latency_benchmark_times_the_float_model_as_baseline_in_the_same_run
     assert (result["weights"], result["baseline_model"]) == ("int8", str(tiny_model))
     assert row["plans"] == 3 and {"p50_ms", "p99_ms", "without_waypoint"} <= set(row["baseline"])
     assert row["p50_ratio_to_baseline"]["waypoint"] > 0 and row["p50_ratio_to_baseline"]["without_waypoint"] > 0
+
+
+def test_the_committed_int8_planner_is_the_committed_float_planners_copy():
+    from insactor.planners.sampler import DEFAULT_MODEL_DIR
+
+    float_manifest = load_manifest(DEFAULT_MODEL_DIR / "planner.json")
+    int8_manifest = load_manifest(DEFAULT_MODEL_DIR.parent / "planner_int8" / "planner.json")
+    assert int8_manifest.quantization.source_onnx_sha256 == float_manifest.onnx_sha256
+    assert int8_manifest.quantization.command == "insactor quantize planner --out models/planner_int8"
