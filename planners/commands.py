@@ -83,7 +83,8 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.render:
         render_plan(plan.states, plan.fps, args.render)
     m = planner.manifest
-    model = f"{planner.manifest_path} ({m.corpus_hash[:15]}, {m.training.steps} steps)"
+    weights = f", {m.quantization.weights} weights" if m.quantization else ""
+    model = f"{planner.manifest_path} ({m.corpus_hash[:15]}, {m.training.steps} steps{weights})"
     x, y = plan.final_root_xy
     err = max(plan.waypoint_errors_m) if plan.waypoint_errors_m else None
     if plan.unknown_words:

@@ -106,3 +106,8 @@ def test_the_committed_int8_planner_is_the_committed_float_planners_copy():
     int8_manifest = load_manifest(DEFAULT_MODEL_DIR.parent / "planner_int8" / "planner.json")
     assert int8_manifest.quantization.source_onnx_sha256 == float_manifest.onnx_sha256
     assert int8_manifest.quantization.command == "insactor quantize planner --out models/planner_int8"
+
+
+def test_a_plan_says_it_came_from_int8_weights(int8_model, capsys):
+    main(["plan", "walk", "--model", str(int8_model), "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["model"].endswith("30 steps, int8 weights)")
