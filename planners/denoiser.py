@@ -138,6 +138,8 @@ def weights_from_onnx(path: str) -> dict[str, torch.Tensor]:
     from onnx import numpy_helper
 
     graph = onnx.load(path).graph
+    if any(node.op_type == "MatMulInteger" for node in graph.node):
+        raise ValueError("its weights are quantized (an `insactor quantize planner` copy); start from the float32 model it came from")
     values = {init.name: numpy_helper.to_array(init) for init in graph.initializer}
     state = {name: torch.from_numpy(v.copy()) for name, v in values.items() if not name.startswith("onnx::")}
     for node in graph.node:

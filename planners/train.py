@@ -171,6 +171,8 @@ def init_weights(model: Denoiser, path: Path) -> None:
             state = dict(ckpt["ema"])
         except (OSError, KeyError, RuntimeError, ValueError) as exc:
             raise UserError(f"--init-from {path}: not a planner checkpoint ({exc})") from None
+    if "inp.weight" not in state:
+        raise UserError(f"--init-from {path}: no planner input layer (inp.weight) in it; not a planner's weights")
     weight = state["inp.weight"]
     if model.cfg.known_inputs and weight.shape[1] * 3 == model.inp.weight.shape[1]:
         state["inp.weight"] = widen_input_layer(weight, model.cfg)

@@ -111,3 +111,12 @@ def test_the_committed_int8_planner_is_the_committed_float_planners_copy():
 def test_a_plan_says_it_came_from_int8_weights(int8_model, capsys):
     main(["plan", "walk", "--model", str(int8_model), "--json"])
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["model"].endswith("30 steps, int8 weights)")
+
+
+def test_training_refuses_to_start_from_int8_weights(tiny_config, int8_model, tmp_path):
+    pytest.importorskip("torch")
+    from insactor.planners.denoiser import Denoiser
+    from insactor.planners.train import init_weights
+
+    with pytest.raises(UserError, match="its weights are quantized .* start from the float32 model it came from"):
+        init_weights(Denoiser(tiny_config(tmp_path).model), int8_model.parent / "planner.onnx")

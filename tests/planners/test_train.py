@@ -131,3 +131,20 @@ def test_init_from_an_onnx_file_that_is_not_one_names_it(tmp_path, tiny_config):
     bad.write_bytes(b"not onnx")
     with pytest.raises(UserError, match="planner.onnx: not a planner ONNX file"):
         init_weights(Denoiser(tiny_config(tmp_path).model), bad)
+
+
+def test_init_from_an_onnx_file_of_another_model_names_what_is_missing(tmp_path, tiny_config):
+    import onnx
+    from onnx import TensorProto, helper
+
+    from insactor.errors import UserError
+    from insactor.planners.denoiser import Denoiser
+    from insactor.planners.train import init_weights
+
+    graph = helper.make_graph([helper.make_node("Relu", ["x"], ["y"], name="/act/Relu")], "other",
+                              [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1])],
+                              [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1])])
+    other = tmp_path / "other.onnx"
+    onnx.save(helper.make_model(graph), other)
+    with pytest.raises(UserError, match=r"other.onnx: no planner input layer \(inp.weight\) in it"):
+        init_weights(Denoiser(tiny_config(tmp_path).model), other)
