@@ -151,6 +151,12 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
                    help="the denoiser sees only x_t, not the known entries and their mask (models before session 3)")
     p.add_argument("--init-from", type=Path,
                    help="start from the weights of this checkpoint or exported planner.onnx (a model of the same size; a checkpoint may be without known inputs)")
+    p.add_argument("--distill-from", type=Path,
+                   help="a teacher planner (checkpoint or exported planner.onnx, the same size): train a student that samples in "
+                        "--student-steps DDIM steps what the teacher does in twice as many (progressive distillation; start "
+                        "the student from the teacher with --init-from)")
+    p.add_argument("--student-steps", type=positive_int, default=d.student_ddim_steps,
+                   help="the distilled student's DDIM steps, written into its manifest (default: %(default)s)")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads per process (default: %(default)s)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run_train_planner)
@@ -166,6 +172,10 @@ def run_train_planner(args: argparse.Namespace) -> int:
         raise UserError(f"--velocity-weight must be >= 0, got {args.velocity_weight}")
     if args.foot_contact_weight < 0:
         raise UserError(f"--foot-contact-weight must be >= 0, got {args.foot_contact_weight}")
+    if args.distill_from is not None and args.student_steps < 2:
+        raise UserError(f"--student-steps must be >= 2 to distill, got {args.student_steps}")
+    if args.distill_from is not None and args.foot_contact_weight > 0:
+        raise UserError("--distill-from and --foot-contact-weight do not go together: a student learns its teacher's plans")
     from insactor.planners.config import DenoiserConfig
     from insactor.planners.corpus import CorpusConfig
 
@@ -186,6 +196,8 @@ def run_train_planner(args: argparse.Namespace) -> int:
         threads=args.threads,
         resume=args.resume,
         init_from=args.init_from,
+        distill_from=args.distill_from,
+        student_ddim_steps=args.student_steps,
         model=DenoiserConfig(plan_frames=args.plan_frames, width=args.width, layers=args.layers, heads=args.heads,
                              skip=args.skip_connection, known_inputs=not args.no_known_inputs),
         corpus=CorpusConfig(plan_frames=args.plan_frames),

@@ -53,6 +53,8 @@ class TrainConfig:
     threads: int = 1
     resume: bool = False
     init_from: Path | None = None
+    distill_from: Path | None = None
+    student_ddim_steps: int = 5
     max_history_frames: int = 49
     ddim_steps: int = 10
     guidance: float = 2.5

@@ -30,9 +30,10 @@ from insactor.errors import UserError
 from insactor.planners import corpus as corpus_mod
 from insactor.planners.config import TrainConfig
 from insactor.planners.denoiser import Denoiser, export_onnx, weights_from_onnx, widen_input_layer
+from insactor.planners.distillation import Distillation
 from insactor.planners.foot_contact_loss import FootContactLoss, reference_contacts
 from insactor.planners.known_frames import training_masks
-from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, PlannerManifest, TrainingRecord, file_sha256, save_manifest
+from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, PlannerManifest, TrainingRecord, file_sha256, load_manifest, save_manifest
 from insactor.planners.motion import humanoid_layout
 from insactor.planners.text_encoder import ENCODER_ID, EMBED_DIM, TextEncoder
 
@@ -186,6 +187,13 @@ def init_weights(model: Denoiser, path: Path) -> None:
         raise UserError(f"--init-from {path}: the checkpoint's model does not fit this one ({str(exc).splitlines()[0]})") from None
 
 
+def exported_normalisation(onnx_path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The feature mean and std of an exported planner (its manifest beside the ONNX file): a
+    student distilled from it must see plans normalised as its teacher does."""
+    manifest = load_manifest(onnx_path.parent / MANIFEST_NAME, check_onnx=False)
+    return np.array(manifest.feature_mean), np.array(manifest.feature_std)
+
+
 def train(cfg: TrainConfig, command: str) -> Path | None:
     """Train, checkpoint, export ONNX + manifest into cfg.out_dir; returns the manifest path (None on ranks > 0)."""
     torch.set_num_threads(cfg.threads)
@@ -198,6 +206,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     windows = corpus.windows.astype(np.float64)
     mean = windows.mean(axis=(0, 1))
     std = np.maximum(windows.std(axis=(0, 1)), STD_FLOOR)
+    if cfg.distill_from is not None and cfg.distill_from.suffix == ".onnx":
+        mean, std = exported_normalisation(cfg.distill_from)
     data = torch.tensor((windows - mean) / std, dtype=torch.float32)
     caption_texts = corpus.caption_list()
     caption_index = {c: i for i, c in enumerate(caption_texts)}
@@ -214,6 +224,11 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     if cfg.init_from is not None and not (cfg.resume and ckpt_path_of(cfg).is_file()):
         init_weights(model, cfg.init_from)
     model = model.to(dist.device)
+    distillation = None
+    if cfg.distill_from is not None:
+        teacher = Denoiser(cfg.model, cfg.schedule)
+        init_weights(teacher, cfg.distill_from)
+        distillation = Distillation(teacher.to(dist.device), cfg.schedule, cfg.student_ddim_steps)
     ema = copy.deepcopy(model).requires_grad_(False)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     ckpt_path = ckpt_path_of(cfg)
@@ -248,12 +263,16 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         x0 = data[idx].to(dist.device)
         text = embeddings[cap].clone()
         text[torch.from_numpy(rng.random(cfg.batch_size) < cfg.cond_drop)] = 0.0
-        t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen)
+        if distillation is not None:
+            t, t_next = distillation.draw_steps(gen, cfg.batch_size)
+        else:
+            t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen)
         noise = torch.randn(x0.shape, generator=gen).to(dist.device)
         ab = alpha_bar[t].to(dist.device)[:, None, None]
         x_t = ab.sqrt() * x0 + (1 - ab).sqrt() * noise
         for group in opt.param_groups:
             group["lr"] = _lr_at(cfg, step)
+        mask = None
         if cfg.model.known_inputs:
             history = min(cfg.max_history_frames, cfg.model.plan_frames // 4)
             mask = torch.from_numpy(training_masks(rng, cfg.batch_size, cfg.model.plan_frames, cfg.model.feature_dim, history))
@@ -262,7 +281,10 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
             x0_hat = net(x_t, t.to(dist.device), text.to(dist.device), x0, mask)
         else:
             x0_hat = net(x_t, t.to(dist.device), text.to(dist.device))
-        loss = torch.mean((x0_hat - x0) ** 2) + cfg.velocity_weight * frame_difference_loss(x0_hat, x0)
+        target = x0
+        if distillation is not None:
+            target = distillation.target(x_t, t.to(dist.device), t_next.to(dist.device), text.to(dist.device), x0, mask)
+        loss = torch.mean((x0_hat - target) ** 2) + cfg.velocity_weight * frame_difference_loss(x0_hat, target)
         if foot_loss is not None:
             loss = loss + cfg.foot_contact_weight * foot_loss(x0_hat, x0, down[idx].to(dist.device), lowest[idx].to(dist.device))
         opt.zero_grad(set_to_none=True)
@@ -302,7 +324,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         text_dim=EMBED_DIM,
         diffusion=cfg.schedule,
         prediction="x0",
-        ddim_steps=cfg.ddim_steps,
+        ddim_steps=cfg.student_ddim_steps if distillation is not None else cfg.ddim_steps,
         guidance=cfg.guidance,
         waypoint_guidance=cfg.waypoint_guidance,
         corpus_hash=corpus.hash,

@@ -1,0 +1,76 @@
+"""Progressive distillation: the student's target is the x0 of one DDIM step that lands where two teacher steps do."""
+
+import dataclasses
+import json
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from insactor.planners.distillation import Distillation, ddim_step, x0_reaching  # noqa: E402
+from insactor.planners.schedule import Schedule  # noqa: E402
+
+
+class OracleTeacher(torch.nn.Module):
+    """Predicts the same clean plan whatever it is given (a perfect denoiser of one plan)."""
+
+    def __init__(self, x0):
+        super().__init__()
+        self.x0 = x0
+
+    def forward(self, x_t, t, text, known=None, mask=None):
+        return self.x0.expand_as(x_t)
+
+
+def noised(x0, t, schedule=Schedule()):
+    ab = torch.tensor(schedule.alpha_bar, dtype=torch.float32)[t][:, None, None]
+    return ab.sqrt() * x0 + (1 - ab).sqrt() * torch.randn(x0.shape, generator=torch.Generator().manual_seed(1))
+
+
+def test_x0_reaching_inverts_a_ddim_step():
+    x_t, x0 = torch.randn(2, 8, 5), torch.randn(2, 8, 5)
+    ab_t, ab_next = torch.tensor(0.2), torch.tensor(0.6)
+    assert torch.allclose(x0_reaching(x_t, ddim_step(x_t, x0, ab_t, ab_next), ab_t, ab_next), x0, atol=1e-5)
+
+
+def test_with_a_perfect_teacher_the_target_is_the_clean_plan():
+    x0 = torch.randn(3, 8, 5)
+    distillation = Distillation(OracleTeacher(x0), Schedule(), student_steps=5)
+    t, t_next = torch.tensor([999, 749, 250]), torch.tensor([749, 500, 0])
+    target = distillation.target(noised(x0, t), t, t_next, torch.zeros(3, 4), x0, None)
+    assert torch.allclose(target, x0, atol=1e-3)
+
+
+def test_known_entries_of_the_target_are_the_known_values():
+    x0 = torch.randn(2, 8, 5)
+    teacher = OracleTeacher(torch.zeros(2, 8, 5))
+    mask = torch.zeros(2, 8, 5)
+    mask[:, 0, :2] = 1.0
+    t, t_next = torch.tensor([500, 250]), torch.tensor([250, 0])
+    target = Distillation(teacher, Schedule(), student_steps=5).target(noised(x0, t), t, t_next, torch.zeros(2, 4), x0, mask)
+    assert torch.equal(target[:, 0, :2], x0[:, 0, :2])
+
+
+def test_student_steps_come_from_the_students_schedule():
+    distillation = Distillation(OracleTeacher(torch.zeros(1)), Schedule(), student_steps=5)
+    t, t_next = distillation.draw_steps(torch.Generator().manual_seed(0), 200)
+    pairs = {(int(a), int(b)) for a, b in zip(t, t_next)}
+    assert pairs == {(999, 749), (749, 500), (500, 250), (250, 0)}
+
+
+def test_a_distilled_student_is_exported_with_its_steps_and_its_teachers_normalisation(tiny_model, tiny_config, tmp_path):
+    from insactor.planners.train import train
+
+    teacher_onnx = tiny_model.parent / "planner.onnx"
+    cfg = dataclasses.replace(tiny_config(tmp_path, steps=4), distill_from=teacher_onnx, init_from=teacher_onnx, student_ddim_steps=3)
+    student = json.loads(train(cfg, "pytest distill").read_text())
+    teacher = json.loads(tiny_model.read_text())
+    assert student["ddim_steps"] == 3 and student["training"]["command"] == "pytest distill"
+    assert student["feature_mean"] == teacher["feature_mean"] and student["feature_std"] == teacher["feature_std"]
+
+
+def test_a_student_of_one_step_is_refused(tiny_model, capsys):
+    from insactor.planners.commands import main
+
+    rc = main(["train", "planner", "--distill-from", str(tiny_model.parent / "planner.onnx"), "--student-steps", "1"])
+    assert rc == 2 and "--student-steps must be >= 2 to distill, got 1" in capsys.readouterr().err
