@@ -6,7 +6,9 @@ feet that stand in the reference (`planners.foot_contact_loss`), uniform diffusi
 known-entry masks drawn from the runtime's patterns (`planners.known_frames`; known entries of x_t are the clean values, as the sampler sets
 them for such models), the text condition
 dropped (set to zeros) for `cond_drop` of the samples (classifier-free guidance), an EMA of the
-weights for export. Runs unchanged under `torchrun` (DistributedDataParallel: gloo on CPU,
+weights for export. With `distill_from` the run is a progressive distillation instead
+(`planners.distillation`): diffusion steps come from the student's DDIM schedule and the target is
+the teacher's two DDIM steps inverted into one. Runs unchanged under `torchrun` (DistributedDataParallel: gloo on CPU,
 nccl on GPU): every process draws its own batches, rank 0 writes checkpoints and the model.
 Randomness is drawn from (seed, rank, step), so a resumed run continues exactly where it stopped.
 """
