@@ -153,8 +153,8 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
                    help="start from the weights of this checkpoint or exported planner.onnx (a model of the same size; a checkpoint may be without known inputs)")
     p.add_argument("--distill-from", type=Path,
                    help="a teacher planner (checkpoint or exported planner.onnx, the same size): train a student that samples in "
-                        "--student-steps DDIM steps what the teacher does in twice as many (progressive distillation; start "
-                        "the student from the teacher with --init-from)")
+                        "--student-steps DDIM steps what the teacher does in twice as many (progressive distillation; the "
+                        "student starts from the teacher unless --init-from says otherwise)")
     p.add_argument("--student-steps", type=positive_int, default=d.student_ddim_steps,
                    help="the distilled student's DDIM steps, written into its manifest (default: %(default)s)")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads per process (default: %(default)s)")
@@ -195,7 +195,7 @@ def run_train_planner(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         resume=args.resume,
-        init_from=args.init_from,
+        init_from=args.init_from or args.distill_from,
         distill_from=args.distill_from,
         student_ddim_steps=args.student_steps,
         model=DenoiserConfig(plan_frames=args.plan_frames, width=args.width, layers=args.layers, heads=args.heads,

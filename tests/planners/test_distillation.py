@@ -74,3 +74,16 @@ def test_a_student_of_one_step_is_refused(tiny_model, capsys):
 
     rc = main(["train", "planner", "--distill-from", str(tiny_model.parent / "planner.onnx"), "--student-steps", "1"])
     assert rc == 2 and "--student-steps must be >= 2 to distill, got 1" in capsys.readouterr().err
+
+
+def test_the_student_starts_from_its_teacher(tiny_model, tmp_path, capsys):
+    from insactor.planners.commands import main
+    from insactor.planners.denoiser import weights_from_onnx
+
+    teacher = tiny_model.parent / "planner.onnx"
+    rc = main(["train", "planner", "--distill-from", str(teacher), "--student-steps", "3", "--data", "synthetic", "--steps", "2",
+               "--lr", "0", "--plan-frames", "32", "--width", "32", "--layers", "1", "--heads", "2", "--batch-size", "4",
+               "--out", str(tmp_path / "student"), "--checkpoint-dir", str(tmp_path / "ckpt")])
+    assert rc == 0
+    student, expected = weights_from_onnx(str(tmp_path / "student" / "planner.onnx")), weights_from_onnx(str(teacher))
+    assert set(student) == set(expected) and all(torch.equal(student[k], expected[k]) for k in expected)
