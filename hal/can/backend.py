@@ -2,8 +2,9 @@
 
 write() sends one PD command frame per motor (p from the target, v 0, the config's kp and kd, t 0);
 the reply to it arrives while the controller computes. A motor states where it is only in a reply,
-so read() first sends each motor whose reply was already taken its last command again (same targets,
-same gains: damping after damp()), then drains the receive queue with zero-timeout polls on the
+so read() first takes the replies already queued (an MIT reply carries no request number: a late
+duplicate left there would pass for the next answer), sends each motor whose reply was already
+taken its last command again (same targets, same gains: damping after damp()), then drains the receive queue with zero-timeout polls on the
 control thread (no reader thread competing for the GIL) and waits only for replies still missing,
 at most reply_timeout_ms each, resending their frame while the cycle's retry budget lasts. Without
 the first step a read after the physics moved returned where the joints were at the last write: a
@@ -114,8 +115,11 @@ class CanHal(Hal):
 
     def _refresh(self) -> None:
         """Ask every commanded motor whose reply was already taken for its present state: its last PD
-        command again (the same targets, so the motor's behaviour does not change)."""
+        command again (the same targets, so the motor's behaviour does not change). Replies already
+        queued are taken first: an MIT reply carries no request number, so a late duplicate (the
+        answer to a resent frame) left in the queue would pass for the answer to this request."""
         for bus in self.buses:
+            self._drain(bus, 0.0)
             for k, frame in enumerate(bus.last_command):
                 if frame is not None and not bus.pending[k]:
                     self._send(bus, k, frame)

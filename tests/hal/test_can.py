@@ -149,6 +149,22 @@ def test_a_read_after_the_physics_moved_reports_where_the_joint_is_now(floating_
     assert abs(hal.read().positions_rad[k] - now) < 1e-3
 
 
+def test_a_late_duplicate_reply_in_the_queue_does_not_pass_for_the_present_state(floating_plant_hal, can_robot, can_channels):
+    import can
+
+    hal, plant, k, targets = floating_plant_hal
+    hal.write(targets)
+    hal.read()
+    joint = can_robot.joints[k]
+    bus = next(b for b in can_buses(can_robot) if b.settings.name == joint.bus)
+    stale = bytes([joint.id, 0x00, 0x00, 0x80, 0x08, 0x00])
+    with can.Bus(interface="virtual", channel=can_channels[joint.bus]) as wire:
+        wire.send(can.Message(arbitration_id=bus.settings.master_id, data=stale, is_extended_id=False))
+        plant.step(16)
+        now = plant.joints.positions_rad()[k]
+        assert abs(hal.read().positions_rad[k] - now) < 1e-3
+
+
 def test_after_damp_a_read_asks_with_the_damping_command(damped_chest_motor, eventually):
     can_hal, motor = damped_chest_motor
     can_hal.read()
