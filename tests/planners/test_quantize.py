@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from insactor.errors import UserError
+from insactor.errors import ConfigError, UserError
 from insactor.onnx_session import open_session
 from insactor.planners.commands import main
 from insactor.planners.manifest import file_sha256, load_manifest
@@ -29,17 +29,17 @@ def test_the_int8_manifest_records_its_source_and_command(tiny_model, int8_model
 
 
 def products_with_a_weight(path, ops):
+    """Names of the nodes of `ops` whose first or second input is an initializer (a weight)."""
     graph = onnx.load(path).graph
     weights = {i.name for i in graph.initializer}
-    return sum(n.op_type in ops and any(name in weights for name in n.input[:2]) for n in graph.node)
+    return [n.name for n in graph.node if n.op_type in ops and any(name in weights for name in n.input[:2])]
 
 
 def test_every_product_with_a_weight_but_the_output_layer_becomes_an_integer_one(tiny_model, int8_model):
     float_products = products_with_a_weight(tiny_model.parent / "planner.onnx", ("MatMul", "Gemm"))
-    assert float_products > 1
-    assert products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMulInteger",)) == float_products - 1
-    assert products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMul", "Gemm")) == 1
-    assert "/out/MatMul" in {n.name for n in onnx.load(int8_model.parent / "planner.onnx").graph.node}
+    assert len(float_products) > 1 and "/out/MatMul" in float_products
+    assert len(products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMulInteger",))) == len(float_products) - 1
+    assert products_with_a_weight(int8_model.parent / "planner.onnx", ("MatMul", "Gemm")) == ["/out/MatMul"]
 
 
 def test_the_int8_denoiser_computes_the_float_ones_function(tiny_model, int8_model):
@@ -79,7 +79,7 @@ def test_a_quantization_record_that_is_not_an_object_is_refused(int8_model, tmp_
     raw = json.loads(int8_model.read_text())
     raw["quantization"] = "int8"
     (tmp_path / "planner.json").write_text(json.dumps(raw))
-    with pytest.raises(Exception, match="quantization: expected null or an object"):
+    with pytest.raises(ConfigError, match="quantization: expected null or an object"):
         load_manifest(tmp_path / "planner.json", check_onnx=False)
 
 
@@ -96,7 +96,9 @@ def test_the_latency_benchmark_times_the_float_model_as_baseline_in_the_same_run
     row = result["ddim_steps"]["2"]
     assert (result["weights"], result["baseline_model"]) == ("int8", str(tiny_model))
     assert row["plans"] == 3 and {"p50_ms", "p99_ms", "without_waypoint"} <= set(row["baseline"])
-    assert row["p50_ratio_to_baseline"]["waypoint"] > 0 and row["p50_ratio_to_baseline"]["without_waypoint"] > 0
+    ratios = row["p50_ratio_to_baseline"]
+    assert ratios["waypoint"] == pytest.approx(row["p50_ms"] / row["baseline"]["p50_ms"], abs=0.01)
+    assert ratios["without_waypoint"] == pytest.approx(row["without_waypoint"]["p50_ms"] / row["baseline"]["without_waypoint"]["p50_ms"], abs=0.01)
 
 
 def test_the_committed_int8_planner_is_the_committed_float_planners_copy():
