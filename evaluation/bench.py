@@ -1,5 +1,5 @@
-"""`insactor bench`: the run-time figures in one JSON object, medians and p99s: planner latency,
-skill inference latency, skill-loop lateness (paced), node speed vs real time (headless) and the
+"""`insactor bench`: the run-time figures in one JSON object, medians and p99s: planner latency (the
+default model and its int8 copy, plan by plan in turn), skill inference latency, skill-loop lateness (paced), node speed vs real time (headless) and the
 HAL cycle on both emulated buses. Each part is the measurement of its benchmarks/ script."""
 
 from __future__ import annotations
@@ -28,11 +28,16 @@ def run_bench(config: BenchConfig = BenchConfig()) -> dict:
     from insactor.evaluation.bench_node import histogram_bins, public, run_node
     from insactor.evaluation.bench_planner import planner_latency
     from insactor.evaluation.bench_skill import skill_latency
+    from insactor.planners.sampler import INT8_MODEL_DIR
 
     out = {"benchmark": "insactor bench", "config": asdict(config), "cpus": sorted(os.sched_getaffinity(0)),
            "load_avg_1m_start": round(os.getloadavg()[0], 2)}
-    planner = planner_latency(plans=config.plans, steps=(config.ddim_steps,))
-    out["planner_latency_ms"] = {"ddim_steps": config.ddim_steps, **planner["ddim_steps"][str(config.ddim_steps)]}
+    planner = planner_latency(plans=config.plans, steps=(config.ddim_steps,), baseline=INT8_MODEL_DIR)
+    row = planner["ddim_steps"][str(config.ddim_steps)]
+    int8, ratios = row.pop("baseline"), row.pop("p50_ratio_to_baseline")
+    out["planner_latency_ms"] = {"ddim_steps": config.ddim_steps, **row}
+    out["planner_int8_latency_ms"] = {"ddim_steps": config.ddim_steps, **int8,
+                                      "p50_ratio_to_default": {k: round(1.0 / v, 3) for k, v in ratios.items()}}
     out["skill_latency_us"] = skill_latency(calls=config.skill_calls)
     headless = run_node("process", config.headless_s, config.instruction_every_s, None, False, None)
     out["node_headless"] = public(headless)
@@ -46,12 +51,15 @@ def run_bench(config: BenchConfig = BenchConfig()) -> dict:
 
 def bench_lines(result: dict) -> list[str]:
     """The headline figures as lines of text."""
-    p, s = result["planner_latency_ms"], result["skill_latency_us"]["encoder_decoder_us"]
+    p, q, s = result["planner_latency_ms"], result["planner_int8_latency_ms"], result["skill_latency_us"]["encoder_decoder_us"]
     h, r = result["node_headless"], result["node_paced"]
     late = r["loop_late_us"]
     lines = [
         f"planner ({p['ddim_steps']} DDIM steps), waypoint plans: p50 {p['p50_ms']:.1f} ms, p99 {p['p99_ms']:.1f} ms; "
         f"without a waypoint: p50 {p['without_waypoint']['p50_ms']:.1f} ms, p99 {p['without_waypoint']['p99_ms']:.1f} ms",
+        f"planner int8 copy: waypoint plans p50 {q['p50_ms']:.1f} ms, p99 {q['p99_ms']:.1f} ms; without a waypoint: "
+        f"p50 {q['without_waypoint']['p50_ms']:.1f} ms, p99 {q['without_waypoint']['p99_ms']:.1f} ms "
+        f"(x{q['p50_ratio_to_default']['waypoint']:.2f} / x{q['p50_ratio_to_default']['without_waypoint']:.2f} the default model's p50s)",
         f"skill inference: p50 {s['p50']:.0f} us, p99 {s['p99']:.0f} us",
         f"node headless: {h['realtime_factor']:.1f}x real time ({h['loop_only_realtime_factor']:.1f}x without waiting for plans)",
         f"skill loop lateness (paced, 30 Hz): p50 {late['p50']:.0f} us, p99 {late['p99']:.0f} us, {r['missed_deadlines']} missed of {r['ticks']}",

@@ -54,6 +54,8 @@ from insactor.planners.text_encoder import TextEncoder, clean_text, read_in_voca
 from insactor.sim.state import StateLayout
 
 DEFAULT_MODEL_DIR = Path(str(resources.files("insactor.models") / "planner"))
+INT8_MODEL_DIR = DEFAULT_MODEL_DIR.parent / "planner_int8"
+"""The committed int8 copy of the default model (`insactor quantize planner`), for CPUs where float32 is slow."""
 MODEL_ENV = "INSACTOR_PLANNER_MODEL"
 MAX_WAYPOINT_STEP_M = 10.0
 ROOT_XY = slice(0, 2)
