@@ -1,4 +1,5 @@
-"""Progressive distillation (Salimans & Ho, 2022) of the plan denoiser into one that samples in half the DDIM steps (torch; training only).
+"""Progressive distillation (Salimans & Ho, 2022) of the plan denoiser into one that samples in half
+the DDIM steps (torch; training only).
 
 The student starts as the teacher and is trained on the student's DDIM schedule: for a student
 step from t to t_next, the teacher takes two DDIM steps from the same noised plan, t -> t_mid ->

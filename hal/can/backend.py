@@ -4,8 +4,9 @@ write() sends one PD command frame per motor (p from the target, v 0, the config
 the reply to it arrives while the controller computes. A motor states where it is only in a reply,
 so read() first takes the replies already queued (an MIT reply carries no request number: a late
 duplicate left there would pass for the next answer), sends each motor whose reply was already
-taken its last command again (same targets, same gains: damping after damp()), then drains the receive queue with zero-timeout polls on the
-control thread (no reader thread competing for the GIL) and waits only for replies still missing,
+taken its last command again (same targets, same gains: damping after damp()), then drains the
+receive queue with zero-timeout polls on the control thread (no reader thread competing for the
+GIL) and waits only for replies still missing,
 at most reply_timeout_ms each, resending their frame while the cycle's retry budget lasts. Without
 the first step a read after the physics moved returned where the joints were at the last write: a
 control tick (33 ms at 30 Hz) old, and the emulated humanoid fell within about a second on it.
