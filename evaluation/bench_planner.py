@@ -13,7 +13,7 @@ from insactor.planners.sampler import Planner, PlanRequest
 INSTRUCTIONS = ("a person walks forward", "someone does a cartwheel", "a person turns left", "dance", "a person runs forward")
 
 
-def percentiles_ms(samples_ms) -> dict[str, float]:
+def percentiles_ms(samples_ms: np.ndarray | list[float]) -> dict[str, float]:
     """p50, p99 and max of durations in ms, rounded to 0.01 ms."""
     return {"p50_ms": round(float(np.percentile(samples_ms, 50)), 2), "p99_ms": round(float(np.percentile(samples_ms, 99)), 2),
             "max_ms": round(float(np.max(samples_ms)), 2)}

@@ -18,7 +18,7 @@ import dataclasses
 import logging
 from pathlib import Path
 
-from insactor.errors import UserError
+from insactor.errors import ConfigError, UserError
 from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, QuantizationRecord, file_sha256, load_manifest, save_manifest
 
 ACTIVATIONS = "uint8, dynamic, one scale per tensor"
@@ -38,16 +38,21 @@ def quantize_planner(manifest_path: Path, out_dir: Path, command: str) -> Path:
     if out_dir.resolve() == manifest_path.parent.resolve():
         raise UserError(f"--out {out_dir} is the source model's folder; the float32 model would be overwritten")
     try:
+        import onnx
         from onnxruntime.quantization import QuantType, quantize_dynamic
     except ImportError:
         raise UserError("quantizing needs the onnx package: pip install 'insactor[train]'") from None
+    source = manifest_path.parent / manifest.onnx_file
+    missing = set(FLOAT_NODES) - {node.name for node in onnx.load(source).graph.node}
+    if missing:
+        raise ConfigError(source, "graph", f"no node {', '.join(sorted(missing))} (the output layer kept in float32); not exported by `train planner`")
     out_dir.mkdir(parents=True, exist_ok=True)
     onnx_path = out_dir / ONNX_NAME
     root_logger = logging.getLogger()
     level = root_logger.level
     root_logger.setLevel(logging.ERROR)
     try:
-        quantize_dynamic(manifest_path.parent / manifest.onnx_file, onnx_path, weight_type=QuantType.QInt8, op_types_to_quantize=["MatMul"],
+        quantize_dynamic(source, onnx_path, weight_type=QuantType.QInt8, op_types_to_quantize=["MatMul"],
                          nodes_to_exclude=list(FLOAT_NODES))
     finally:
         root_logger.setLevel(level)

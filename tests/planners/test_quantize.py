@@ -122,3 +122,17 @@ def test_training_refuses_to_start_from_int8_weights(tiny_config, int8_model, tm
 
     with pytest.raises(UserError, match="its weights are quantized .* start from the float32 model it came from"):
         init_weights(Denoiser(tiny_config(tmp_path).model), int8_model.parent / "planner.onnx")
+
+
+def test_a_model_without_the_output_layer_to_keep_is_refused(tiny_model, tmp_path):
+    from onnx import TensorProto, helper
+
+    graph = helper.make_graph([helper.make_node("Relu", ["x"], ["y"], name="/act/Relu")], "other",
+                              [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1])],
+                              [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1])])
+    onnx.save(helper.make_model(graph), tmp_path / "planner.onnx")
+    raw = json.loads(tiny_model.read_text())
+    raw["onnx_sha256"] = file_sha256(tmp_path / "planner.onnx")
+    (tmp_path / "planner.json").write_text(json.dumps(raw))
+    with pytest.raises(ConfigError, match=r"planner.onnx: graph: no node /out/MatMul"):
+        quantize_planner(tmp_path / "planner.json", tmp_path / "q", "other graph")
