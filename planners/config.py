@@ -45,6 +45,7 @@ class TrainConfig:
     cond_drop: float = 0.1
     velocity_weight: float = 1.0
     foot_contact_weight: float = 0.0
+    sampler_step_share: float = 0.0
     ema_decay: float = 0.999
     checkpoint_every: int = 500
     max_minutes: float | None = None

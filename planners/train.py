@@ -159,6 +159,17 @@ def frame_difference_loss(x0_hat: torch.Tensor, x0: torch.Tensor) -> torch.Tenso
     return torch.mean(((x0_hat[:, 1:] - x0_hat[:, :-1]) - (x0[:, 1:] - x0[:, :-1])) ** 2)
 
 
+def draw_noise_steps(gen: torch.Generator, cfg: TrainConfig) -> torch.Tensor:
+    """Noise steps of one batch, uniform over the schedule except a `sampler_step_share` of them drawn
+    from the run-time sampler's `ddim_steps` DDIM steps, the only ones a plan asks the network for."""
+    t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen)
+    if cfg.sampler_step_share > 0:
+        visited = torch.from_numpy(cfg.schedule.ddim_timesteps(cfg.ddim_steps).copy())
+        pick = torch.rand(cfg.batch_size, generator=gen) < cfg.sampler_step_share
+        t = torch.where(pick, visited[torch.randint(0, len(visited), (cfg.batch_size,), generator=gen)], t)
+    return t
+
+
 def init_weights(model: Denoiser, path: Path) -> None:
     """Load a checkpoint's EMA weights, or the weights of an exported `planner.onnx`, into `model`. Into a known-inputs model, a plain model's input
     layer is widened (zero weights for the new inputs) and the goal pathway starts with a zero
@@ -268,7 +279,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         if distillation is not None:
             t, t_next = distillation.draw_steps(gen, cfg.batch_size)
         else:
-            t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen)
+            t = draw_noise_steps(gen, cfg)
         noise = torch.randn(x0.shape, generator=gen).to(dist.device)
         ab = alpha_bar[t].to(dist.device)[:, None, None]
         x_t = ab.sqrt() * x0 + (1 - ab).sqrt() * noise

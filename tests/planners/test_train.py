@@ -12,7 +12,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from insactor.planners.config import DenoiserConfig  # noqa: E402
+from insactor.planners.config import DenoiserConfig, TrainConfig  # noqa: E402
 from insactor.planners.denoiser import Denoiser, export_onnx  # noqa: E402
 
 
@@ -148,3 +148,19 @@ def test_init_from_an_onnx_file_of_another_model_names_what_is_missing(tmp_path,
     onnx.save(helper.make_model(graph), other)
     with pytest.raises(UserError, match=r"other.onnx: no planner input layer \(inp.weight\) in it"):
         init_weights(Denoiser(tiny_config(tmp_path).model), other)
+
+
+def test_a_full_sampler_step_share_draws_only_the_run_time_ddim_steps(tmp_path):
+    from insactor.planners.train import draw_noise_steps
+
+    cfg = TrainConfig(tmp_path, tmp_path, batch_size=256, ddim_steps=10, sampler_step_share=1.0)
+    t = draw_noise_steps(torch.Generator().manual_seed(0), cfg)
+    assert set(t.tolist()) == set(cfg.schedule.ddim_timesteps(10).tolist())
+
+
+def test_no_sampler_step_share_draws_the_same_uniform_steps_as_before(tmp_path):
+    from insactor.planners.train import draw_noise_steps
+
+    cfg = TrainConfig(tmp_path, tmp_path, batch_size=64)
+    uniform = torch.randint(0, cfg.schedule.train_steps, (64,), generator=torch.Generator().manual_seed(3))
+    assert torch.equal(draw_noise_steps(torch.Generator().manual_seed(3), cfg), uniform)
