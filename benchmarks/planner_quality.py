@@ -6,11 +6,12 @@ gets there plausibly: root speed p99 against the corpus's range, foot skating an
 penetration against the real clips', and whether the body itself walks there: the end of the root's
 own velocity integrated from the start (`velocity_path_xy`) against the goal. Samplers on the
 same goals and seeds: the default (smooth inpainting, the body velocities shifted at every step so
-the body walks to the goal, then the root path rebuilt from its velocity), the same with frames
-whose foot goes through the floor raised out of it, the same with the root path rebuilt from the
-standing feet, the default without the walking, without it and with the heading rebuilt from the yaw rate and steered to the goal, smooth
-inpainting keeping the network's root, and hard inpainting (known entries overwritten only); the
-last three without the walking.
+the body walks to the goal, frames whose foot goes through the floor raised out of it, then the
+root path rebuilt from the standing feet), the same not lifted, the same with the root path rebuilt
+from the root's velocity, lifted and not (session 11's default), and, with the root from the
+velocity and not lifted: without the walking, without it and with the heading rebuilt from the yaw
+rate and steered to the goal, smooth inpainting keeping the network's root, and hard inpainting
+(known entries overwritten only).
 Prints one JSON object.
 Usage: python benchmarks/planner_quality.py [--model models/planner] [--goals 200] [--steps 10] [--guidance G]
 """
@@ -54,9 +55,10 @@ def largest_root_step_m(states: np.ndarray) -> float:
 
 
 MODES = {
-    "plans": (True, True, False, True, False, False),
-    "plans_lifted_onto_floor": (True, True, False, True, False, True),
-    "plans_root_from_feet": (True, True, False, True, True, False),
+    "plans": (True, True, False, True, True, True),
+    "plans_not_lifted": (True, True, False, True, True, False),
+    "plans_root_from_velocity": (True, True, False, True, False, True),
+    "plans_root_from_velocity_not_lifted": (True, True, False, True, False, False),
     "plans_without_walking_to_goal": (True, True, False, False, False, False),
     "plans_steered_heading": (True, True, True, False, False, False),
     "plans_network_root": (True, False, False, False, False, False),

@@ -38,8 +38,8 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
                    help="also train on this many diffused plans of the clips' training captions, from the standing pose, "
                         "every other one to a waypoint (default: %(default)s)")
     p.add_argument("--plan-root", choices=("velocity", "feet"), default=d.plan_root,
-                   help="the plans' root path: from the root's own velocity (the planner's default) or from the "
-                        "standing feet (default: %(default)s)")
+                   help="the plans' root path: from the standing feet (the planner's default) or from the root's "
+                        "own velocity (default: %(default)s)")
     p.add_argument("--errands", type=int, default=d.errands,
                    help="also train on this many errands of the planner's corpus: walks of the walker clips that start "
                         "and stop standing (default: %(default)s)")

@@ -55,9 +55,9 @@ def evaluation_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str]
 
 
 def training_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], count: int, seed: int,
-                   planner_path: Path | None = None, root_from_feet: bool = False) -> list[ReferenceMotion]:
+                   planner_path: Path | None = None, root_from_feet: bool = True) -> list[ReferenceMotion]:
     """`count` plans of training captions from the standing pose; every other one to a waypoint;
-    with `root_from_feet`, their root path rebuilt from the standing feet."""
+    their root path rebuilt from the standing feet, or with `root_from_feet=False` from the root's velocity."""
     planner = Planner(planner_path, root_from_feet=root_from_feet)
     start = standing_state(robot, model)[None]
     rng = np.random.default_rng(seed)

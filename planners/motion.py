@@ -142,11 +142,26 @@ def standing_foot_shift(state_a: np.ndarray, state_b: np.ndarray, layout: StateL
     return (a[down, :2] - b[down, :2]).mean(axis=0)
 
 
-def lift_onto_floor(states: np.ndarray, layout: StateLayout, start: int = 0) -> np.ndarray:
+def smooth_upper_envelope(values: np.ndarray, half_width: int) -> np.ndarray:
+    """The `half_width`-frame box average of the values' running maximum over +-`half_width` frames:
+    at least every value, with no step between neighbours where a single value spikes."""
+    if half_width <= 0:
+        return np.array(values, dtype=float, copy=True)
+    w = half_width
+    padded = np.pad(np.asarray(values, dtype=float), w, constant_values=-np.inf)
+    running_max = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1).max(axis=1)
+    return np.convolve(np.pad(running_max, w, mode="edge"), np.full(2 * w + 1, 1.0 / (2 * w + 1)), mode="valid")
+
+
+def lift_onto_floor(states: np.ndarray, layout: StateLayout, start: int = 0, smooth_half_width: int = 0) -> np.ndarray:
     """The sequence with each frame from `start` on whose lowest foot corner is below the floor
-    raised (root and every body) by that depth, so no foot goes through the floor; other frames unchanged."""
+    raised (root and every body) by that depth, so no foot goes through the floor; other frames
+    unchanged. With `smooth_half_width` w > 0 the lift is the depth's `smooth_upper_envelope`: no
+    less in any frame, and eased in and out over about 2w frames instead of stepping."""
     out = np.array(states, dtype=float, copy=True)
     depth = np.maximum(-foot_corners(out, layout)[..., 2].min(axis=(1, 2)), 0.0)
+    depth[:start] = 0.0
+    depth = smooth_upper_envelope(depth, smooth_half_width)
     depth[:start] = 0.0
     out[:, layout.root_pos.start + 2] += depth
     out[:, layout.body_pos.start + 2 : layout.body_pos.stop : 3] += depth[:, None]

@@ -99,8 +99,9 @@ def root_from_feet(plan: np.ndarray, layout: StateLayout, fps: float, start: int
     foot in contact (below CONTACT_HEIGHT_M in both frames) in place, averaged over such feet, and the
     root's own velocity step where no foot is down; a step departs from the velocity step by at most
     `slip_limit_m_s` (a foot that touches down or lifts off in one frame would otherwise kick the
-    root). With a goal, what is left between the path's end and the goal is spread linearly, as in
-    `root_from_velocity`."""
+    root). With a goal, what is left between the path's end and the goal goes first into the frame
+    pairs in which no foot is down, where moving the root slides no foot, at most the slip limit in
+    each, and the rest is spread evenly over all pairs, as in `root_from_velocity`."""
     out = np.array(plan, dtype=float, copy=True)
     seq = out[start:]
     if len(seq) < 2:
@@ -117,9 +118,21 @@ def root_from_feet(plan: np.ndarray, layout: StateLayout, fps: float, start: int
     steps = velocity_steps + slip * np.minimum(1.0, limit_m / np.maximum(slip_m, 1e-12))
     path = seq[0, :2] + np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
     if goal_xy is not None:
-        path = path + np.linspace(0.0, 1.0, len(path))[:, None] * (np.asarray(goal_xy, dtype=float) - path[-1])
+        path = path + _spread_off_the_feet(np.asarray(goal_xy, dtype=float) - path[-1], feet == 0, limit_m)
     out[start:, layout.root_pos.start : layout.root_pos.start + 2] = path
     return out
+
+
+def _spread_off_the_feet(left_xy: np.ndarray, unsupported: np.ndarray, step_m: float) -> np.ndarray:
+    """Offsets (pairs + 1, 2) that add up to `left_xy` along a path: first in the frame pairs where no
+    foot is down (where moving the root slides no foot), at most `step_m` in each, and what those
+    cannot take spread evenly over every pair."""
+    distance_m = float(np.linalg.norm(left_xy))
+    if distance_m == 0.0:
+        return np.zeros((len(unsupported) + 1, 2))
+    off_feet_m = min(distance_m / max(int(unsupported.sum()), 1), step_m) * unsupported
+    per_pair_m = off_feet_m + (distance_m - off_feet_m.sum()) / len(unsupported)
+    return np.concatenate([[0.0], np.cumsum(per_pair_m) / distance_m])[:, None] * left_xy
 
 
 def walk_to_goal(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray) -> np.ndarray:

@@ -10,14 +10,14 @@ does not jump where a pinned stretch ends); `smooth_inpainting=False` overwrites
 as Diffuser does. In a goal plan every predicted x0 also gets the one constant velocity added to
 its bodies that makes the root's own velocity path end on the goal (`root_path.walk_to_goal`; off
 with `walk_to_goal=False`), so the network draws legs that walk there. After sampling, the root x,
-y past the known frames is rebuilt from the plan's own root velocity (or, with
-`root_from_feet=True`, so that a foot standing on the floor stays in place: `root_path.root_from_feet`),
-with the goal's remaining offset spread evenly, and in a plan without a goal
-the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the
-heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
-heading of goal plans, steered to the goal), so root and legs agree. Before that, with
-`lift_feet_onto_floor=True`, a frame whose foot goes through the floor is raised out of it
-(`motion.lift_onto_floor`). Known entries, for a model trained with known inputs
+y past the known frames is rebuilt so that a foot standing on the floor stays in place
+(`root_path.root_from_feet`; `root_from_feet=False` rebuilds it from the plan's own root velocity,
+the goal's remaining offset spread evenly), and in a plan without a goal the heading from its own
+yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the heading alone with
+`heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the heading of goal plans,
+steered to the goal), so root and legs agree. Before that, frames whose foot goes through the floor
+are raised out of it, the lift eased in and out over about LIFT_EASE_HALF_WIDTH_FRAMES frames on
+either side (`motion.lift_onto_floor`; off with `lift_feet_onto_floor=False`). Known entries, for a model trained with known inputs
 (`planners.known_frames`; the model is also given the known values and their mask, and x_t
 carries the clean values there):
 
@@ -61,6 +61,9 @@ MAX_WAYPOINT_STEP_M = 10.0
 ROOT_XY = slice(0, 2)
 FADE_FRAMES = 15
 """Frames over which a pose correction at the end of a pinned stretch fades out (0.5 s at 30 fps)."""
+LIFT_EASE_HALF_WIDTH_FRAMES = 8
+"""Frames on either side over which lifting a foot out of the floor eases in and out (0.27 s at 30
+fps): a lift frame by frame steps the body up and down between neighbours."""
 
 
 @dataclass(frozen=True)
@@ -112,7 +115,7 @@ class Planner:
     def __init__(
         self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True,
         root_from_velocity: bool = True, heading_from_yaw_rate: bool = True, steer_goal_heading: bool = False,
-        walk_to_goal: bool = True, root_from_feet: bool = False, lift_feet_onto_floor: bool = False,
+        walk_to_goal: bool = True, root_from_feet: bool = True, lift_feet_onto_floor: bool = True,
     ):
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
@@ -219,7 +222,7 @@ class Planner:
         x = self.sample(text, known, normed, rng, steps, guidance, walk_from) * self.std + self.mean
         x[known] = target[known]
         if self.lift_feet_onto_floor:
-            x = motion.lift_onto_floor(x, self.layout, start=h)
+            x = motion.lift_onto_floor(x, self.layout, start=h, smooth_half_width=LIFT_EASE_HALF_WIDTH_FRAMES)
         if self.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
             if self.heading_from_yaw_rate and (goal is None or self.steer_goal_heading):

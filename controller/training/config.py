@@ -18,9 +18,9 @@ class SkillTrainConfig:
 
     clips: tuple[str, ...] = UPRIGHT_CLIPS
     plans: int = 0
-    plan_root: str = "velocity"
-    """How the training plans' root path is rebuilt: "velocity" (the sampler's default) or "feet"
-    (`Planner(root_from_feet=True)`)."""
+    plan_root: str = "feet"
+    """How the training plans' root path is rebuilt: "feet" (the sampler's default) or "velocity"
+    (`Planner(root_from_feet=False)`)."""
     errands: int = 0
     variant: str = "full"
     kl_weight: float = 0.01

@@ -42,8 +42,8 @@ def test_training_plans_start_standing_and_every_other_one_has_a_waypoint(robot_
 
 def test_training_plans_rooted_on_the_feet_take_another_root_path_to_the_same_goal(robot_model):
     robot, model = robot_model
-    velocity = training_plans(robot, model, ["humanoid3d_walk"], 2, seed=0)[1].states
-    feet = training_plans(robot, model, ["humanoid3d_walk"], 2, seed=0, root_from_feet=True)[1].states
+    velocity = training_plans(robot, model, ["humanoid3d_walk"], 2, seed=0, root_from_feet=False)[1].states
+    feet = training_plans(robot, model, ["humanoid3d_walk"], 2, seed=0)[1].states
     assert np.allclose(feet[-1, :2], velocity[-1, :2], atol=1e-5)
     assert np.abs(feet[:, :2] - velocity[:, :2]).max() > 0.01
     assert np.array_equal(feet[:, 2:], velocity[:, 2:])

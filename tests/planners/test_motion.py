@@ -107,6 +107,29 @@ def test_lift_onto_floor_raises_only_the_frames_whose_foot_goes_through(turn):
     assert lifted[6, 2] - sunk[6, 2] == pytest.approx(0.03, abs=1e-12)
 
 
+def test_smooth_upper_envelope_is_no_lower_than_any_value_and_eases_a_spike():
+    spike = np.zeros(21)
+    spike[10] = 0.06
+    envelope = motion.smooth_upper_envelope(spike, 4)
+    assert np.all(envelope >= spike)
+    assert envelope[10] == pytest.approx(0.06, abs=1e-15)
+    assert np.max(np.abs(np.diff(envelope))) == pytest.approx(0.06 / 9, abs=1e-15)
+    assert envelope[:2].tolist() == [0.0, 0.0] and envelope[-2:].tolist() == [0.0, 0.0]
+
+
+def test_smooth_lift_keeps_the_history_and_every_foot_out_of_the_floor(turn):
+    from insactor.planners.kinematics import foot_corners
+
+    sunk = turn[:16].copy()
+    lowest = foot_corners(sunk, L)[..., 2].min(axis=(1, 2))
+    sunk[9, L.body_pos.start + 2 : L.body_pos.stop : 3] -= lowest[9] + 0.03
+    sunk[9, 2] -= lowest[9] + 0.03
+    lifted = motion.lift_onto_floor(sunk, L, start=6, smooth_half_width=3)
+    assert np.array_equal(lifted[:6], sunk[:6])
+    assert foot_corners(lifted[6:], L)[..., 2].min() >= -1e-12
+    assert np.count_nonzero(lifted[6:, 2] - sunk[6:, 2]) > 1
+
+
 def test_hold_pads_with_the_last_pose_at_rest(turn):
     held = motion.hold_to_length(turn, L, 40)
     assert np.array_equal(held[-1, : L.body_linvel.start], turn[-1, : L.body_linvel.start])

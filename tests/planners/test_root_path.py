@@ -76,6 +76,30 @@ def test_the_path_from_the_feet_keeps_the_frames_before_the_start_and_ends_on_th
     assert rebuilt[-1, :2] == pytest.approx([1.0, 2.0], abs=1e-12)
 
 
+def _extra_steps_to(goal_offset_xy: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame pair of the dragged walk, how far the root path from the feet moves beyond its path
+    without a goal to end `goal_offset_xy` past that path's end, and whether no foot is down there."""
+    _, dragged = _dragged_walk()
+    free = root_from_feet(dragged, L, 30.0, start=0, goal_xy=None)
+    to_goal = root_from_feet(dragged, L, 30.0, start=0, goal_xy=free[-1, :2] + np.array(goal_offset_xy))
+    extra_m = np.linalg.norm(np.diff(to_goal[:, :2] - free[:, :2], axis=0), axis=-1)
+    return extra_m, ~lowest_corner_steps(dragged, L)[2].any(axis=1)
+
+
+def test_a_short_way_left_to_a_goal_is_made_up_where_no_foot_is_down():
+    extra_m, unsupported = _extra_steps_to((0.03, -0.04))
+    assert unsupported.sum() == 2
+    assert extra_m[~unsupported].max() < 1e-12
+    assert extra_m[unsupported].tolist() == pytest.approx([0.025, 0.025], abs=1e-12)
+
+
+def test_a_long_way_left_to_a_goal_takes_the_slip_limit_where_no_foot_is_down_and_spreads_the_rest():
+    extra_m, unsupported = _extra_steps_to((0.3, -0.4))
+    even_m = (0.5 - 2 * FOOT_SLIP_LIMIT_M_S / 30.0) / len(extra_m)
+    assert extra_m[~unsupported] == pytest.approx(np.full((~unsupported).sum(), even_m), abs=1e-12)
+    assert extra_m[unsupported] == pytest.approx(np.full(2, FOOT_SLIP_LIMIT_M_S / 30.0 + even_m), abs=1e-12)
+
+
 def _headings(states: np.ndarray) -> np.ndarray:
     return np.unwrap(heading_angle(states[:, L.root_quat]))
 

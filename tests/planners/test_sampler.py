@@ -61,21 +61,23 @@ def test_the_root_follows_the_plans_own_velocity_and_the_goal_offset_is_spread_e
 
 
 def test_a_waypoint_plans_body_walks_to_the_goal_so_its_root_needs_no_drift(planner):
-    plan = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
+    velocity_rooted = Planner(planner.manifest_path, root_from_feet=False)
+    plan = velocity_rooted.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
     path = velocity_path_xy(plan.states, planner.layout, plan.fps)
     assert np.abs(path[-1] - [2.0, 1.0]).max() < 1e-3
     assert np.abs(plan.states[:, :2] - path).max() < 1e-3
 
 
-def test_a_planner_asked_to_can_rebuild_the_root_from_the_plans_standing_feet(planner):
+def test_a_plans_root_path_is_the_one_rebuilt_from_its_standing_feet(planner):
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    expected = root_from_feet(planner.plan(request).states, planner.layout, planner.manifest.fps, 0, np.array([2.0, 1.0]))
-    assert np.allclose(Planner(planner.manifest_path, root_from_feet=True).plan(request).states, expected, atol=1e-9)
+    velocity_rooted = Planner(planner.manifest_path, root_from_feet=False).plan(request).states
+    expected = root_from_feet(velocity_rooted, planner.layout, planner.manifest.fps, 0, np.array([2.0, 1.0]))
+    assert np.allclose(planner.plan(request).states, expected, atol=1e-9)
 
 
 def test_without_walking_to_the_goal_the_root_drifts_from_its_velocity_path(planner):
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    plan = Planner(planner.manifest_path, walk_to_goal=False).plan(request)
+    plan = Planner(planner.manifest_path, walk_to_goal=False, root_from_feet=False).plan(request)
     assert np.abs(plan.states[:, :2] - velocity_path_xy(plan.states, planner.layout, plan.fps)).max() > 0.01
 
 
@@ -166,11 +168,10 @@ def test_corrupt_onnx_file_is_refused(tiny_model, tmp_path):
         Planner(tmp_path)
 
 
-def test_a_planner_asked_to_keeps_every_foot_out_of_the_floor(planner):
+def test_a_plan_keeps_every_foot_out_of_the_floor_unless_asked_not_to(planner):
     from insactor.planners.kinematics import foot_corners
 
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    lowest_default = foot_corners(planner.plan(request).states, planner.layout)[..., 2].min()
-    lifted = Planner(planner.manifest_path, lift_feet_onto_floor=True).plan(request).states
-    assert lowest_default < -0.01
-    assert foot_corners(lifted, planner.layout)[..., 2].min() > -1e-9
+    unlifted = Planner(planner.manifest_path, lift_feet_onto_floor=False).plan(request).states
+    assert foot_corners(unlifted, planner.layout)[..., 2].min() < -0.01
+    assert foot_corners(planner.plan(request).states, planner.layout)[..., 2].min() > -1e-9
