@@ -10,14 +10,15 @@ does not jump where a pinned stretch ends); `smooth_inpainting=False` overwrites
 as Diffuser does. In a goal plan every predicted x0 also gets the one constant velocity added to
 its bodies that makes the root's own velocity path end on the goal (`root_path.walk_to_goal`; off
 with `walk_to_goal=False`), so the network draws legs that walk there. After sampling, the root x,
-y past the known frames is rebuilt so that a foot standing on the floor stays in place
-(`root_path.root_from_feet`; `root_from_feet=False` rebuilds it from the plan's own root velocity,
-the goal's remaining offset spread evenly), and in a plan without a goal the heading from its own
-yaw rate (`planners.root_path`; off with `root_from_velocity=False`, the heading alone with
-`heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the heading of goal plans,
-steered to the goal), so root and legs agree. Before that, frames whose foot goes through the floor
-are raised out of it, the lift eased in and out over about LIFT_EASE_HALF_WIDTH_FRAMES frames on
-either side (`motion.lift_onto_floor`; off with `lift_feet_onto_floor=False`). Known entries, for a model trained with known inputs
+y past the known frames is rebuilt so that a foot standing on the floor stays in place, the way
+left to a goal made up where no foot is down (`root_path.root_from_feet`; `root_from_feet=False`
+rebuilds it from the plan's own root velocity, the way left spread evenly), and in a plan without a
+goal the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`,
+the heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
+heading of goal plans, steered to the goal), so root and legs agree. Before that, frames whose foot
+goes through the floor are raised out of it, the lift eased in and out over
+LIFT_EASE_HALF_WIDTH_FRAMES frames on either side (`motion.lift_onto_floor`; off with
+`lift_feet_onto_floor=False`). Known entries, for a model trained with known inputs
 (`planners.known_frames`; the model is also given the known values and their mask, and x_t
 carries the clean values there):
 
