@@ -48,6 +48,8 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-rate-limit", dest="rate_limit", action="store_false",
                    help="train without the robot config's limit on target change per tick (max_velocity_rad_s); "
                         "the safety layer then clips such a model's targets on hardware")
+    p.add_argument("--threads", type=positive_int, default=d.threads,
+                   help="torch threads for the world-model and skill updates (default: %(default)s)")
     p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, replay buffer, log")
@@ -74,7 +76,7 @@ def run_train_skills(args: argparse.Namespace) -> int:
         clips=tuple(args.clips), plans=args.plans, plan_root=args.plan_root, errands=args.errands, variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
         rounds=args.rounds, worlds=args.worlds, ticks_per_round=args.ticks_per_round, wm_steps=args.wm_steps,
         policy_steps=args.policy_steps, warm_start_steps=args.warm_start_steps, seed=args.seed,
-        rate_limit=args.rate_limit,
+        rate_limit=args.rate_limit, threads=args.threads,
     )
     from insactor.robot import load_robot
 
