@@ -296,7 +296,10 @@ class SkillTrainer:
             "wm_opt": self.wm_opt.state_dict(), "skill_opt": self.skill_opt.state_dict(),
         }, path.with_suffix(".tmp"))
         path.with_suffix(".tmp").replace(path)
-        np.savez(self.out_dir / "replay.npz", **{f: getattr(self.buffer, f) for f in Transitions.__dataclass_fields__})
+        replay = self.out_dir / "replay.npz"
+        with open(replay.with_suffix(".tmp"), "wb") as out:
+            np.savez(out, **{name: getattr(self.buffer, name) for name in Transitions.__dataclass_fields__})
+        replay.with_suffix(".tmp").replace(replay)
         return path
 
     def load(self) -> None:
