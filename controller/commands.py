@@ -15,9 +15,9 @@ from insactor.errors import UserError
 VARIANTS = ("full", "no-latent")
 
 
-def default_skill_folder(variant: str) -> Path:
-    """The committed default skill model of a variant (models/skills/<variant>)."""
-    return Path(str(resources.files("insactor.models") / "skills" / variant))
+def default_skill_folder(name: str) -> Path:
+    """A committed skill model folder, models/skills/<name>: the variants' defaults, or full-2h."""
+    return Path(str(resources.files("insactor.models") / "skills" / name))
 
 
 def add_train_skills(train_sub: argparse._SubParsersAction) -> None:

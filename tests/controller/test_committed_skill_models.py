@@ -1,0 +1,25 @@
+"""The committed skill models load against the built-in humanoid, and the 2-hour one is what it says."""
+
+import json
+
+import pytest
+
+from insactor.controller.commands import default_skill_folder
+from insactor.controller.skill_model import SkillModel
+from insactor.robot import load_robot
+
+TWO_HOURS_S = 7200.0
+
+
+@pytest.mark.parametrize("name", ["full", "no-latent", "full-2h"])
+def test_committed_skill_model_loads_for_the_builtin_humanoid(name):
+    model = SkillModel(default_skill_folder(name), load_robot())
+    assert model.manifest.robot == "deepmimic_humanoid"
+
+
+def test_two_hour_model_trained_from_scratch_within_two_hours():
+    manifest = json.loads((default_skill_folder("full-2h") / "manifest.json").read_text())
+    assert manifest["variant"] == "full"
+    assert manifest["training_time_s"] <= TWO_HOURS_S
+    assert [r["round"] for r in manifest["training_curve"]] == list(range(26))
+    assert manifest["training_curve"][-1]["elapsed_s"] <= TWO_HOURS_S
