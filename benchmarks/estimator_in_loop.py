@@ -18,7 +18,7 @@ import json
 import mujoco
 import numpy as np
 
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
 from insactor.hal.interface import JointState
 from insactor.node.backends import Measured, SimBackend
@@ -63,7 +63,7 @@ def run(row: str, seconds: float) -> dict:
     world = World(robot)
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
     backend = SimBackend(world) if row == "true" else EstimatedSimBackend(world, row == "estimated_true_velocity")
-    skill = BoundSkill(SkillModel(default_skill_folder("full"), robot))
+    skill = BoundSkill(SkillModel(committed_skill_folder("full"), robot))
     options = NodeOptions(instruction=TEXT, waypoints_xy=(), seconds=seconds, seed=0)
     node = build_node(robot, backend, options, NodeConfig(planner_mode="thread"), skill, NullTelemetry(), log=lambda _m: None)
     try:

@@ -20,7 +20,7 @@ import numpy as np
 
 from deploy_vs_sim import SQUARE_HALF_M
 from planner_quality import WALK_CLIPS
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.controller.plan_references import caption_texts
 from insactor.controller.skill_model import SkillModel
 from insactor.node.backends import SimBackend
@@ -67,7 +67,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", type=Path, action="append", help="skill model folder (repeatable; default: the committed full one)")
     args = parser.parse_args()
-    models = args.model or [default_skill_folder("full")]
+    models = args.model or [committed_skill_folder("full")]
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.episodes, 2))
     texts = caption_texts(list(WALK_CLIPS), args.episodes, heldout=True)

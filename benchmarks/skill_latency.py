@@ -10,13 +10,13 @@ import argparse
 import json
 from pathlib import Path
 
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.evaluation.bench_skill import skill_latency
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--model", type=Path, default=default_skill_folder("full"))
+    parser.add_argument("--model", type=Path, default=committed_skill_folder("full"))
     parser.add_argument("--calls", type=int, default=5000)
     args = parser.parse_args()
     print(json.dumps({"benchmark": "skill_latency", **skill_latency(args.model, args.calls)}))

@@ -15,7 +15,7 @@ from insactor.errors import UserError
 VARIANTS = ("full", "no-latent")
 
 
-def default_skill_folder(name: str) -> Path:
+def committed_skill_folder(name: str) -> Path:
     """A committed skill model folder, models/skills/<name>: the variants' defaults, or full-2h."""
     return Path(str(resources.files("insactor.models") / "skills" / name))
 
@@ -113,7 +113,7 @@ def run_eval_tracking(args: argparse.Namespace) -> int:
     from insactor.robot import load_robot
 
     robot = load_robot(args.robot)
-    folder = args.model or default_skill_folder(args.variant)
+    folder = args.model or committed_skill_folder(args.variant)
     model = SkillModel(folder, robot)
     world = make_world(robot, args.perturb, args.seed)
     clips = args.clips or list(model.manifest.clips)

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
 from insactor.node.backends import SimBackend
 from insactor.node.config import NodeConfig
@@ -98,7 +98,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
                         spin_ms=spin_ms)
     telemetry = open_telemetry(log_path)
     node = build_node(robot, SimBackend(world), NodeOptions(instruction=TEXTS[0], seconds=seconds), config,
-                      BoundSkill(SkillModel(default_skill_folder("full"), robot)), telemetry, inputs=queue.SimpleQueue(), log=lambda m: None)
+                      BoundSkill(SkillModel(committed_skill_folder("full"), robot)), telemetry, inputs=queue.SimpleQueue(), log=lambda m: None)
     hook = feeder(node, int(round(every_s * robot.control_hz)))
     node.on_tick = hook if on_start is None else on_start(node, hook)
     parts = add_timers(node) if profile else None

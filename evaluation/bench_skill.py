@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.controller.reference import TargetParts, reference_from_clip
 from insactor.controller.skill_features import body_pos_heading, current_features
 from insactor.controller.skill_model import SkillModel
@@ -29,7 +29,7 @@ def percentiles_us(samples_s: list[float]) -> dict[str, float]:
 def skill_latency(model: Path | None = None, calls: int = 5000) -> dict:
     """Percentiles of `calls` skill calls (the first WARMUP_CALLS left out) with the world held at the clip's first frame."""
     robot = load_robot()
-    folder = model or default_skill_folder("full")
+    folder = model or committed_skill_folder("full")
     skill = SkillModel(folder, robot)
     world = World(robot)
     ref = reference_from_clip(import_clip("humanoid3d_walk", robot), robot, model=world.model)

@@ -107,11 +107,11 @@ class Resources:
         for one character per call as the node runs it."""
         key = (variant, folder)
         if key not in self._skills:
-            from insactor.controller.commands import default_skill_folder
+            from insactor.controller.commands import committed_skill_folder
             from insactor.controller.skill_model import SkillModel
             from insactor.node.policy import BoundSkill
 
-            self._skills[key] = BoundSkill(SkillModel(Path(folder) if folder else default_skill_folder(variant), self.robot))
+            self._skills[key] = BoundSkill(SkillModel(Path(folder) if folder else committed_skill_folder(variant), self.robot))
         return self._skills[key]
 
     def planner(self, kind: str) -> ThreadPlanner:

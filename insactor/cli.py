@@ -66,12 +66,12 @@ def _run_sim(args: argparse.Namespace) -> int:
     world = make_world(robot, options)
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
     if args.controller == "skills":
-        from insactor.controller.commands import default_skill_folder
+        from insactor.controller.commands import committed_skill_folder
         from insactor.controller.reference import reference_from_clip
         from insactor.controller.skill_model import SkillModel
         from insactor.controller.skill_tracker import SkillTracker
 
-        model = SkillModel(args.skills or default_skill_folder("full"), robot)
+        model = SkillModel(args.skills or committed_skill_folder("full"), robot)
         ref = reference_from_clip(clip, robot, min_loop_seconds=args.seconds + 1.0, model=world.model)
         source = SkillTracker(world, model, ref)
         print(f"controller: {source.name}", flush=True)

@@ -109,11 +109,11 @@ def node_config(args: argparse.Namespace, robot) -> NodeConfig:
 
 
 def _skill_model(args: argparse.Namespace, robot):
-    from insactor.controller.commands import default_skill_folder
+    from insactor.controller.commands import committed_skill_folder
     from insactor.controller.skill_model import SkillModel
     from insactor.node.policy import BoundSkill
 
-    return BoundSkill(SkillModel(args.skills or default_skill_folder("full"), robot))
+    return BoundSkill(SkillModel(args.skills or committed_skill_folder("full"), robot))
 
 
 def _realtime_notes(args: argparse.Namespace, config: NodeConfig) -> None:

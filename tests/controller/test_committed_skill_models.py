@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
 from insactor.robot import load_robot
 
@@ -13,12 +13,12 @@ TWO_HOURS_S = 7200.0
 
 @pytest.mark.parametrize("name", ["full", "no-latent", "full-2h"])
 def test_committed_skill_model_loads_for_the_builtin_humanoid(name):
-    model = SkillModel(default_skill_folder(name), load_robot())
+    model = SkillModel(committed_skill_folder(name), load_robot())
     assert model.manifest.robot == "deepmimic_humanoid"
 
 
 def test_two_hour_model_trained_from_scratch_within_two_hours():
-    manifest = json.loads((default_skill_folder("full-2h") / "manifest.json").read_text())
+    manifest = json.loads((committed_skill_folder("full-2h") / "manifest.json").read_text())
     assert manifest["variant"] == "full"
     assert manifest["training_time_s"] <= TWO_HOURS_S
     assert [r["round"] for r in manifest["training_curve"]] == list(range(26))

@@ -66,9 +66,9 @@ def test_the_progress_bar_redraws_one_line_and_ends_it_at_the_total():
 
 
 def test_a_full_skills_folder_replaces_the_committed_full_model(resources):
-    from insactor.controller.commands import default_skill_folder
+    from insactor.controller.commands import committed_skill_folder
 
-    other = run_episode(spec(full_skills_folder=str(default_skill_folder("no-latent"))), resources)
+    other = run_episode(spec(full_skills_folder=str(committed_skill_folder("no-latent"))), resources)
     baseline = run_episode(spec(skills="no-latent"), resources)
     np.testing.assert_array_equal(other.states, baseline.states)
     assert not np.array_equal(other.states, run_episode(spec(), resources).states)

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
 from insactor.node.backends import SimBackend
 from insactor.node.config import NodeConfig
@@ -31,7 +31,7 @@ def robot():
 @pytest.fixture(scope="session")
 def skill(robot):
     """The committed full skill model, bound for one character per call as the node runs it."""
-    return BoundSkill(SkillModel(default_skill_folder("full"), robot))
+    return BoundSkill(SkillModel(committed_skill_folder("full"), robot))
 
 
 @pytest.fixture(scope="session")

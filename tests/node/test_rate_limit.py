@@ -5,7 +5,7 @@ import shutil
 
 import numpy as np
 
-from insactor.controller.commands import default_skill_folder
+from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
 from insactor.node.policy import BoundSkill
 from insactor.sim.standing import standing_qpos
@@ -17,7 +17,7 @@ STEP_RAD = 0.05
 
 def skill_with_step(robot, folder, step_rad):
     """The committed full model with its manifest saying it was trained under `step_rad` a tick."""
-    shutil.copytree(default_skill_folder("full"), folder)
+    shutil.copytree(committed_skill_folder("full"), folder)
     manifest = json.loads((folder / "manifest.json").read_text())
     manifest["max_target_step_rad"] = [step_rad] * len(robot.joints)
     (folder / "manifest.json").write_text(json.dumps(manifest))
