@@ -38,9 +38,14 @@ def caption_texts(clips: list[str], count: int, heldout: bool) -> list[str]:
             pool = captions[clip].train if k % 2 == 0 else captions[clip].heldout
             texts.append(pool[(k // (2 * len(clips))) % len(pool)])
         else:
-            pool = captions[clips[k % len(clips)]].train
+            pool = captions[training_caption_clips(clips, count)[k]].train
             texts.append(pool[(k // len(clips)) % len(pool)])
     return texts
+
+
+def training_caption_clips(clips: list[str], count: int) -> list[str]:
+    """The clip whose training caption each of `count` training plans is drawn from."""
+    return [clips[k % len(clips)] for k in range(count)]
 
 
 def evaluation_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], count: int, seed: int,

@@ -73,6 +73,9 @@ class Collector:
         self.episode = np.zeros(n_worlds, dtype=int)
         self.last_targets = np.zeros((n_worlds, len(robot.joints)))
         self.next_episode = 0
+        self.ticks_per_ref = np.zeros(len(refs), dtype=int)
+        self.failures_per_ref = np.zeros(len(refs), dtype=int)
+        """Ticks collected on each reference, and resets for a fall or a strayed body on it."""
         for k in range(n_worlds):
             self._start(k)
 
@@ -121,6 +124,7 @@ class Collector:
                 rec["ref_id"].append(np.array(self.ref_id[k]))
                 rec["frame"].append(np.array(self.frame[k]))
                 rec["episode"].append(np.array(self.episode[k]))
+                self.ticks_per_ref[self.ref_id[k]] += 1
                 self._advance(k)
         def per_world(values: list[np.ndarray]) -> np.ndarray:
             arr = np.asarray(values)
@@ -138,4 +142,5 @@ class Collector:
             return
         error = np.linalg.norm(w.data.xpos[w.index.body_ids] - ref.world_body_pos[self.frame[k]], axis=-1).mean()
         if error > self.reset_error_m or fell_off_reference(w, ref, self.frame[k]):
+            self.failures_per_ref[self.ref_id[k]] += 1
             self._start(k, int(self.ref_id[k]), int(self.frame[k]))

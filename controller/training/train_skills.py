@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from insactor.controller.plan_references import training_errands, training_plans
+from insactor.controller.plan_references import training_caption_clips, training_errands, training_plans
 from insactor.controller.reference import ReferenceMotion, TargetParts, reference_from_clip
 from insactor.controller.skill_features import N_HINGES, qstate
 from insactor.controller.training.collect import Collector, Transitions
@@ -81,6 +81,9 @@ class SkillTrainer:
         self.model = build_model(self.robot)
         self.index = model_index(self.model, self.robot)
         self.refs = [reference_from_clip(import_clip(c, self.robot), self.robot, model=self.model) for c in config.clips]
+        self.families = list(config.clips) + training_caption_clips(list(config.clips), config.plans)
+        self.families += ["errands"] * config.errands
+        """The family each reference is scored under in the curve: its clip (a plan: its caption's clip)."""
         if config.plans:
             self.refs += training_plans(self.robot, self.model, list(config.clips), config.plans, config.seed,
                                         root_from_feet=config.plan_root == "feet")
@@ -107,6 +110,8 @@ class SkillTrainer:
     def collect(self) -> dict:
         policy = None if self.round == 0 else self.numpy_policy()
         resets_before = self.collector.next_episode
+        ticks_before = self.collector.ticks_per_ref.copy()
+        failures_before = self.collector.failures_per_ref.copy()
         fresh = self.collector.run(self.config.ticks_per_round, policy)
         items = [fresh] if self.buffer is None else [self.buffer, fresh]
         buf = Transitions.concat(items)
@@ -114,7 +119,19 @@ class SkillTrainer:
             buf = Transitions(*[getattr(buf, f)[-self.config.replay_size:] for f in Transitions.__dataclass_fields__])
         self.buffer = buf
         ticks = len(fresh)
-        return {"ticks": ticks, "episodes_per_1k_ticks": 1000.0 * (self.collector.next_episode - resets_before) / ticks}
+        return {"ticks": ticks, "episodes_per_1k_ticks": 1000.0 * (self.collector.next_episode - resets_before) / ticks,
+                "failures_per_1k_ticks_by_family": self._failures_by_family(self.collector.ticks_per_ref - ticks_before,
+                                                                             self.collector.failures_per_ref - failures_before)}
+
+    def _failures_by_family(self, ticks: np.ndarray, failures: np.ndarray) -> dict[str, float]:
+        """Falls and strayed bodies per 1,000 collected ticks, for each family that was collected on."""
+        out = {}
+        for family in dict.fromkeys(self.families):
+            mine = np.array([f == family for f in self.families])
+            n = int(ticks[mine].sum())
+            if n:
+                out[family] = round(1000.0 * float(failures[mine].sum()) / n, 2)
+        return out
 
     def numpy_policy(self):
         skill = self.skill

@@ -60,3 +60,13 @@ def test_training_errands_start_and_end_in_the_standing_pose(robot_model):
 def test_a_run_with_plans_trains_on_the_clips_then_the_plans(tiny_skill):
     trainer, _ = tiny_skill
     assert [r.name.split(":")[0] for r in trainer.refs] == ["humanoid3d_walk", "plan"]
+
+
+def test_a_round_scores_failures_by_family_with_a_plan_under_its_captions_clip(tiny_skill):
+    trainer, _ = tiny_skill
+    assert trainer.families == ["humanoid3d_walk", "humanoid3d_walk"]
+    by_family = trainer.history[0]["collect_failures_per_1k_ticks_by_family"]
+    collector = trainer.collector
+    expected = 1000.0 * collector.failures_per_ref.sum() / collector.ticks_per_ref.sum()
+    assert list(by_family) == ["humanoid3d_walk"] and by_family["humanoid3d_walk"] == round(expected, 2)
+    assert collector.ticks_per_ref.sum() == len(trainer.buffer)
