@@ -15,14 +15,10 @@ import argparse
 import signal
 import sys
 import threading
-import tomllib
 from pathlib import Path
 
-from insactor.hal.emulators.dynamixel_chain import robot_chains
-from insactor.hal.emulators.plant import MujocoPlant
-from insactor.hal.hardware_configs import to_toml
-from insactor.hal.rig import emulated_imu
-from insactor.robot import RobotConfig, builtin_robot_path, load_robot
+from insactor.hal.emulators.served_robot import ServedRobot
+from insactor.robot import builtin_robot_path, load_robot
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,54 +30,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_emulate)
 
 
-def emulated_config_text(robot: RobotConfig, ports: dict[str, str], imu_port: str | None) -> str:
-    """The robot config's TOML with the buses' and the IMU's ports replaced (and its MJCF path absolute)."""
-    raw = tomllib.loads(robot.path.read_text())
-    raw["robot"]["mjcf"] = str(robot.mjcf_path)
-    for name, port in ports.items():
-        raw["buses"][name]["port"] = port
-    if imu_port is not None:
-        raw["imu"]["port"] = imu_port
-    return to_toml(raw, f"{robot.path.name} on the ports of `insactor emulate dynamixel` (generated; valid while it runs).")
-
-
 def run_emulate(args: argparse.Namespace) -> int:
     """Serve until SIGINT/SIGTERM; returns the exit code."""
     robot = load_robot(args.robot)
-    plant = MujocoPlant(robot)
-    chains = robot_chains(robot, plant)
-    if not chains:
+    served = ServedRobot(robot)
+    if not served.chains:
         print(f"{args.robot}: no dynamixel bus in this robot config", file=sys.stderr)
         return 2
-    imu = emulated_imu(robot, plant)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    physics = threading.Thread(target=plant.run_realtime, args=(stop,), name="physics", daemon=True)
     try:
-        for chain in chains.values():
-            chain.start()
-        if imu is not None:
-            imu.start()
-        ports = {name: c.port for name, c in chains.items()}
+        served.start()
         if args.config_out is not None:
-            args.config_out.write_text(emulated_config_text(robot, ports, imu.port if imu is not None else None))
-        for port in ports.values():
+            args.config_out.write_text(served.config_text())
+        for port in served.ports.values():
             print(f"port: {port}")
+        imu = served.imu
         if imu is not None:
             print(f"imu: {imu.port}")
-        print("ports: " + " ".join(f"{name}={port}" for name, port in ports.items()) + (f" imu={imu.port}" if imu is not None else ""),
+        print("ports: " + " ".join(f"{name}={port}" for name, port in served.ports.items()) + (f" imu={imu.port}" if imu is not None else ""),
               flush=True)
-        physics.start()
         while not stop.wait(0.5):
             pass
     finally:
-        stop.set()
-        if physics.is_alive():
-            physics.join()
-        for chain in chains.values():
-            chain.stop()
-        if imu is not None:
-            imu.stop()
+        served.stop()
         for s, handler in previous.items():
             signal.signal(s, handler)
     return 0

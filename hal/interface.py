@@ -19,6 +19,8 @@ Lifecycle (in the spirit of ros2_control): DISCONNECTED -connect-> CONNECTED (re
 -arm-> ARMED (torque on, holding the measured pose) -write-> RUNNING; damp() -> DAMPING (kp 0,
 kd > 0), torque_off() -> TORQUE_OFF, a persistent fault -> FAULT (the backend damps first);
 arm() again from CONNECTED, DAMPING or TORQUE_OFF; close() -> DISCONNECTED from any state.
+Damping and torque off go to every bus even when one of them fails (a lost adapter, a dead wire);
+the buses they could not reach are kept in `unreachable` with the cause.
 """
 
 from __future__ import annotations
@@ -172,6 +174,8 @@ class Hal(ABC):
         self.lower_rad = np.array([j.range_rad[0] for j in robot.joints])
         self.upper_rad = np.array([j.range_rad[1] for j in robot.joints])
         self.last_targets_rad: np.ndarray | None = None
+        self.unreachable: dict[str, str] = {}
+        """Buses that a damp or torque off could not reach, by bus name, with the cause."""
 
     @property
     def n_joints(self) -> int:
@@ -257,6 +261,19 @@ class Hal(ABC):
         fallback = self.last_targets_rad if self.last_targets_rad is not None else np.zeros(self.n_joints)
         t = np.where(np.isfinite(t), t, fallback)
         return np.clip(t, self.lower_rad, self.upper_rad)
+
+    def _on_every_bus(self, buses: list, action: Callable[[object], None]) -> None:
+        """`action(bus)` on each of `buses`, going on to the next when one fails: each failed bus is
+        kept in `unreachable`, and the first failure is raised once every bus was tried."""
+        first: HalFault | None = None
+        for bus in buses:
+            try:
+                action(bus)
+            except HalFault as exc:
+                self.unreachable[exc.fault.bus] = exc.fault.cause
+                first = first or exc
+        if first is not None:
+            raise first
 
     def _require(self, *states: HalState) -> None:
         if self.state not in states:

@@ -7,24 +7,25 @@ period per write); clip again. The HAL then clips once more before the bytes. To
 `arm()`. Watchdog: no fresh target for `watchdog_hold_s` -> re-send the last command (hold), for
 `watchdog_damp_s` -> damp. IMU tilt beyond `max_tilt_rad` -> damp. Joint data older than
 `max_joint_age_s` (a servo's value held without fresh replies) or an IMU reading older than
-`max_imu_age_s` -> FAULT (damped; the reason names the joint or the IMU and the age). SIGINT/SIGTERM (with
-`signal_guard()`) -> damp at the next read, then torque off and close. A HalFault leaves the HAL
-damped in FAULT; the layer records its message (bus, id, cause) and re-raises.
+`max_imu_age_s` -> FAULT (damped; the reason names the joint or the IMU and the age). A stop request
+(SIGINT, SIGTERM or SIGHUP while `stop` is entered: hal.stop_signals) -> damp at the next read, then
+torque off and close; arming is refused once a stop was requested. A HalFault leaves the HAL damped
+in FAULT; the layer records its message (bus, id, cause) and re-raises. The shutdown reaches every
+bus it still can and names, in its reason, those it could not.
 """
 
 from __future__ import annotations
 
-import contextlib
 import enum
 import math
-import signal
 import time
 from dataclasses import dataclass
-from typing import Callable, Iterator
+from typing import Callable
 
 import numpy as np
 
 from insactor.hal.interface import Hal, HalFault, HalState, ImuReading, JointState
+from insactor.hal.stop_signals import StopRequested, StopSignals
 
 
 class SafetyState(enum.Enum):
@@ -66,13 +67,15 @@ def tilt_rad(quat_wxyz: np.ndarray) -> float:
 class SafetyLayer:
     """Wraps a HAL: the controller calls read() then write(targets) once per control period."""
 
-    def __init__(self, hal: Hal, config: SafetyConfig = SafetyConfig(), clock: Callable[[], float] = time.monotonic):
+    def __init__(self, hal: Hal, config: SafetyConfig = SafetyConfig(), clock: Callable[[], float] = time.monotonic,
+                 stop: StopSignals | None = None):
+        """`stop`: the run's stop request (a fresh one by default; enter it to catch the signals)."""
         self.hal = hal
         self.config = config
         self.clock = clock
+        self.stop = stop if stop is not None else StopSignals()
         self.state = SafetyState.DISARMED
         self.reason = ""
-        self.stop_requested = False
         self.lower_rad = hal.lower_rad
         self.upper_rad = hal.upper_rad
         self.max_step_rad = np.array(hal.robot.max_target_step_rad)
@@ -86,7 +89,10 @@ class SafetyLayer:
         self._guard(self.hal.connect)
 
     def arm(self) -> None:
-        """Explicit arming: torque on holding the measured pose; soft start begins at the first target."""
+        """Explicit arming: torque on holding the measured pose; soft start begins at the first target.
+        StopRequested (torque stays off) once a stop was requested."""
+        if self.stop.requested:
+            raise StopRequested(self.stop.received)
         self._guard(self.hal.arm)
         self._start_pose_rad = self.hal.last_targets_rad.copy()
         self.last_command_rad = self._start_pose_rad.copy()
@@ -100,8 +106,8 @@ class SafetyLayer:
         state = self._guard(self.hal.read)
         imu = self.hal.read_imu()
         too_old = self._stale_data(state, imu) if self.state in _PASSING else None
-        if self.stop_requested and self.state is not SafetyState.CLOSED:
-            self.shutdown("stop requested by signal")
+        if self.stop.requested and self.state is not SafetyState.CLOSED:
+            self.shutdown(f"stop requested by {self.stop.received}")
         elif too_old is not None:
             self.damp(too_old)
             self.state = SafetyState.FAULT
@@ -152,7 +158,8 @@ class SafetyLayer:
             self.reason = reason
 
     def shutdown(self, reason: str = "shutdown") -> None:
-        """Safe state and a clean close: damp, torque off, close the buses."""
+        """Safe state and a clean close: damp, torque off and close every bus it can reach; the
+        reason names the buses it could not."""
         try:
             self.damp(reason)
         except HalFault:
@@ -160,20 +167,10 @@ class SafetyLayer:
         self.hal.close()
         if self.state is not SafetyState.FAULT:
             self.reason = reason
+        if self.hal.unreachable:
+            lost = "; ".join(f"bus {name!r} ({cause})" for name, cause in self.hal.unreachable.items())
+            self.reason += f"; torque off not confirmed on {lost}"
         self.state = SafetyState.CLOSED
-
-    @contextlib.contextmanager
-    def signal_guard(self) -> Iterator[None]:
-        """Within the block, SIGINT and SIGTERM request a stop (handled at the next read)."""
-        def request(signum, _frame) -> None:
-            self.stop_requested = True
-
-        previous = {s: signal.signal(s, request) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield
-        finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
 
     def _stale_data(self, state: JointState, imu: ImuReading | None) -> str | None:
         """Why the reading is too old to act on (oldest joint first, then the IMU), or None."""

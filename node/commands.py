@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import enum
 import json
 import os
 import sys
@@ -57,9 +58,12 @@ def add_run_options(p: argparse.ArgumentParser, sim_only: str = "") -> None:
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
 
 
-def frame_hook(world, video, viewer, typed) -> Callable[[], bool]:
-    """The per-tick hook: a video frame, a viewer sync; False (stop) when the viewer closes or `quit` is typed."""
+def frame_hook(world, video, viewer, typed, stop=None) -> Callable[[], bool]:
+    """The per-tick hook: a video frame, a viewer sync; False (stop) when the viewer closes, `quit`
+    is typed or (`stop`, a hal.stop_signals.StopSignals) a stop signal came."""
     def on_tick() -> bool:
+        if stop is not None and stop.requested:
+            return False
         if video is not None:
             video.capture(world.data)
         if viewer is not None:
@@ -96,6 +100,16 @@ def node_options(args: argparse.Namespace) -> NodeOptions:
     return NodeOptions(instruction=args.instruction, waypoints_xy=tuple(args.waypoint), seconds=args.seconds,
                        perturb=args.perturb, seed=args.seed, render_path=args.render, viewer=args.viewer,
                        log_path=args.log, interactive=args.interactive, skills=args.skills, planner_model=args.planner_model)
+
+
+def check_request(options: NodeOptions) -> None:
+    """The instruction and the waypoints checked by the planner's own rules before anything starts
+    (the run starts standing at the origin); UserError naming what breaks them."""
+    from insactor.planners.sampler import check_waypoints
+    from insactor.planners.text_encoder import clean_text
+
+    clean_text(options.instruction)
+    check_waypoints([np.asarray(w, dtype=float) for w in options.waypoints_xy], np.zeros(2))
 
 
 def node_config(args: argparse.Namespace, robot) -> NodeConfig:
@@ -148,11 +162,14 @@ def _report(result: dict, as_json: bool) -> None:
 
 
 def run_sim_node(args: argparse.Namespace, robot) -> int:
-    """`insactor sim "INSTRUCTION" ...`: the whole node on MuJoCo."""
+    """`insactor sim "INSTRUCTION" ...`: the whole node on MuJoCo; a stop signal ends the run at the
+    next tick with its summary."""
+    from insactor.hal.stop_signals import StopRequested, StopSignals
     from insactor.node.backends import SimBackend
     from insactor.sim.runner import RunOptions, make_world, open_video, open_viewer
 
     options = node_options(args)
+    check_request(options)
     config = node_config(args, robot)
     run_options = RunOptions(seconds=options.seconds, realtime=config.realtime, seed=options.seed, perturb=options.perturb,
                              render_path=options.render_path, viewer=options.viewer)
@@ -160,32 +177,43 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
     skill = _skill_model(args, robot)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-    video = open_video(world, run_options, robot, log)
-    viewer = open_viewer(world) if options.viewer else None
-    typed = _interactive(options)
-    on_tick = frame_hook(world, video, viewer, typed)
     telemetry = open_telemetry(options.log_path)
-    node = None
-    try:
-        node = build_node(robot, SimBackend(world), options, config, skill, telemetry, log=log, on_tick=on_tick,
-                          inputs=typed.queue if typed else None)
-        print(f"controller: {skill.name}, planner: {config.planner_mode}", file=sys.stderr, flush=True)
-        _realtime_notes(args, config)
-        started = time.perf_counter()
-        stats = node.run(options.seconds)
-        wall_s = time.perf_counter() - started
-        result = summary_json(node, stats, skill.name, world.root_xy(), float(world.data.time), wall_s, options, config,
-                              world.thrower.throws if world.thrower else 0,
-                              str(options.render_path) if video is not None else None)
-        telemetry.write("summary", {"t_s": result["sim_seconds"], **result})
-    finally:
-        if node is not None:
-            node.planner.close()
-        if video is not None:
-            video.close()
-        if viewer is not None:
-            viewer.close()
-        telemetry.close()
+    stop = StopSignals()
+    video, viewer, node, result = None, None, None, None
+    with stop:
+        try:
+            with stop.interruptible():
+                video = open_video(world, run_options, robot, log)
+                viewer = open_viewer(world) if options.viewer else None
+                typed = _interactive(options)
+                on_tick = frame_hook(world, video, viewer, typed, stop)
+                node = build_node(robot, SimBackend(world), options, config, skill, telemetry, log=log, on_tick=on_tick,
+                                  inputs=typed.queue if typed else None)
+            print(f"controller: {skill.name}, planner: {config.planner_mode}", file=sys.stderr, flush=True)
+            _realtime_notes(args, config)
+            started = time.perf_counter()
+            stats = node.run(options.seconds)
+            wall_s = time.perf_counter() - started
+            result = summary_json(node, stats, skill.name, world.root_xy(), float(world.data.time), wall_s, options, config,
+                                  world.thrower.throws if world.thrower else 0,
+                                  str(options.render_path) if video is not None else None)
+            result["stopped_by"] = stop.received
+            telemetry.write("summary", {"t_s": result["sim_seconds"], **result})
+        except StopRequested:
+            pass
+        finally:
+            if node is not None:
+                node.planner.close()
+            if video is not None:
+                video.close()
+            if viewer is not None:
+                viewer.close()
+            telemetry.close()
+    if result is None:
+        print(f"stopped by {stop.received} before the run started", flush=True)
+        if args.json:
+            print(json.dumps({"stopped_by": stop.received}), flush=True)
+        return 0
     _report(result, args.json)
     return 0
 
@@ -291,6 +319,16 @@ def _check_hardware(robot, log) -> int:
                     "out (above). Add one (see configs/robots/humanoid_dynamixel.toml), or run with --emulate")
 
 
+class DeployPhase(enum.Enum):
+    """Where a deploy is, for the report of a stop: nothing is powered before SOFT_START."""
+
+    CONNECTING = "connecting"
+    ASKING_TO_ARM = "asking to arm"
+    FIRST_PLAN = "waiting for the first plan"
+    SOFT_START = "soft start"
+    RUNNING = "running"
+
+
 _SIMULATOR_OPTIONS = (("render", "--render"), ("viewer", "--viewer"), ("perturb", "--perturb"), ("true_root_state", "--true-root-state"))
 
 
@@ -329,8 +367,11 @@ class _Plant:
 
 
 def _deploy(args: argparse.Namespace, robot) -> int:
+    """Every way out (the end, a fault, a bug, a stop signal in any phase) runs the same shutdown:
+    torque off on every bus it reaches first, then the planner, the emulators and the log."""
     from insactor.hal.rig import emulated_rig, hardware_rig
     from insactor.hal.safety import SafetyConfig, SafetyLayer
+    from insactor.hal.stop_signals import StopRequested, StopSignals
     from insactor.node.backends import HalBackend
     from insactor.node.estimator import StateEstimator
 
@@ -343,63 +384,84 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                 raise UserError(f"{flag} needs --emulate: there is no simulator behind the real robot")
         if not robot.imu:
             return _check_hardware(robot, log)
-    sim = _Plant(robot, options, config.realtime, log) if args.emulate else None
-    untune = _tune_interpreter_for_emulators(args.cpu) if sim is not None else None
-    if sim is not None:
-        rig = emulated_rig(robot, sim.plant, simulation_clock=not config.realtime)
-    else:
-        rig = hardware_rig(robot)
-    clock = time.monotonic if config.realtime else (lambda: float(sim.world.data.time))
-    safety = SafetyLayer(rig.hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock)
-    true_root = sim.true_root if sim is not None and args.true_root_state else None
-    backend = HalBackend(safety, StateEstimator(robot), sim.step if sim is not None else None, true_root)
-    skill = _skill_model(args, robot)
+    check_request(options)
     telemetry = open_telemetry(options.log_path)
-    node, result = None, None
-    try:
-        rig.start()
-        kinds = _connect_and_report(safety, robot, log)
-        _ask_to_arm(args)
-        typed = _interactive(options)
-        on_tick = frame_hook(*((sim.world, sim.video, sim.viewer) if sim is not None else (None, None, None)), typed)
-        node = build_node(robot, backend, options, config, skill, telemetry, log=log, on_tick=on_tick,
-                          inputs=typed.queue if typed else None)
-        with safety.signal_guard():
-            first = node.prime()
+    stop = StopSignals()
+    sim, untune, rig, backend, node, result = None, None, None, None, None, None
+    phase = DeployPhase.CONNECTING
+    with stop:
+        try:
+            with stop.interruptible():
+                sim = _Plant(robot, options, config.realtime, log) if args.emulate else None
+                untune = _tune_interpreter_for_emulators(args.cpu) if sim is not None else None
+                rig = emulated_rig(robot, sim.plant, simulation_clock=not config.realtime) if sim is not None else hardware_rig(robot)
+                clock = time.monotonic if config.realtime else (lambda: float(sim.world.data.time))
+                safety = SafetyLayer(rig.hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock, stop=stop)
+                true_root = sim.true_root if sim is not None and args.true_root_state else None
+                backend = HalBackend(safety, StateEstimator(robot), sim.step if sim is not None else None, true_root)
+                skill = _skill_model(args, robot)
+                rig.start()
+                kinds = _connect_and_report(safety, robot, log)
+                phase = DeployPhase.ASKING_TO_ARM
+                _ask_to_arm(args)
+                typed = _interactive(options)
+                on_tick = frame_hook(*((sim.world, sim.video, sim.viewer) if sim is not None else (None, None, None)), typed)
+                phase = DeployPhase.FIRST_PLAN
+                node = build_node(robot, backend, options, config, skill, telemetry, log=log, on_tick=on_tick,
+                                  inputs=typed.queue if typed else None)
+                first = node.prime()
             log(f"first plan: {first.targets.frames} frames from the measured pose; controller: {skill.name}, planner: {config.planner_mode}")
+            phase = DeployPhase.SOFT_START
             safety.arm()
             if sim is not None and args.gantry:
                 sim.plant.hold_root()
             soft_ticks = node.soft_start(args.soft_start_s, first.targets.parts.hinges[0])
             if sim is not None:
                 sim.plant.release_root()
-            log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
-            if sim is None:
-                _realtime_notes(args, config)
             started = time.perf_counter()
-            stats = node.run(options.seconds)
+            stats = node.stats
+            if not backend.closed:
+                log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
+                phase = DeployPhase.RUNNING
+                if sim is None:
+                    _realtime_notes(args, config)
+                stats = node.run(options.seconds)
             wall_s = time.perf_counter() - started
-        estimated_xy = backend.estimator.data.qpos[:2]
-        result = summary_json(node, stats, skill.name, sim.world.root_xy() if sim is not None else estimated_xy,
-                              stats.ticks * robot.control_dt_s, wall_s, options, config,
-                              sim.world.thrower.throws if sim is not None and sim.world.thrower else 0,
-                              str(options.render_path) if sim is not None and sim.video is not None else None)
-        result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "gantry": bool(sim is not None and args.gantry),
-                       "imu": "witmotion" if rig.imu is not None else "mujoco",
-                       "root_state": "true (diagnostic)" if true_root is not None else "estimated",
-                       "estimated_final_root_xy": [float(v) for v in estimated_xy]})
-    finally:
-        if node is not None:
-            node.planner.close()
-        backend.close()
-        if result is not None:
-            result["safety_state"] = safety.state.value
-            telemetry.write("summary", {"t_s": result["sim_seconds"], **result})
-        rig.stop()
-        if sim is not None:
-            sim.close()
-            untune()
-        telemetry.close()
-    log(f"safety: {safety.state.value} ({safety.reason})")
+            estimated_xy = backend.estimator.data.qpos[:2]
+            result = summary_json(node, stats, skill.name, sim.world.root_xy() if sim is not None else estimated_xy,
+                                  stats.ticks * robot.control_dt_s, wall_s, options, config,
+                                  sim.world.thrower.throws if sim is not None and sim.world.thrower else 0,
+                                  str(options.render_path) if sim is not None and sim.video is not None else None)
+            result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "gantry": bool(sim is not None and args.gantry),
+                           "imu": "witmotion" if rig.imu is not None else "mujoco",
+                           "root_state": "true (diagnostic)" if true_root is not None else "estimated",
+                           "estimated_final_root_xy": [float(v) for v in estimated_xy]})
+        except StopRequested:
+            pass
+        finally:
+            if backend is not None:
+                backend.close()
+            if node is not None:
+                node.planner.close()
+            if rig is not None:
+                rig.stop()
+            if sim is not None:
+                sim.close()
+            if untune is not None:
+                untune()
+            ended = {"stopped_by": stop.received, "stopped_in": phase.value if stop.requested else None,
+                     "safety_state": backend.safety.state.value if backend is not None else None,
+                     "safety_reason": backend.safety.reason if backend is not None else None}
+            summary = {**(result or {}), **ended}
+            telemetry.write("summary", {"t_s": summary.get("sim_seconds", 0.0), **summary})
+            telemetry.close()
+    if backend is not None:
+        log(f"safety: {backend.safety.state.value} ({backend.safety.reason})")
+    if result is None:
+        print(f"stopped by {stop.received} while {phase.value}; torque off", flush=True)
+        if args.json:
+            print(json.dumps(ended), flush=True)
+        return 0
+    result.update(ended)
     _report(result, args.json)
     return 0

@@ -133,13 +133,16 @@ class Node:
 
     def soft_start(self, seconds: float, pose_rad: np.ndarray) -> int:
         """Hold `pose_rad` (the safety layer ramps from the armed pose to it) for `seconds` of
-        ticks, paced in paced runs; returns the ticks it took."""
+        ticks, paced in paced runs; returns the ticks it took. Ends early when the backend stops
+        passing targets (a stop request, a fault)."""
         ticks = int(np.ceil(seconds * self.robot.control_hz)) + 1
         clock = self._clock(self.dt_s)
-        for _ in range(ticks):
+        for done in range(ticks):
             if clock is not None:
                 clock.wait()
             self.backend.read()
+            if not self.backend.passing:
+                return done
             self.backend.write(pose_rad)
             self.backend.advance(self.robot.physics_substeps)
         self._last_targets = np.asarray(pose_rad, dtype=float)

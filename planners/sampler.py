@@ -243,7 +243,7 @@ class Planner:
             raise UserError(f"DDIM steps must be in 1..{self.manifest.diffusion.train_steps}, got {steps}")
         history = self._check_history(request.history)
         waypoints = [np.asarray(w, dtype=float) for w in request.waypoints_xy]
-        self._check_waypoints(waypoints, history)
+        check_waypoints(waypoints, history[-1, ROOT_XY] if history is not None else np.zeros(2))
         text = clean_text(request.text)
         encoded = self.encoder.encode(read_in_vocabulary(text, self.vocabulary))
         rng = np.random.default_rng(request.seed)
@@ -287,15 +287,18 @@ class Planner:
             raise UserError("history has non-finite numbers")
         return h
 
-    def _check_waypoints(self, waypoints: list[np.ndarray], history: np.ndarray | None) -> None:
-        here = history[-1, ROOT_XY] if history is not None else np.zeros(2)
-        for k, w in enumerate(waypoints):
-            if w.shape != (2,) or not np.all(np.isfinite(w)):
-                raise UserError(f"waypoint {k + 1} must be two finite numbers x,y, got {w.tolist()}")
-            step = float(np.linalg.norm(w - here))
-            if step > MAX_WAYPOINT_STEP_M:
-                raise UserError(
-                    f"waypoint {k + 1} ({w[0]:g}, {w[1]:g}) is {step:.1f} m from the previous one; one plan covers at most "
-                    f"{MAX_WAYPOINT_STEP_M:g} m, add waypoints in between"
-                )
-            here = w
+
+def check_waypoints(waypoints: list[np.ndarray], start_xy: np.ndarray) -> None:
+    """The planner's rules for waypoints walked to in turn from `start_xy`: finite x,y pairs, each
+    at most MAX_WAYPOINT_STEP_M from the one before; UserError naming the first that breaks them."""
+    here = np.asarray(start_xy, dtype=float)
+    for k, w in enumerate(waypoints):
+        if w.shape != (2,) or not np.all(np.isfinite(w)):
+            raise UserError(f"waypoint {k + 1} must be two finite numbers x,y, got {w.tolist()}")
+        step = float(np.linalg.norm(w - here))
+        if step > MAX_WAYPOINT_STEP_M:
+            raise UserError(
+                f"waypoint {k + 1} ({w[0]:g}, {w[1]:g}) is {step:.1f} m from the previous one; one plan covers at most "
+                f"{MAX_WAYPOINT_STEP_M:g} m, add waypoints in between"
+            )
+        here = w

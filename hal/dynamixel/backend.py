@@ -6,7 +6,9 @@ Velocity + Present Position (128..135, one contiguous 8-byte block; every bus is
 collected, so the buses answer in parallel) and one Sync Write of Goal Position (116). A Fast Sync
 Read without a whole status packet falls back to a plain Sync Read in the same cycle. Every status
 alert bit is checked; on an alert the servo's Hardware Error Status (70) names the cause and the HAL
-faults. A servo whose reply is missing, corrupt or from the wrong id is retried with a unicast Read
+faults. A serial error of any kind (EIO from a pulled adapter or a dead emulator, a vanished device,
+a failed flush) loses the bus: its port is closed and released, the HAL faults naming the bus, and
+damping and torque off go on to the other buses. A servo whose reply is missing, corrupt or from the wrong id is retried with a unicast Read
 while the cycle's retry budget lasts; its last good value is held, and after `fault_after_cycles`
 cycles in a row without a good reply the HAL faults, naming bus, id and the most specific cause seen in those cycles.
 Connect pings every id and checks its model number (read only); arm sets position mode and the
@@ -18,6 +20,7 @@ every joint's data age (held values grow old) and a stale flag (age past `stale_
 
 from __future__ import annotations
 
+import termios
 import time
 
 import numpy as np
@@ -63,6 +66,23 @@ class _Bus:
         self.fast = bus.settings.fast_sync_read
         self.watching = False
         self.last_instruction_s = 0.0
+        self.lost: str | None = None
+        """Why the port was lost (None while it works): nothing is sent on it again."""
+
+    def lose(self, cause: str) -> None:
+        """Give the port up after a serial error: nothing is sent on it again until it is reopened."""
+        self.lost = cause
+        self.release()
+
+    def release(self) -> None:
+        """Close the port, even one in the middle of a transfer (the SDK's busy flag cleared), errors ignored."""
+        self.port.is_using = False
+        if self.port.ser is None:
+            return
+        try:
+            self.port.closePort()
+        except (serial.SerialException, OSError, termios.error):
+            self.port.is_open = False
 
     def note(self, servo_id: int, cause: str) -> None:
         """Remember why a servo's reply failed; any specific cause replaces a bare timeout."""
@@ -90,6 +110,7 @@ class DynamixelHal(Hal):
 
     def _connect(self) -> None:
         for bus in self.buses:
+            bus.lost = None
             self._serial(bus, lambda: self._open(bus))
             for m in bus.joints:
                 model_number, error = self._ping(bus, m.id)
@@ -286,26 +307,28 @@ class DynamixelHal(Hal):
         self._sync_write(bus, BY_NAME[register], np.full(len(bus.joints), value))
 
     def _disarm(self, bus: _Bus, register: str, value: int) -> None:
-        """Damping / torque off on every servo, then the Bus Watchdog cleared (a disarmed robot may go quiet)."""
+        """Damping / torque off on every servo, then the Bus Watchdog cleared (a disarmed robot may go
+        quiet). A read left waiting for its replies (another bus failed in the same cycle) is given up."""
+        bus.port.is_using = False
         self._broadcast(bus, register, value)
         if bus.settings.bus_watchdog_ms:
             bus.watching = False
             self._broadcast(bus, "bus_watchdog", 0)
 
     def _damp(self) -> None:
-        for bus in self.buses:
-            if bus.port.is_open:
-                self._disarm(bus, "position_p_gain", 0)
+        self._on_every_bus(self._opened(), lambda bus: self._disarm(bus, "position_p_gain", 0))
 
     def _torque_off(self) -> None:
-        for bus in self.buses:
-            if bus.port.is_open:
-                self._disarm(bus, "torque_enable", 0)
+        self._on_every_bus(self._opened(), lambda bus: self._disarm(bus, "torque_enable", 0))
+
+    def _opened(self) -> list[_Bus]:
+        """The buses that were opened (a lost one among them: it is reported, not skipped)."""
+        return [bus for bus in self.buses if bus.port.is_open or bus.lost is not None]
 
     def _close(self) -> None:
         for bus in self.buses:
-            if bus.port.is_open:
-                bus.port.closePort()
+            bus.release()
+            bus.lost = None
 
     def _write_register(self, bus: _Bus, servo_id: int, register: str, value: int) -> None:
         r = BY_NAME[register]
@@ -332,10 +355,14 @@ class DynamixelHal(Hal):
 
     @staticmethod
     def _serial(bus: _Bus, action):
+        """`action()` on the bus's port; a serial error loses the bus (HalFault naming it)."""
+        if bus.lost is not None:
+            raise bus.fault(None, bus.lost)
         try:
             return action()
-        except (serial.SerialException, OSError) as exc:
-            raise bus.fault(None, f"serial port error: {exc}") from exc
+        except (serial.SerialException, OSError, termios.error) as exc:
+            bus.lose(f"serial port error: {exc}")
+            raise bus.fault(None, bus.lost) from exc
 
 
 _STATUS_ERRORS = {1: "result fail", 2: "instruction error", 3: "CRC error", 4: "data range error",

@@ -210,6 +210,8 @@ class DynamixelChain:
         self._buffer = bytearray()
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._unplug_after_bytes: int | None = None
+        self._master_open = True
         self._thread = threading.Thread(target=self._serve, name="dynamixel-chain", daemon=True)
 
     def start(self) -> DynamixelChain:
@@ -220,9 +222,25 @@ class DynamixelChain:
     def stop(self) -> None:
         """Stop answering and close the pty."""
         self._stop.set()
-        self._thread.join()
-        os.close(self._master)
+        if self._thread.is_alive():
+            self._thread.join()
+        self._close_master()
         os.close(self._slave)
+
+    def unplug(self, after_bytes: int | None = None) -> None:
+        """Pull the adapter: the pty's master side closes, so the host's port fails with EIO. With
+        `after_bytes`, the next status packet is cut after that many bytes first (EIO mid-packet)."""
+        if after_bytes is None:
+            self._stop.set()
+            self._thread.join()
+            self._close_master()
+        else:
+            self._unplug_after_bytes = after_bytes
+
+    def _close_master(self) -> None:
+        if self._master_open:
+            self._master_open = False
+            os.close(self._master)
 
     def __enter__(self) -> DynamixelChain:
         return self.start()
@@ -385,7 +403,13 @@ class DynamixelChain:
         return out
 
     def _send(self, data: bytes) -> None:
-        if data:
+        if not self._master_open:
+            return
+        if data and self._unplug_after_bytes is not None:
+            os.write(self._master, data[:self._unplug_after_bytes])
+            self._stop.set()
+            self._close_master()
+        elif data:
             os.write(self._master, data)
 
 

@@ -11,6 +11,7 @@ import pytest
 from insactor.hal.interface import HalState
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState, tilt_rad
+from insactor.hal.stop_signals import StopRequested
 from insactor.robot import load_robot
 from insactor.sim.model import build_model
 
@@ -148,19 +149,39 @@ def test_tilt_of_an_upright_quaternion_is_zero():
 def test_sigterm_leads_to_damping_and_a_clean_close(rig):
     robot, data, hal, safety, clock = rig
     armed(rig)
-    with safety.signal_guard():
+    with safety.stop:
         os.kill(os.getpid(), signal.SIGTERM)
         safety.read()
-    assert (safety.state, hal.state, safety.reason) == (SafetyState.CLOSED, HalState.DISCONNECTED, "stop requested by signal")
+    assert (safety.state, hal.state, safety.reason) == (SafetyState.CLOSED, HalState.DISCONNECTED, "stop requested by SIGTERM")
 
 
-def test_sigint_is_caught_inside_the_guard_and_restored_after(rig):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_each_stop_signal_is_caught_while_entered_and_the_handler_restored_after(rig, signum):
     robot, data, hal, safety, clock = rig
-    before = signal.getsignal(signal.SIGINT)
-    with safety.signal_guard():
+    before = signal.getsignal(signum)
+    with safety.stop:
+        os.kill(os.getpid(), signum)
+    assert safety.stop.received == signal.Signals(signum).name
+    assert signal.getsignal(signum) is before
+
+
+def test_arming_is_refused_once_a_stop_was_requested_and_torque_stays_off(rig):
+    robot, data, hal, safety, clock = rig
+    with safety.stop:
         os.kill(os.getpid(), signal.SIGINT)
-    assert safety.stop_requested
-    assert signal.getsignal(signal.SIGINT) is before
+        with pytest.raises(StopRequested, match="SIGINT"):
+            safety.arm()
+    assert (safety.state, hal.state) == (SafetyState.DISARMED, HalState.CONNECTED)
+
+
+def test_a_signal_inside_an_interruptible_block_raises_at_once_and_outside_it_is_only_recorded(rig):
+    robot, data, hal, safety, clock = rig
+    with safety.stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert safety.stop.received == "SIGTERM"
+        with pytest.raises(StopRequested, match="SIGTERM"):
+            with safety.stop.interruptible():
+                pass
 
 
 def safety_commands(hal, targets):

@@ -91,7 +91,7 @@ def test_ctrl_c_during_deploy_damps_closes_and_reports():
     out, err = proc.communicate(timeout=60)
     result = json.loads(out.strip().splitlines()[-1])
     assert proc.returncode == 0
-    assert result["safe_state"] == "safety layer: stop requested by signal"
+    assert result["safe_state"] == "safety layer: stop requested by SIGINT"
     assert result["safety_state"] == "closed"
     assert result["ticks"] < 900
 

@@ -1,0 +1,65 @@
+"""Stop signals (SIGINT, SIGTERM, SIGHUP) turned into one stop request that every phase of a run honours.
+
+While a `StopSignals` is entered, a signal never raises where the run cannot stop cleanly: it is
+recorded (`received`, the first signal's name), and the control loop's safety layer damps, turns
+torque off and closes at its next read. Inside an `interruptible()` block (connecting, the arm
+prompt, waiting for the first plan: nothing is powered yet) it raises `StopRequested` at once.
+A second signal during the shutdown is recorded like the first, so it cannot skip the torque-off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+from typing import Iterator
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+class StopRequested(Exception):
+    """A stop signal arrived in (or before) an interruptible phase; the message is the signal's name."""
+
+
+class StopSignals:
+    """The stop request of one run; a context manager that installs the handlers and restores them."""
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._interruptible = False
+        self._previous: dict = {}
+
+    @property
+    def requested(self) -> bool:
+        """Whether a stop was requested."""
+        return self.received is not None
+
+    def request(self, name: str) -> None:
+        """Record a stop request (what a signal does; also for a caller that stops the run itself)."""
+        if self.received is None:
+            self.received = name
+
+    def __enter__(self) -> StopSignals:
+        self._previous = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        self._previous = {}
+
+    @contextlib.contextmanager
+    def interruptible(self) -> Iterator[None]:
+        """Within the block a stop signal raises StopRequested (also on entry, when one came before)."""
+        if self.received is not None:
+            raise StopRequested(self.received)
+        self._interruptible = True
+        try:
+            yield
+        finally:
+            self._interruptible = False
+
+    def _handle(self, signum: int, _frame) -> None:
+        self.request(signal.Signals(signum).name)
+        if self._interruptible:
+            self._interruptible = False
+            raise StopRequested(self.received)
