@@ -195,7 +195,8 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
     if bus is not None and bus not in buses:
         raise r.fail("bus", f"no bus named {bus!r} (buses: {', '.join(buses) or 'none'})")
     servo_id = r.get("id", None, int)
-    if servo_id is not None and not 0 <= servo_id <= 252:
+    on_can = bus is not None and buses[bus].kind == "can"  # CAN ids: checked against the motor model (hal.can)
+    if servo_id is not None and not on_can and not 0 <= servo_id <= 252:
         raise r.fail("id", f"must be in 0..252, got {servo_id}")
     if bus is not None and servo_id is None:
         raise r.fail("id", "missing (a joint on a bus needs an id)")

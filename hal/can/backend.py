@@ -10,7 +10,11 @@ GIL) and waits only for replies still missing, at most reply_timeout_ms each, re
 while the cycle's retry budget lasts. Without asking again, a read after the physics moved returned
 where the joints were at the last write: a control tick (33 ms at 30 Hz) old, and the emulated
 humanoid fell within about a second on it. A motor without a good reply holds its last value; after
-fault_after_cycles cycles in a row the HAL faults, naming bus, id and cause. Error frames on a bus
+fault_after_cycles cycles in a row the HAL faults, naming bus, id and cause. A reply whose status
+code is a fault (a Damiao state nibble, a CubeMars error byte) faults at once with the maker's
+meaning of the code. Frames that are no reply of a configured motor are refused and counted per bus
+(`frame_counts()`): extended-id, remote, from no configured motor (arbitration id and d0's id bits
+per the motor's profile), or of a length other than its model's reply. Error frames on a bus
 for that many reads in a row, or a failed send, fault the bus. A gap between commands longer than
 the motors' firmware timeout (they went limp) faults instead of resuming at full stiffness (FAULT
 refuses arm: close, connect and arm again). Each reading carries every joint's data age and a stale
@@ -20,19 +24,32 @@ returns held, ageing values.
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from dataclasses import dataclass
 
 import can
 import numpy as np
 
 from insactor.errors import ConfigError
 from insactor.hal.can.config import CanBus, MotorArrays, can_buses
-from insactor.hal.can.mit import ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, SET_ZERO
+from insactor.hal.can.mit import ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, SET_ZERO, reply_codes
 from insactor.hal.interface import BusReading, Fault, Hal, HalFault, HalState, ImuSource, JointState, joint_state
 from insactor.robot import RobotConfig
 
 SEND_TRIES = 2
-REPLY_BYTES = 6
+
+
+@dataclass
+class FrameCounts:
+    """Frames received on one bus since connect: replies taken, and frames refused by kind."""
+
+    replies: int = 0
+    error_frames: int = 0
+    extended_id: int = 0
+    remote: int = 0
+    unknown_sender: int = 0
+    wrong_length: int = 0
 
 
 class _Bus:
@@ -44,7 +61,11 @@ class _Bus:
         self.interface = interface
         self.channel = channel
         self.arrays = MotorArrays(bus.motors)
-        self.by_id = {m.id: k for k, m in enumerate(bus.motors)}
+        self.replies: dict[int, tuple[int, dict[int, int]]] = {}
+        for k, m in enumerate(bus.motors):
+            mask = m.profile.reply.id_mask
+            self.replies.setdefault(m.reply_arbitration_id, (mask, {}))[1][m.id & mask] = k
+        self.counts = FrameCounts()
         self.can: can.BusABC | None = None
         n = len(bus.motors)
         self.p_codes = np.zeros(n, dtype=np.int64)
@@ -84,9 +105,14 @@ class CanHal(Hal):
                 bus.can = can.Bus(interface=bus.interface, channel=bus.channel)
             except (can.CanError, OSError) as exc:
                 raise bus.fault(None, f"cannot open {bus.interface} channel {bus.channel!r}: {exc}") from exc
+            bus.counts = FrameCounts()
             for k in range(len(bus.motors)):
                 self._send(bus, k, EXIT_MOTOR_MODE)
         self._collect(time.monotonic(), "no reply to exit motor mode")
+
+    def frame_counts(self) -> dict[str, FrameCounts]:
+        """Per bus name, the frames received since connect: replies taken and frames refused."""
+        return {bus.settings.name: dataclasses.replace(bus.counts) for bus in self.buses}
 
     def zero_motors(self) -> None:
         """Calibration, torque off (CONNECTED only): each motor's present angle becomes its zero."""
@@ -146,15 +172,41 @@ class CanHal(Hal):
                     return
                 time.sleep(0.0001)
                 continue
-            if msg.is_error_frame:
-                bus.error_reads += 1
-            elif msg.arbitration_id == bus.settings.master_id and len(msg.data) >= REPLY_BYTES and msg.data[0] in bus.by_id:
-                d = msg.data
-                k = bus.by_id[d[0]]
-                bus.p_codes[k] = (d[1] << 8) | d[2]
-                bus.v_codes[k] = (d[3] << 4) | (d[4] >> 4)
-                bus.measured_s[k] = time.monotonic()
-                bus.pending[k] = False
+            self._take(bus, msg)
+
+    @staticmethod
+    def _take(bus: _Bus, msg: can.Message) -> None:
+        """Take one received frame: a reply of a configured motor, or count it as refused."""
+        counts = bus.counts
+        if msg.is_error_frame:
+            bus.error_reads += 1
+            counts.error_frames += 1
+            return
+        if msg.is_extended_id:
+            counts.extended_id += 1
+            return
+        if msg.is_remote_frame:
+            counts.remote += 1
+            return
+        d = msg.data
+        mask, by_id = bus.replies.get(msg.arbitration_id, (0, {}))
+        k = by_id.get(d[0] & mask) if d else None
+        if k is None:
+            counts.unknown_sender += 1
+            return
+        motor = bus.motors[k]
+        if len(d) != motor.profile.reply.length:
+            counts.wrong_length += 1
+            return
+        codes = reply_codes(d, motor.profile.reply)
+        cause = motor.profile.fault_cause(codes.status)
+        if cause is not None:
+            raise bus.fault(motor.id, f"{motor.profile.model} on joint {motor.name!r}: {cause}")
+        counts.replies += 1
+        bus.p_codes[k] = codes.p
+        bus.v_codes[k] = codes.v
+        bus.measured_s[k] = time.monotonic()
+        bus.pending[k] = False
 
     def _count(self, bus: _Bus, cause: str) -> None:
         errors_seen = bus.error_reads > 0

@@ -1,13 +1,19 @@
-"""CAN bus settings and per-motor mapping and ranges, validated from the robot config.
+"""CAN bus settings and per-motor mapping and model, validated from the robot config.
 
 Bus table `[buses.NAME]`: kind = "can", interface ("socketcan" on hardware, "virtual" in tests),
 channel (e.g. "can0"; the bitrate is set on the link: `ip link set can0 up type can bitrate 1000000`),
-bitrate (documentation of that link setting), master_id (arbitration id of replies, default 0),
-motor_timeout_ms (the motors' firmware command timeout), retry_budget_ms (default half a control
-period), reply_timeout_ms (wait for a missing reply, default 2), fault_after_cycles (default 3),
-stale_after_ms (a joint value older than this in a reading is flagged stale; default one control period).
-Joint `hardware` table: model, p_range_rad, v_range_rad_s, kp_range, kd_range, t_range_nm.
-Mapping: motor_rad = direction * joint_rad + offset_rad.
+bitrate (documentation of that link setting), master_id (arbitration id of replies that come on
+the master id, default 0; no motor may have it), motor_timeout_ms (the motors' firmware command
+timeout), retry_budget_ms (default half a control period), reply_timeout_ms (wait for a missing
+reply, default 2), fault_after_cycles (default 3), stale_after_ms (a joint value older than this in
+a reading is flagged stale; default one control period).
+Joint `hardware` table: model (a key of `profiles.PROFILES`), reduction (motor output turns per
+joint turn of a belt or linkage after the motor, default 1), reply_id ("motor" or "master", where
+the model's firmwares differ; default the profile's first), and the ranges the motor's firmware
+was flashed with where it can be flashed: p_range_rad, v_range_rad_s, kp_range, kd_range, t_range_nm
+(see `profiles.py`). The joint's range, kp, kd, max_velocity_rad_s and max_torque_nm must be what
+the motor can do through the reduction; its id in the model's id range.
+Mapping: motor_rad = direction * reduction * joint_rad + offset_rad.
 """
 
 from __future__ import annotations
@@ -19,12 +25,14 @@ import numpy as np
 
 from insactor.errors import ConfigError
 from insactor.hal.can.mit import KD_BITS, KP_BITS, P_BITS, T_BITS, V_BITS, MitRanges, pack_command, to_uint
+from insactor.hal.can.profiles import PROFILES, RANGE_FIELDS, MotorProfile, ReplyId
 from insactor.robot import JointConfig, RobotConfig
 
 INTERFACES = ("socketcan", "virtual")
 _BUS_KEYS = {"interface", "channel", "bitrate", "master_id", "motor_timeout_ms", "retry_budget_ms",
              "reply_timeout_ms", "fault_after_cycles", "stale_after_ms"}
-_RANGE_KEYS = {"p_range_rad": "p_rad", "v_range_rad_s": "v_rad_s", "kp_range": "kp", "kd_range": "kd", "t_range_nm": "t_nm"}
+_RANGE_KEYS = dict(zip(("p_range_rad", "v_range_rad_s", "kp_range", "kd_range", "t_range_nm"), RANGE_FIELDS))
+_HARDWARE_KEYS = ("model", "reduction", "reply_id", *_RANGE_KEYS)
 
 
 @dataclass(frozen=True)
@@ -45,27 +53,38 @@ class CanBusSettings:
 
 @dataclass(frozen=True)
 class MotorMap:
-    """One joint on an MIT motor: id, ranges, mapping, gains and the position codes of its limits."""
+    """One joint on an MIT motor: id, model, the ranges its firmware uses, the reply id, the mapping
+    through the reduction, the motor-side gains and the position codes of the joint's limits."""
 
     joint_index: int
     name: str
     id: int
-    model: str
+    profile: MotorProfile
     ranges: MitRanges
+    reply_arbitration_id: int
     direction: int
     offset_rad: float
-    kp: float
-    kd: float
+    reduction: float
+    motor_kp: float
+    motor_kd: float
     p_code_min: int
     p_code_max: int
 
     def motor_rad(self, joint_rad: float) -> float:
         """Motor angle of a joint angle."""
-        return self.direction * joint_rad + self.offset_rad
+        return self.direction * self.reduction * joint_rad + self.offset_rad
 
     def joint_rad(self, motor_rad: float) -> float:
         """Joint angle of a motor angle."""
-        return self.direction * (motor_rad - self.offset_rad)
+        return self.direction * (motor_rad - self.offset_rad) / self.reduction
+
+    def joint_rad_s(self, motor_rad_s: float) -> float:
+        """Joint velocity of a motor velocity."""
+        return self.direction * motor_rad_s / self.reduction
+
+    def joint_nm(self, motor_nm: float) -> float:
+        """Joint torque of a motor torque (a lossless reduction)."""
+        return self.direction * self.reduction * motor_nm
 
 
 @dataclass(frozen=True)
@@ -82,7 +101,9 @@ def can_buses(robot: RobotConfig) -> tuple[CanBus, ...]:
     for name, bus in robot.buses.items():
         if bus.kind == "can":
             settings = _settings(robot, name, bus.settings)
-            out.append(CanBus(settings, tuple(_motor(robot, i, j) for i, j in enumerate(robot.joints) if j.bus == name)))
+            motors = tuple(_motor(robot, i, j, settings) for i, j in enumerate(robot.joints) if j.bus == name)
+            _check_replies_distinct(robot, motors)
+            out.append(CanBus(settings, motors))
     return tuple(out)
 
 
@@ -123,35 +144,76 @@ def _settings(robot: RobotConfig, name: str, raw) -> CanBusSettings:
                           float(values["stale_after_ms"]))
 
 
-def _motor(robot: RobotConfig, index: int, joint: JointConfig) -> MotorMap:
+def _motor(robot: RobotConfig, index: int, joint: JointConfig, bus: CanBusSettings) -> MotorMap:
     def fail(key: str, problem: str) -> ConfigError:
         return ConfigError(robot.path, f"joints[{index}].{key}", problem)
 
     hw = joint.hardware
     for key in hw:
-        if key != "model" and key not in _RANGE_KEYS:
-            raise fail(f"hardware.{key}", f"unknown field (allowed: model, {', '.join(_RANGE_KEYS)})")
-    model = hw.get("model", "mit")
-    if not isinstance(model, str):
-        raise fail("hardware.model", f"expected a string, got {model!r}")
+        if key not in _HARDWARE_KEYS:
+            raise fail(f"hardware.{key}", f"unknown field (allowed: {', '.join(_HARDWARE_KEYS)})")
+    profile = PROFILES.get(hw.get("model"))
+    if profile is None:
+        raise fail("hardware.model", f"must be one of {', '.join(PROFILES)}, got {hw.get('model')!r}")
+    model = profile.model
     ranges = {}
     for key, attr in _RANGE_KEYS.items():
-        value = hw.get(key, list(getattr(MitRanges(), attr)))
+        shipped = getattr(profile.ranges, attr)
+        value = hw.get(key, list(shipped))
         if not (isinstance(value, list) and len(value) == 2 and all(_number(v) for v in value) and value[0] < value[1]):
             raise fail(f"hardware.{key}", f"expected [low, high] with low < high, got {value!r}")
+        if key in hw and attr not in profile.flashable and tuple(value) != shipped:
+            raise fail(f"hardware.{key}", f"{value} differs from the {model}'s fixed range {list(shipped)}")
+        if not shipped[0] <= value[0] < value[1] <= shipped[1]:
+            raise fail(f"hardware.{key}", f"{value} goes beyond the {model}'s range {list(shipped)}")
         ranges[attr] = (float(value[0]), float(value[1]))
     r = MitRanges(**ranges)
+    rule = hw.get("reply_id", profile.reply_ids[0].value)
+    if rule not in [rid.value for rid in profile.reply_ids]:
+        raise fail("hardware.reply_id", f"the {model} replies on {' or '.join(repr(rid.value) for rid in profile.reply_ids)}, "
+                                        f"got {rule!r}")
+    reduction = hw.get("reduction", 1.0)
+    if not (_number(reduction) and reduction > 0):
+        raise fail("hardware.reduction", f"must be a number > 0, got {reduction!r}")
+    lo_id, hi_id = profile.id_range
+    if not lo_id <= joint.id <= hi_id:
+        raise fail("id", f"{joint.id} outside the {model}'s CAN id range {lo_id}..{hi_id}")
+    if joint.id == bus.master_id:
+        raise fail("id", f"{joint.id} is the bus's master_id (buses.{bus.name}.master_id)")
+    through = f" through reduction {reduction:g}" if reduction != 1 else ""
     for gain, (lo, hi), key in ((joint.kp, r.kp, "kp"), (joint.kd, r.kd, "kd")):
-        if not lo <= gain <= hi:
-            raise fail(key, f"{gain} outside the motor's range {list((lo, hi))} (hardware.{key}_range)")
-    ends = sorted(joint.direction * q + joint.offset_rad for q in joint.range_rad)
+        if not lo <= gain / reduction**2 <= hi:
+            raise fail(key, f"{gain} outside what the {model} can give{through}: motor {key} range {list((lo, hi))}")
+    for limit, (lo, hi), scale, key, unit in ((joint.max_torque_nm, r.t_nm, 1 / reduction, "max_torque_nm", "N m"),
+                                              (joint.max_velocity_rad_s, r.v_rad_s, reduction, "max_velocity_rad_s", "rad/s")):
+        if limit * scale > min(-lo, hi):
+            raise fail(key, f"{limit} outside what the {model} can do{through}: motor range {list((lo, hi))} {unit}")
+    ends = sorted(joint.direction * reduction * q + joint.offset_rad for q in joint.range_rad)
     if ends[0] < r.p_rad[0] or ends[1] > r.p_rad[1]:
         raise fail("range_rad", f"{list(joint.range_rad)} maps to motor angles {ends}, outside p_range_rad {list(r.p_rad)}")
     scale = ((1 << P_BITS) - 1) / (r.p_rad[1] - r.p_rad[0])
     code_min = math.ceil((ends[0] - r.p_rad[0]) * scale)
     code_max = math.floor((ends[1] - r.p_rad[0]) * scale)
-    return MotorMap(index, joint.name, int(joint.id), model, r, joint.direction, joint.offset_rad,
-                    joint.kp, joint.kd, code_min, code_max)
+    reply_arbitration_id = joint.id if rule == ReplyId.MOTOR.value else bus.master_id
+    return MotorMap(index, joint.name, int(joint.id), profile, r, reply_arbitration_id, joint.direction, joint.offset_rad,
+                    float(reduction), joint.kp / reduction**2, joint.kd / reduction**2, code_min, code_max)
+
+
+def _check_replies_distinct(robot: RobotConfig, motors: tuple[MotorMap, ...]) -> None:
+    """Replies on one arbitration id must share one format and differ in d0's id bits."""
+    seen: dict[tuple[int, int], MotorMap] = {}
+    formats: dict[int, MotorMap] = {}
+    for m in motors:
+        first = formats.setdefault(m.reply_arbitration_id, m)
+        if first.profile.reply != m.profile.reply:
+            raise ConfigError(robot.path, f"joints[{m.joint_index}].hardware.model",
+                              f"{m.profile.model} replies on id {m.reply_arbitration_id} in another format than the "
+                              f"{first.profile.model} of joint {first.name!r}: give them different reply ids or buses")
+        key = (m.reply_arbitration_id, m.id & m.profile.reply.id_mask)
+        other = seen.setdefault(key, m)
+        if other is not m:
+            raise ConfigError(robot.path, f"joints[{m.joint_index}].id",
+                              f"{m.id}: its replies cannot be told from those of id {other.id} (joint {other.name!r})")
 
 
 class MotorArrays:
@@ -161,6 +223,7 @@ class MotorArrays:
     def __init__(self, motors: tuple[MotorMap, ...]):
         self.joint_index = np.array([m.joint_index for m in motors])
         self.direction = np.array([m.direction for m in motors], dtype=np.float64)
+        self.reduction = np.array([m.reduction for m in motors])
         self.offset_rad = np.array([m.offset_rad for m in motors])
         self.p_lo = np.array([m.ranges.p_rad[0] for m in motors])
         self.p_span = np.array([m.ranges.p_rad[1] - m.ranges.p_rad[0] for m in motors])
@@ -168,19 +231,19 @@ class MotorArrays:
         self.v_span = np.array([m.ranges.v_rad_s[1] - m.ranges.v_rad_s[0] for m in motors])
         self.p_code_min = np.array([m.p_code_min for m in motors])
         self.p_code_max = np.array([m.p_code_max for m in motors])
-        self.hold_tails = [self._tail(m, m.kp) for m in motors]
+        self.hold_tails = [self._tail(m, m.motor_kp) for m in motors]
         self.damp_tails = [self._tail(m, 0.0) for m in motors]
 
     @staticmethod
     def _tail(m: MotorMap, kp: float) -> bytes:
-        """Command bytes 2..7 (v 0, kp, the config's kd, t 0): the same in every cycle."""
+        """Command bytes 2..7 (v 0, kp, the motor-side kd, t 0): the same in every cycle."""
         r = m.ranges
-        return pack_command(0, to_uint(0.0, *r.v_rad_s, V_BITS), to_uint(kp, *r.kp, KP_BITS), to_uint(m.kd, *r.kd, KD_BITS),
+        return pack_command(0, to_uint(0.0, *r.v_rad_s, V_BITS), to_uint(kp, *r.kp, KP_BITS), to_uint(m.motor_kd, *r.kd, KD_BITS),
                             to_uint(0.0, *r.t_nm, T_BITS))[2:]
 
     def position_codes(self, joint_rad: np.ndarray) -> np.ndarray:
         """p codes of joint targets, clipped to the codes that decode inside each joint's range."""
-        motor_rad = self.direction * joint_rad + self.offset_rad
+        motor_rad = self.direction * self.reduction * joint_rad + self.offset_rad
         codes = np.rint((motor_rad - self.p_lo) * ((1 << P_BITS) - 1) / self.p_span).astype(np.int64)
         return np.clip(codes, self.p_code_min, self.p_code_max)
 
@@ -192,8 +255,8 @@ class MotorArrays:
     def joint_rad(self, p_codes: np.ndarray) -> np.ndarray:
         """Joint angles of reply position codes."""
         motor_rad = self.p_lo + p_codes * self.p_span / ((1 << P_BITS) - 1)
-        return self.direction * (motor_rad - self.offset_rad)
+        return self.direction * (motor_rad - self.offset_rad) / self.reduction
 
     def joint_rad_s(self, v_codes: np.ndarray) -> np.ndarray:
         """Joint velocities of reply velocity codes."""
-        return self.direction * (self.v_lo + v_codes * self.v_span / ((1 << V_BITS) - 1))
+        return self.direction * (self.v_lo + v_codes * self.v_span / ((1 << V_BITS) - 1)) / self.reduction

@@ -2,10 +2,13 @@
 
 Python entry point: `motors = robot_motor_buses(robot, plant, channels)` gives one
 `MitMotorBus` per CAN bus of the robot (start() / stop() or a with-block); point `CanHal` at the
-same channels with interface="virtual". Reply semantics follow real motors: every frame addressed
-to a motor (enter, exit, zero, command) is answered with its state (id, p, v, torque) to the
-master id; in motor mode a command sets torque = kp (p - q) + kd (v - qdot) + t_ff; exit = limp;
-no command for `timeout_ms` in motor mode zeroes the command (limp) until the next command.
+same channels with interface="virtual". Reply semantics follow real motors: every standard data
+frame addressed to a motor (enter, exit, zero, command) is answered with its state (id, p, v,
+torque, status) in its model's reply format, on its reply id (the master id or its own); in motor
+mode a command sets torque = kp (p - q) + kd (v - qdot) + t_ff, carried to the joint through the
+reduction; exit = limp; no command for `timeout_ms` in motor mode zeroes the command (limp) until
+the next command. A Damiao motor's status reads 1 while enabled, 0 otherwise; bytes a reply format
+has beyond the state (temperatures, bus voltage) are sent as 0.
 """
 
 from __future__ import annotations
@@ -19,8 +22,8 @@ from dataclasses import dataclass
 import can
 
 from insactor.hal.can.config import MotorMap, can_buses
-from insactor.hal.can.mit import (ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, SET_ZERO, MitCommand, MitReply, decode_command,
-                                  encode_reply)
+from insactor.hal.can.mit import (ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, SET_ZERO, MitCommand, MitReply, StatusField,
+                                  decode_command, encode_reply)
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.robot import RobotConfig
 
@@ -30,10 +33,12 @@ HISTORY_LEN = 4096
 
 @dataclass
 class MotorFaults:
-    """Injected faults of one motor: replies to drop (counts down), or mute for good."""
+    """Injected faults of one motor: replies to drop (counts down), mute for good, or a status code
+    (a fault of its model) in every reply."""
 
     drop_replies: int = 0
     mute: bool = False
+    status: int | None = None
 
 
 class EmulatedMitMotor:
@@ -73,9 +78,13 @@ class EmulatedMitMotor:
             self._go_limp()
 
     def reply(self) -> bytes:
-        """6 reply bytes: id, position, velocity, torque in the motor frame."""
+        """The reply bytes of the motor's model: id, position, velocity, torque in the motor frame, status."""
         p, v, t = self._raw_state()
-        return encode_reply(MitReply(self.map.id, p - self.zero_rad, v, t), self.map.ranges)
+        fmt = self.map.profile.reply
+        status = self.faults.status
+        if status is None:
+            status = int(self.enabled) if fmt.status is StatusField.ID_HIGH_NIBBLE else 0
+        return encode_reply(MitReply(self.map.id, p - self.zero_rad, v, t, status), fmt, self.map.ranges)
 
     def _raw_state(self) -> tuple[float, float, float]:
         m = self.map
@@ -83,14 +92,16 @@ class EmulatedMitMotor:
             p = self.command.p_rad if self.command is not None and not self.limp else 0.0
             return p + self.zero_rad, 0.0, 0.0
         q, qd = self.plant.state(m.joint_index)
-        return m.motor_rad(q), m.direction * qd, m.direction * self.plant.torque_nm(m.joint_index)
+        scale = m.direction * m.reduction
+        return m.motor_rad(q), scale * qd, self.plant.torque_nm(m.joint_index) / scale
 
     def _drive(self) -> None:
         if self.plant is None:
             return
         c, m = self.command, self.map
         target = m.joint_rad(c.p_rad + self.zero_rad)
-        self.plant.command(m.joint_index, target, c.kp, c.kd, m.direction * (c.t_nm + c.kd * c.v_rad_s))
+        r2 = m.reduction**2
+        self.plant.command(m.joint_index, target, r2 * c.kp, r2 * c.kd, m.joint_nm(c.t_nm + c.kd * c.v_rad_s))
 
     def _go_limp(self) -> None:
         self.limp = True
@@ -102,13 +113,11 @@ class EmulatedMitMotor:
 class MitMotorBus:
     """The motors of one CAN bus answering on a virtual python-can channel (in a daemon thread)."""
 
-    def __init__(self, channel: str, motors: list[EmulatedMitMotor], master_id: int = 0,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(self, channel: str, motors: list[EmulatedMitMotor], clock: Callable[[], float] = time.monotonic):
         """`clock`: the motors' time for their command timeout (a plant's simulation clock in emulated runs)."""
         self.channel = channel
         self.clock = clock
         self.motors = {m.map.id: m for m in motors}
-        self.master_id = master_id
         self._error_frames_to_send = 0
         self._bus = can.Bus(interface="virtual", channel=channel)
         self._stop = threading.Event()
@@ -144,7 +153,8 @@ class MitMotorBus:
                 for motor in self.motors.values():
                     motor.check_timeout(now_s)
                 next_check_s = now_s + POLL_S
-            if msg is None or msg.is_error_frame or msg.arbitration_id not in self.motors:
+            if (msg is None or msg.is_error_frame or msg.is_extended_id or msg.is_remote_frame
+                    or msg.arbitration_id not in self.motors):
                 continue
             if self._error_frames_to_send > 0:
                 self._error_frames_to_send -= 1
@@ -157,7 +167,7 @@ class MitMotorBus:
             if motor.faults.drop_replies > 0:
                 motor.faults.drop_replies -= 1
                 continue
-            self._bus.send(can.Message(arbitration_id=self.master_id, data=motor.reply(), is_extended_id=False))
+            self._bus.send(can.Message(arbitration_id=motor.map.reply_arbitration_id, data=motor.reply(), is_extended_id=False))
 
 
 def robot_motor_buses(robot: RobotConfig, plant: MujocoPlant | None = None,
@@ -170,5 +180,5 @@ def robot_motor_buses(robot: RobotConfig, plant: MujocoPlant | None = None,
     for bus in can_buses(robot):
         s = bus.settings
         motors = [EmulatedMitMotor(m, s.motor_timeout_ms, plant) for m in bus.motors]
-        out[s.name] = MitMotorBus(channels.get(s.name, s.channel), motors, s.master_id, clock)
+        out[s.name] = MitMotorBus(channels.get(s.name, s.channel), motors, clock)
     return out

@@ -5,38 +5,39 @@ import pytest
 
 from insactor.hal.can.backend import CanHal
 from insactor.hal.can.config import MotorArrays, can_buses
-from insactor.hal.can.mit import (MitCommand, MitRanges, MitReply, decode_command, decode_reply, encode_command,
-                                  encode_reply, from_uint, to_uint)
+from insactor.hal.can.mit import (MitCommand, MitReply, decode_command, decode_reply, encode_command, encode_reply,
+                                  from_uint, to_uint)
+from insactor.hal.can.profiles import PROFILES
 from insactor.hal.emulators.can_motors import robot_motor_buses
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.hal.interface import HalState
 
-KATZ = MitRanges()
+KATZ = PROFILES["katz-motorcontrol"]
 
 
 def test_command_bytes_follow_the_bit_layout():
-    c = MitCommand(p_rad=12.5, v_rad_s=-65.0, kp=500.0, kd=0.0, t_nm=18.0)
-    assert encode_command(c, KATZ) == bytes([0xFF, 0xFF, 0x00, 0x0F, 0xFF, 0x00, 0x0F, 0xFF])
+    c = MitCommand(p_rad=12.5, v_rad_s=-65.0, kp=500.0, kd=0.0, t_nm=40.0)
+    assert encode_command(c, KATZ.ranges) == bytes([0xFF, 0xFF, 0x00, 0x0F, 0xFF, 0x00, 0x0F, 0xFF])
 
 
 def test_midpoint_command_encodes_to_half_codes():
     c = MitCommand(p_rad=0.0, v_rad_s=0.0, kp=250.0, kd=2.5, t_nm=0.0)
-    assert encode_command(c, KATZ) == bytes([0x80, 0x00, 0x80, 0x08, 0x00, 0x80, 0x08, 0x00])
+    assert encode_command(c, KATZ.ranges) == bytes([0x80, 0x00, 0x80, 0x08, 0x00, 0x80, 0x08, 0x00])
 
 
 def test_reply_bytes_follow_the_bit_layout():
-    assert encode_reply(MitReply(7, 12.5, 65.0, -18.0), KATZ) == bytes([7, 0xFF, 0xFF, 0xFF, 0xF0, 0x00])
+    assert encode_reply(MitReply(7, 12.5, 65.0, -40.0), KATZ.reply, KATZ.ranges) == bytes([7, 0xFF, 0xFF, 0xFF, 0xF0, 0x00, 0x00])
 
 
 def test_command_round_trips_within_one_code():
     c = MitCommand(1.234, -3.21, 42.0, 1.5, -2.0)
-    d = decode_command(encode_command(c, KATZ), KATZ)
+    d = decode_command(encode_command(c, KATZ.ranges), KATZ.ranges)
     assert abs(d.p_rad - c.p_rad) <= 25.0 / 65535
     assert abs(d.v_rad_s - c.v_rad_s) <= 130.0 / 4095
 
 
 def test_reply_round_trips_the_motor_id_and_position():
-    r = decode_reply(encode_reply(MitReply(3, -0.75, 2.0, 1.0), KATZ), KATZ)
+    r = decode_reply(encode_reply(MitReply(3, -0.75, 2.0, 1.0), KATZ.reply, KATZ.ranges), KATZ.reply, KATZ.ranges)
     assert r.motor_id == 3
     assert abs(r.p_rad + 0.75) <= 25.0 / 65535
 
@@ -63,7 +64,7 @@ def test_read_returns_the_commanded_positions_on_both_buses(can_hal, eventually)
     assert eventually(lambda: np.abs(can_hal.read().positions_rad - sent).max() <= 25.0 / 65535)
 
 
-def test_commands_carry_the_config_gains(can_hal, motors, can_robot, eventually):
+def test_commands_carry_the_config_gains_through_the_reduction(can_hal, motors, can_robot, eventually):
     can_hal.connect()
     can_hal.arm()
     can_hal.write(can_hal.last_targets_rad)
@@ -71,8 +72,8 @@ def test_commands_carry_the_config_gains(can_hal, motors, can_robot, eventually)
     assert eventually(lambda: len(motors[j.bus].motors[j.id].commands_received) == 2)
     command = motors[j.bus].motors[j.id].commands_received[-1]
     m = next(m for b in can_buses(can_robot) for m in b.motors if m.name == "left_knee")
-    assert abs(command.kp - j.kp) <= (m.ranges.kp[1] - m.ranges.kp[0]) / 4095
-    assert abs(command.kd - j.kd) <= (m.ranges.kd[1] - m.ranges.kd[0]) / 4095
+    assert abs(command.kp * m.reduction**2 - j.kp) <= m.reduction**2 * (m.ranges.kp[1] - m.ranges.kp[0]) / 4095
+    assert abs(command.kd * m.reduction**2 - j.kd) <= m.reduction**2 * (m.ranges.kd[1] - m.ranges.kd[0]) / 4095
 
 
 def test_position_commands_never_decode_outside_the_joint_limits(can_hal, motors, can_robot, eventually):
@@ -156,10 +157,10 @@ def test_a_late_duplicate_reply_in_the_queue_does_not_pass_for_the_present_state
     hal.write(targets)
     hal.read()
     joint = can_robot.joints[k]
-    bus = next(b for b in can_buses(can_robot) if b.settings.name == joint.bus)
-    stale = bytes([joint.id, 0x00, 0x00, 0x80, 0x08, 0x00])
+    m = next(m for b in can_buses(can_robot) for m in b.motors if m.joint_index == k)
+    stale = encode_reply(MitReply(joint.id, 0.0, 0.0, 0.0), m.profile.reply, m.ranges)
     with can.Bus(interface="virtual", channel=can_channels[joint.bus]) as wire:
-        wire.send(can.Message(arbitration_id=bus.settings.master_id, data=stale, is_extended_id=False))
+        wire.send(can.Message(arbitration_id=m.reply_arbitration_id, data=stale, is_extended_id=False))
         plant.step(16)
         now = plant.joints.positions_rad()[k]
         assert abs(hal.read().positions_rad[k] - now) < 1e-3
@@ -198,7 +199,8 @@ def test_vectorised_commands_equal_the_reference_encoder(can_robot):
     arrays = MotorArrays(bus.motors)
     targets = np.array([0.5 * (can_robot.joints[m.joint_index].range_rad[0] + can_robot.joints[m.joint_index].range_rad[1])
                         for m in bus.motors])
-    reference = [encode_command(MitCommand(m.motor_rad(q), 0.0, m.kp, m.kd, 0.0), m.ranges) for m, q in zip(bus.motors, targets)]
+    reference = [encode_command(MitCommand(m.motor_rad(q), 0.0, m.motor_kp, m.motor_kd, 0.0), m.ranges)
+                 for m, q in zip(bus.motors, targets)]
     assert arrays.commands(targets, arrays.hold_tails) == reference
 
 

@@ -8,23 +8,33 @@ import pytest
 from insactor.errors import ConfigError
 from insactor.hal.can.config import can_buses
 from insactor.hal.dynamixel.config import dynamixel_buses
-from insactor.hal.hardware_configs import _HEADER, can_config, dynamixel_config, to_toml
+from insactor.hal.can.profiles import PROFILES
+from insactor.hal.hardware_configs import _HEADER, CAN_REDUCTION, CAN_WHAT, can_config, dynamixel_config, to_toml
 from insactor.robot import builtin_robot_path, load_robot
 
 SIM = load_robot(builtin_robot_path("humanoid"))
 SIM_FIELDS = ("name", "body", "axis", "range_rad", "kp", "kd", "max_velocity_rad_s", "max_torque_nm", "armature")
 
 
-@pytest.mark.parametrize("name", ["humanoid_dynamixel", "humanoid_can"])
-def test_hardware_config_has_the_sims_joints_axes_and_ranges(name):
+@pytest.mark.parametrize("name, fields", [
+    ("humanoid_dynamixel", SIM_FIELDS),
+    ("humanoid_can", tuple(f for f in SIM_FIELDS if f != "max_torque_nm")),
+])
+def test_hardware_config_has_the_sims_joints_axes_and_ranges(name, fields):
     hw = load_robot(builtin_robot_path(name))
-    assert [tuple(getattr(j, f) for f in SIM_FIELDS) for j in hw.joints] == [
-        tuple(getattr(j, f) for f in SIM_FIELDS) for j in SIM.joints]
+    assert [tuple(getattr(j, f) for f in fields) for j in hw.joints] == [
+        tuple(getattr(j, f) for f in fields) for j in SIM.joints]
+
+
+def test_can_config_caps_each_joint_torque_at_what_its_motor_gives_through_the_reduction():
+    hw = load_robot(builtin_robot_path("humanoid_can"))
+    assert [j.max_torque_nm for j in hw.joints] == [
+        min(s.max_torque_nm, CAN_REDUCTION * PROFILES[j.hardware["model"]].ranges.t_nm[1]) for j, s in zip(hw.joints, SIM.joints)]
 
 
 @pytest.mark.parametrize("name, build, what", [
     ("humanoid_dynamixel", dynamixel_config, "Dynamixel X-series servos, two buses"),
-    ("humanoid_can", can_config, "MIT-mode CAN motors, two buses"),
+    ("humanoid_can", can_config, CAN_WHAT),
 ])
 def test_hardware_config_file_is_what_the_generator_writes_now(name, build, what):
     sim = tomllib.loads(builtin_robot_path("humanoid").read_text())
@@ -77,18 +87,22 @@ def test_retry_budget_of_a_whole_period_is_refused():
 
 
 def test_joint_range_beyond_the_motor_position_range_is_refused():
-    robot = with_hardware(load_robot(builtin_robot_path("humanoid_can")), "right_knee", p_range_rad=[-0.5, 0.5])
+    robot = load_robot(builtin_robot_path("humanoid_can"))
+    k = robot.joint_names.index("right_knee")
+    joints = list(robot.joints)
+    joints[k] = dataclasses.replace(joints[k], offset_rad=10.0)
+    robot = dataclasses.replace(robot, joints=tuple(joints))
     with pytest.raises(ConfigError) as info:
         can_buses(robot)
     assert info.value.field == f"joints[{robot.joint_names.index('right_knee')}].range_rad"
 
 
 def test_kd_beyond_the_motor_kd_range_is_refused():
-    robot = with_hardware(load_robot(builtin_robot_path("humanoid_can")), "chest_pitch", kd_range=[0.0, 5.0])
+    robot = with_hardware(load_robot(builtin_robot_path("humanoid_can")), "chest_pitch", reduction=1.0)
     with pytest.raises(ConfigError) as info:
         can_buses(robot)
     k = robot.joint_names.index("chest_pitch")
-    assert str(info.value).endswith(f"joints[{k}].kd: 20.0 outside the motor's range [0.0, 5.0] (hardware.kd_range)")
+    assert str(info.value).endswith(f"joints[{k}].kd: 20.0 outside what the AK10-9 can give: motor kd range [0.0, 5.0]")
 
 
 def test_unknown_can_interface_names_the_field():
