@@ -9,7 +9,7 @@ import time
 from importlib import resources
 from pathlib import Path
 
-from insactor.argtypes import positive_int
+from insactor.argtypes import nonnegative_float, nonnegative_int, output_dir, positive_int, seed
 from insactor.errors import UserError
 
 VARIANTS = ("full", "no-latent")
@@ -27,23 +27,23 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     d = SkillTrainConfig()
     p = train_sub.add_parser("skills", help="train the skill CVAE through a learned world model of MuJoCo (torch)")
     p.add_argument("--variant", choices=VARIANTS, default="full", help="full: latent skills; no-latent: DReCon-like")
-    p.add_argument("--kl-weight", type=float, default=d.kl_weight, help="lambda, the KL weight (default: %(default)s)")
+    p.add_argument("--kl-weight", type=nonnegative_float, default=d.kl_weight, help="lambda, the KL weight (default: %(default)s)")
     p.add_argument("--rounds", type=positive_int, default=d.rounds, help="collect/fit/train rounds (default: %(default)s)")
     p.add_argument("--worlds", type=positive_int, default=d.worlds, help="MuJoCo worlds stepped in lockstep")
     p.add_argument("--ticks-per-round", type=positive_int, default=d.ticks_per_round, help="ticks per world per round")
-    p.add_argument("--wm-steps", type=int, default=d.wm_steps, help="world-model updates per round")
-    p.add_argument("--policy-steps", type=int, default=d.policy_steps, help="skill updates per round")
+    p.add_argument("--wm-steps", type=nonnegative_int, default=d.wm_steps, help="world-model updates per round")
+    p.add_argument("--policy-steps", type=nonnegative_int, default=d.policy_steps, help="skill updates per round")
     p.add_argument("--clips", nargs="+", default=list(d.clips), help="reference clips (default: the upright ones)")
-    p.add_argument("--plans", type=int, default=d.plans,
+    p.add_argument("--plans", type=nonnegative_int, default=d.plans,
                    help="also train on this many diffused plans of the clips' training captions, from the standing pose, "
                         "every other one to a waypoint (default: %(default)s)")
     p.add_argument("--plan-root", choices=("velocity", "feet"), default=d.plan_root,
                    help="the plans' root path: from the standing feet (the planner's default) or from the root's "
                         "own velocity (default: %(default)s)")
-    p.add_argument("--errands", type=int, default=d.errands,
+    p.add_argument("--errands", type=nonnegative_int, default=d.errands,
                    help="also train on this many errands of the planner's corpus: walks of the walker clips that start "
                         "and stop standing (default: %(default)s)")
-    p.add_argument("--warm-start-steps", type=int, default=d.warm_start_steps,
+    p.add_argument("--warm-start-steps", type=nonnegative_int, default=d.warm_start_steps,
                    help="round-0 updates that fit the CVAE to open-loop PD tracking before training through the world model")
     p.add_argument("--no-rate-limit", dest="rate_limit", action="store_false",
                    help="train without the robot config's limit on target change per tick (max_velocity_rad_s); "
@@ -51,10 +51,10 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=positive_int, default=d.threads,
                    help="torch threads for the world-model and skill updates (default: %(default)s)")
     p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, replay buffer, log")
+    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--out", type=output_dir, required=True, help="run folder: checkpoints, replay buffer, log")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's checkpoint")
-    p.add_argument("--export", type=Path, help="write skill.onnx + manifest.json here when training ends")
+    p.add_argument("--export", type=output_dir, help="write skill.onnx + manifest.json here when training ends")
     p.set_defaults(func=run_train_skills)
 
 
@@ -99,7 +99,7 @@ def add_eval_tracking(eval_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", type=Path)
     p.add_argument("--planner", type=Path, help="planner manifest for --source plans (default: the committed one)")
     p.add_argument("--clips", nargs="+", help="reference clips (default: the model's training clips)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--episode-ticks", type=positive_int, default=196, help="ticks per episode (default: a 6.5 s plan)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_eval_tracking)

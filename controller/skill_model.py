@@ -95,7 +95,11 @@ class SkillModel:
         if m.format != MANIFEST_FORMAT:
             raise bad("format", f"expected {MANIFEST_FORMAT!r}, got {m.format!r}")
         if m.joint_names != list(robot.joint_names):
-            raise bad("joint_names", f"the model was trained for other joints than {robot.path.name}'s")
+            missing = [n for n in m.joint_names if n not in robot.joint_names]
+            extra = [n for n in robot.joint_names if n not in m.joint_names]
+            detail = (f"missing in it: {', '.join(missing)}" if missing else "") + ("; " if missing and extra else "") + \
+                     (f"not in the model: {', '.join(extra)}" if extra else "") or "the same joints in another order"
+            raise bad("joint_names", f"the model was trained for other joints than {robot.path}'s ({detail})")
         if m.control_hz != robot.control_hz:
             raise bad("control_hz", f"the model runs at {m.control_hz} Hz, the robot config at {robot.control_hz} Hz")
         if (m.current_dim, m.target_dim) != (CURRENT_DIM, TARGET_DIM):

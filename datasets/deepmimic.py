@@ -17,7 +17,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from insactor.errors import UserError
+from insactor.errors import ConfigError, UserError
 from insactor.robot import RobotConfig, load_robot
 from insactor.sim.model import build_model, model_index
 from insactor.sim.rotations import hinge_angles_continuous, quat_conj, quat_mul, quat_normalize, quat_slerp, quat_to_mat, quat_to_rotvec
@@ -165,6 +165,7 @@ def import_clip(name: str, robot: RobotConfig | None = None, path: Path | None =
         path = motions_dir() / CLIP_FILES[name]
     frames, loop = read_deepmimic(path)
     model = _cached_model(robot)
+    _check_clip_joints(model, robot)
     index = model_index(model, robot)
     fps = robot.control_hz
     root_pos, rots = _resample(frames, fps)
@@ -200,6 +201,18 @@ def import_clip(name: str, robot: RobotConfig | None = None, path: Path | None =
     hinge_q, hinge_v = index.qpos_adr, index.qvel_adr
     qvel[:, hinge_v] = _central_difference(qpos[:, hinge_q], dt_s, loop=False)
     return Clip(name=name, fps=fps, qpos=qpos, qvel=qvel, loop=loop, source_fps=1.0 / float(np.median(frames[:-1, 0])))
+
+
+def _check_clip_joints(model: mujoco.MjModel, robot: RobotConfig) -> None:
+    """ConfigError unless each body a DeepMimic joint moves has its hinges: three for a ball joint, one for a knee or elbow."""
+    for joint, size in FRAME_FIELDS:
+        body = JOINT_BODY[joint]
+        body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+        hinges = int(model.body_jntnum[body_id]) if body_id >= 0 else 0
+        needed = 3 if size == 4 else 1
+        if hinges != needed:
+            raise ConfigError(robot.path, "joints", f"body {body!r} has {hinges} hinge(s), DeepMimic's {joint} needs {needed}: "
+                                                    "the clips drive every joint of the humanoid")
 
 
 _MODELS: dict[Path, mujoco.MjModel] = {}

@@ -8,13 +8,13 @@ import json
 import sys
 from pathlib import Path
 
-from insactor.argtypes import positive_float, positive_int
+from insactor.argtypes import cpu, output_dir, positive_float, positive_int, seed
 from insactor.errors import UserError
 from insactor.evaluation.parallel import default_workers
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, default=0, help="first seed; seed k of --seeds is SEED + 1000 k (default: %(default)s)")
+    p.add_argument("--seed", type=seed, default=0, help="first seed; seed k of --seeds is SEED + 1000 k (default: %(default)s)")
     p.add_argument("--workers", type=positive_int, default=default_workers(),
                    help="worker processes running episodes (default: the cores this process may use, %(default)s)")
     p.add_argument("--evaluator-steps", type=positive_int, default=1000,
@@ -120,7 +120,7 @@ def _add_bench_sizes(p: argparse.ArgumentParser) -> None:
     p.add_argument("--headless-s", type=positive_float, default=d.headless_s, help="simulated seconds of the headless node run (default: %(default)s)")
     p.add_argument("--paced-s", type=positive_float, default=d.paced_s, help="seconds of the paced node run (default: %(default)s)")
     p.add_argument("--hal-cycles", type=positive_int, default=d.hal_cycles, help="HAL cycles per bus (default: %(default)s)")
-    p.add_argument("--cpu", type=int, help="pin the paced run to this CPU")
+    p.add_argument("--cpu", type=cpu, help="pin the paced run to this CPU")
 
 
 def _bench_config(args: argparse.Namespace):
@@ -150,7 +150,7 @@ def run_bench_command(args: argparse.Namespace) -> int:
 def add_report(sub: argparse._SubParsersAction) -> None:
     """Add `insactor report DIR`."""
     p = sub.add_parser("report", help="run the evaluations and the benchmark, write DIR/report.md with tables and PNG plots")
-    p.add_argument("dir", type=Path, help="output folder (created if missing)")
+    p.add_argument("dir", type=output_dir, help="output folder (created if missing)")
     p.add_argument("--episodes", type=positive_int, default=30, help="waypoint episodes per row and seed (default: %(default)s)")
     p.add_argument("--seeds", type=positive_int, default=3, help="waypoint seeds (default: %(default)s)")
     p.add_argument("--texts", type=positive_int, help="held-out captions of the instruction evaluation (default: all)")

@@ -17,6 +17,8 @@ import sys
 import threading
 from pathlib import Path
 
+from insactor.argtypes import output_file
+from insactor.errors import UserError
 from insactor.hal.emulators.served_robot import ServedRobot
 from insactor.robot import builtin_robot_path, load_robot
 
@@ -26,7 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("emulate", help="serve emulated servo buses driven by MuJoCo")
     p.add_argument("bus", choices=["dynamixel"], help="bus kind to emulate")
     p.add_argument("--robot", default=str(builtin_robot_path("humanoid_dynamixel")), help="robot config (TOML)")
-    p.add_argument("--config-out", type=Path, metavar="FILE.toml", help="write the robot config with the emulated ports here")
+    p.add_argument("--config-out", type=output_file, metavar="FILE.toml", help="write the robot config with the emulated ports here")
     p.set_defaults(func=run_emulate)
 
 
@@ -35,8 +37,7 @@ def run_emulate(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     served = ServedRobot(robot)
     if not served.chains:
-        print(f"{args.robot}: no dynamixel bus in this robot config", file=sys.stderr)
-        return 2
+        raise UserError(f"{args.robot}: no dynamixel bus in this robot config")
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

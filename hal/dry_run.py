@@ -16,6 +16,7 @@ import sys
 
 import numpy as np
 
+from insactor.argtypes import duration_s
 from insactor.datasets.deepmimic import import_clip
 from insactor.errors import UserError
 from insactor.hal.emulators.plant import MujocoPlant
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m insactor.hal.dry_run", description=__doc__.splitlines()[0])
     p.add_argument("--robot", default=str(builtin_robot_path("humanoid_dynamixel")))
     p.add_argument("--clip", default="humanoid3d_walk")
-    p.add_argument("--seconds", type=float, default=5.0)
+    p.add_argument("--seconds", type=duration_s, default=5.0)
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     try:

@@ -6,7 +6,10 @@ aligned with the pelvis) are added, so the hardware configs never drift from the
 config is a software-in-the-loop example on real motor profiles (`hal/can/profiles.py`): the 45 kg
 mocap humanoid needs joint kd up to 20 where an MIT motor's kd ends at 5, so every motor drives its
 joint through a 2:1 reduction (a belt, say; no such robot is built), and each joint's max_torque_nm
-is capped at what its motor gives through it.
+is capped at what its motor gives through it; it is marked software-in-the-loop
+(`software_in_the_loop = true`) and runs on emulated buses only. The Dynamixel config keeps the sim's torques, far
+beyond its servos' (an XM540-W270 stalls at 10.6 N*m), so it is marked software-in-the-loop
+(`software_in_the_loop = true`) and runs on emulated buses only.
 Regenerate after editing humanoid.toml: `python -m insactor.hal.hardware_configs`.
 """
 
@@ -62,7 +65,8 @@ def dynamixel_config(sim: dict[str, Any]) -> dict[str, Any]:
         joints.append({**j, "bus": bus, "id": next_id[bus], "direction": _direction(j["name"]), "offset_rad": 0.0,
                        "hardware": {"model": model, "ticks_per_rev": 4096, "zero_ticks": 2048}})
         next_id[bus] += 1
-    return {**{k: v for k, v in sim.items() if k not in ("joints", "buses")}, "imu": DYNAMIXEL_IMU, "buses": DYNAMIXEL_BUSES, "joints": joints}
+    return {**{k: v for k, v in sim.items() if k not in ("joints", "buses", "robot")}, "robot": {**sim["robot"], "software_in_the_loop": True},
+            "imu": DYNAMIXEL_IMU, "buses": DYNAMIXEL_BUSES, "joints": joints}
 
 
 def can_config(sim: dict[str, Any]) -> dict[str, Any]:
@@ -78,7 +82,8 @@ def can_config(sim: dict[str, Any]) -> dict[str, Any]:
         joints.append({**j, "max_torque_nm": max_torque_nm, "bus": bus, "id": next_id[bus], "direction": _direction(j["name"]),
                        "offset_rad": 0.0, "hardware": {"model": model, "reduction": CAN_REDUCTION}})
         next_id[bus] += 1
-    return {**{k: v for k, v in sim.items() if k not in ("joints", "buses")}, "imu": CAN_IMU, "buses": CAN_BUSES, "joints": joints}
+    return {**{k: v for k, v in sim.items() if k not in ("joints", "buses", "robot")}, "robot": {**sim["robot"], "software_in_the_loop": True},
+            "imu": CAN_IMU, "buses": CAN_BUSES, "joints": joints}
 
 
 def _value(v: Any) -> str:
@@ -106,7 +111,9 @@ def to_toml(config: dict[str, Any], header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-CAN_WHAT = ("MIT-mode CAN motors, two buses: a software-in-the-loop example on real motor profiles\n"
+DYNAMIXEL_WHAT = ("Dynamixel X-series servos, two buses: a software-in-the-loop example (software_in_the_loop):\n"
+                  "its joints need more torque than those servos have, so it runs on emulated buses only")
+CAN_WHAT = ("MIT-mode CAN motors, two buses: a software-in-the-loop example (software_in_the_loop) on real motor profiles\n"
             "(CubeMars AK10-9, AK70-10, AK80-9; Damiao DM-J4310) driving the joints through a 2:1 reduction\n"
             "that no built robot has; max_torque_nm is capped at what each motor gives through it")
 _HEADER = ("The humanoid of humanoid.toml on {what}.\n"
@@ -119,7 +126,7 @@ def write_configs(robots_dir: Path | None = None) -> list[Path]:
     source = builtin_robot_path("humanoid") if robots_dir is None else robots_dir / "humanoid.toml"
     sim = tomllib.loads(source.read_text())
     out = []
-    for name, config, what in (("humanoid_dynamixel", dynamixel_config(sim), "Dynamixel X-series servos, two buses"),
+    for name, config, what in (("humanoid_dynamixel", dynamixel_config(sim), DYNAMIXEL_WHAT),
                                ("humanoid_can", can_config(sim), CAN_WHAT)):
         path = source.parent / f"{name}.toml"
         path.write_text(to_toml(config, _HEADER.format(what=what)))

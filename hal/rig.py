@@ -10,10 +10,11 @@ an IMU, an emulated WitMotion on a pty that the plant publishes to after every s
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass, field
 
-from insactor.errors import UserError
+from insactor.errors import ConfigError, UserError
 from insactor.hal.can.backend import CanHal
 from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.emulators.can_motors import robot_motor_buses
@@ -23,7 +24,10 @@ from insactor.hal.emulators.witmotion_imu import WitMotionEmulator
 from insactor.hal.imu import robot_imu
 from insactor.hal.imu.witmotion import WitMotionImu, witmotion_config
 from insactor.hal.interface import Hal, ImuSource
-from insactor.robot import RobotConfig
+from insactor.robot import BusConfig, RobotConfig
+
+PSEUDO_TERMINALS = "/dev/pts/"
+"""Where Linux puts pseudo-terminals: the ports of `insactor emulate dynamixel`."""
 
 
 @dataclass
@@ -57,8 +61,24 @@ def _bus_kind(robot: RobotConfig) -> str:
     return kinds[0]
 
 
+def emulated_bus(bus: BusConfig) -> bool:
+    """Whether a bus's port is an emulator's: a pseudo-terminal (Dynamixel) or python-can's virtual interface (CAN)."""
+    if bus.kind == "can":
+        return bus.settings.get("interface") == "virtual"
+    return os.path.realpath(str(bus.settings.get("port", ""))).startswith(PSEUDO_TERMINALS)
+
+
 def hardware_rig(robot: RobotConfig) -> Rig:
-    """The real robot's HAL on its configured ports, with its IMU driver (None without `[imu]`)."""
+    """The real robot's HAL on its configured ports, with its IMU driver (None without `[imu]`).
+    A software-in-the-loop config is refused on any port that is not an emulator's."""
+    if robot.software_in_the_loop:
+        real = [b for b in robot.buses.values() if not emulated_bus(b)]
+        if real:
+            where = real[0].settings.get("port") or real[0].settings.get("channel")
+            raise ConfigError(robot.path, "robot.software_in_the_loop",
+                              f"true: its limits are not its servos', so it runs on emulated buses only, and bus "
+                              f"{real[0].name!r} ({where}) is not one (run `insactor deploy --emulate`, or "
+                              "`insactor emulate dynamixel --config-out`)")
     imu = robot_imu(robot)
     hal = DynamixelHal(robot, imu=imu) if _bus_kind(robot) == "dynamixel" else CanHal(robot, imu=imu)
     return Rig(hal, [], imu)

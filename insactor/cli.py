@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -118,9 +119,17 @@ def _run_clips(args: argparse.Namespace) -> int:
     return 0
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """An argument parser (and, through add_subparsers, its subcommands' parsers) whose usage errors
+    are one line naming the option and the value, exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(prog="insactor", description="Instruction-driven physics-based humanoid control.")
+    parser = OneLineErrorParser(prog="insactor", description="Instruction-driven physics-based humanoid control.")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_sim(sub)
     _add_clips(sub)
@@ -152,6 +161,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("insactor: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        print("insactor: output closed early (broken pipe)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

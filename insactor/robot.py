@@ -74,6 +74,9 @@ class RobotConfig:
     buses: Mapping[str, BusConfig]
     fall: FallConfig
     imu: Mapping[str, Any] = field(default_factory=dict)
+    software_in_the_loop: bool = False
+    """A software-in-the-loop example: its limits need not be what its servos can do, and it never
+    drives real servos (only emulated buses: hal.rig)."""
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -113,7 +116,7 @@ def load_robot(path: str | Path | None = None) -> RobotConfig:
     """Load and validate a robot config; None loads the built-in humanoid."""
     path = Path(path) if path is not None else builtin_robot_path()
     if not path.is_file():
-        raise ConfigError(path, "file", "no such file")
+        raise ConfigError(path, "file", "a folder, not a robot config (TOML)" if path.is_dir() else "no such file")
     try:
         raw = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
@@ -226,7 +229,8 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     top = _Reader(path, raw, "")
     top.unknown_keys({"robot", "fall", "buses", "joints", "imu"})
     robot = _Reader(path, top.get("robot", ..., dict), "robot.")
-    robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "control_hz", "physics_substeps"})
+    robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "control_hz", "physics_substeps",
+                        "software_in_the_loop"})
     mjcf_path = (path.parent / robot.get("mjcf", ..., str)).resolve()
     if not mjcf_path.is_file():
         raise robot.fail("mjcf", f"no such file {str(mjcf_path)!r}")
@@ -279,4 +283,5 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         buses=buses,
         fall=fall,
         imu=dict(top.get("imu", {}, dict)),
+        software_in_the_loop=robot.get("software_in_the_loop", False, bool),
     )

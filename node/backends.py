@@ -147,6 +147,7 @@ class HalBackend:
         self.safety.damp(reason)
 
     def close(self) -> None:
-        """Damp, torque off and close the buses."""
+        """Damp, torque off and close the buses; the reason is the stop request when there was one."""
         if self.safety.state is not SafetyState.CLOSED:
-            self.safety.shutdown("node finished")
+            stop = self.safety.stop
+            self.safety.shutdown(f"stop requested by {stop.received}" if stop.requested else "node finished")

@@ -44,16 +44,16 @@ ARM_PROMPT = "arm the robot (torque on, soft start into the first plan pose)? ty
 def add_run_options(p: argparse.ArgumentParser, sim_only: str = "") -> None:
     """The options of any run on the humanoid (`sim` both ways, `deploy`); `sim_only` prefixes the
     help of those that need the simulator (deploy: "emulated: ")."""
-    from insactor.argtypes import positive_float
+    from insactor.argtypes import duration_s, output_file, seed
 
     p.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
-    p.add_argument("--seconds", type=positive_float, default=10.0, help="seconds to run (default: %(default)s)")
+    p.add_argument("--seconds", type=duration_s, default=10.0, help="seconds to run (default: %(default)s)")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--headless", action="store_true", help=f"{sim_only}as fast as possible (the default)")
     pace.add_argument("--realtime", action="store_true", help="paced to the wall clock")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--perturb", action="store_true", help=f"{sim_only}throw a 2 kg box at the character every second")
-    p.add_argument("--render", type=Path, metavar="FILE.mp4", help=f"{sim_only}write an offscreen video")
+    p.add_argument("--render", type=output_file, metavar="FILE.mp4", help=f"{sim_only}write an offscreen video")
     p.add_argument("--viewer", action="store_true", help=f"{sim_only}open MuJoCo's passive viewer (needs a display)")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
 
@@ -77,7 +77,7 @@ def frame_hook(world, video, viewer, typed, stop=None) -> Callable[[], bool]:
 def add_node_options(p: argparse.ArgumentParser, simulated: bool = True) -> None:
     """The options that `sim` (with an instruction) and `deploy` share; `simulated` adds the
     sim-only `--recover`."""
-    from insactor.argtypes import waypoint
+    from insactor.argtypes import cpu, nonnegative_float, output_file, positive_float, waypoint
 
     if simulated:
         p.add_argument("--recover", action="store_true",
@@ -85,12 +85,12 @@ def add_node_options(p: argparse.ArgumentParser, simulated: bool = True) -> None
     p.add_argument("--waypoint", type=waypoint, action="append", default=[], metavar="X,Y",
                    help="world x,y in m to walk to; repeat for several in a row (write --waypoint=-1,3 when x is negative)")
     p.add_argument("--interactive", action="store_true", help="read new instructions ('wp X,Y' adds a waypoint, 'quit') from the terminal")
-    p.add_argument("--log", type=Path, metavar="FILE.mcap", help="write every tick, plan and fault to an MCAP file")
+    p.add_argument("--log", type=output_file, metavar="FILE.mcap", help="write every tick, plan and fault to an MCAP file")
     p.add_argument("--planner-model", type=Path, help="planner manifest or folder (default: models/planner)")
     p.add_argument("--planner-mode", choices=PLANNER_MODES, default="process", help="planner in a child process or a thread (default: %(default)s)")
-    p.add_argument("--inner-hz", type=float, help="inner loop rate interpolating PD targets (a multiple of the skill rate, e.g. 240)")
-    p.add_argument("--cpu", type=int, help="pin the node to this CPU (paced runs)")
-    p.add_argument("--spin-ms", type=float, default=SPIN_S * 1e3, metavar="MS",
+    p.add_argument("--inner-hz", type=positive_float, help="inner loop rate interpolating PD targets (a multiple of the skill rate, e.g. 240)")
+    p.add_argument("--cpu", type=cpu, help="pin the node to this CPU (paced runs)")
+    p.add_argument("--spin-ms", type=nonnegative_float, default=SPIN_S * 1e3, metavar="MS",
                    help="busy-wait this last part of each paced wait instead of sleeping (default: %(default)g; "
                         "raise it where wake-ups run late, e.g. 2 on a VM; at most half the loop period)")
 
@@ -171,11 +171,11 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
     options = node_options(args)
     check_request(options)
     config = node_config(args, robot)
+    skill = _skill_model(args, robot)
     run_options = RunOptions(seconds=options.seconds, realtime=config.realtime, seed=options.seed, perturb=options.perturb,
                              render_path=options.render_path, viewer=options.viewer)
     world = make_world(robot, run_options)
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
-    skill = _skill_model(args, robot)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     telemetry = open_telemetry(options.log_path)
     stop = StopSignals()
@@ -214,6 +214,7 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
         if args.json:
             print(json.dumps({"stopped_by": stop.received}), flush=True)
         return 0
+    result["log_error"] = telemetry.error
     _report(result, args.json)
     return 0
 
@@ -295,9 +296,8 @@ def run_deploy(args: argparse.Namespace) -> int:
         return 1
 
 
-def _connect_and_report(safety, robot, log) -> list[str]:
-    """Connect (every servo checked, torque off) and report the pose; the bus kinds."""
-    safety.connect()
+def _report_connection(safety, robot, log) -> list[str]:
+    """Report the connected buses and the pose; the bus kinds."""
     kinds = sorted({b.kind for b in robot.buses.values()})
     log(f"connected: {len(robot.joints)} servos answered on {len(robot.buses)} {'/'.join(kinds)} buses ({', '.join(robot.buses)})")
     log(_pose_line(safety.hal.read(), safety.hal.read_imu(), robot))
@@ -312,7 +312,8 @@ def _check_hardware(robot, log) -> int:
 
     safety = SafetyLayer(hardware_rig(robot).hal)
     try:
-        _connect_and_report(safety, robot, log)
+        safety.connect()
+        _report_connection(safety, robot, log)
     finally:
         safety.shutdown("hardware check finished")
     raise UserError(f"not armed: {robot.path} has no [imu] table and the state estimator needs an IMU; the buses check "
@@ -369,8 +370,9 @@ class _Plant:
 def _deploy(args: argparse.Namespace, robot) -> int:
     """Every way out (the end, a fault, a bug, a stop signal in any phase) runs the same shutdown:
     torque off on every bus it reaches first, then the planner, the emulators and the log."""
+    from insactor.hal.interface import HalFault
     from insactor.hal.rig import emulated_rig, hardware_rig
-    from insactor.hal.safety import SafetyConfig, SafetyLayer
+    from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState
     from insactor.hal.stop_signals import StopRequested, StopSignals
     from insactor.node.backends import HalBackend
     from insactor.node.estimator import StateEstimator
@@ -387,11 +389,12 @@ def _deploy(args: argparse.Namespace, robot) -> int:
     check_request(options)
     telemetry = open_telemetry(options.log_path)
     stop = StopSignals()
-    sim, untune, rig, backend, node, result = None, None, None, None, None, None
+    sim, untune, rig, backend, node, result, fault = None, None, None, None, None, None, None
     phase = DeployPhase.CONNECTING
     with stop:
         try:
             with stop.interruptible():
+                skill = _skill_model(args, robot)
                 sim = _Plant(robot, options, config.realtime, log) if args.emulate else None
                 untune = _tune_interpreter_for_emulators(args.cpu) if sim is not None else None
                 rig = emulated_rig(robot, sim.plant, simulation_clock=not config.realtime) if sim is not None else hardware_rig(robot)
@@ -399,10 +402,10 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                 safety = SafetyLayer(rig.hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock, stop=stop)
                 true_root = sim.true_root if sim is not None and args.true_root_state else None
                 backend = HalBackend(safety, StateEstimator(robot), sim.step if sim is not None else None, true_root)
-                skill = _skill_model(args, robot)
                 rig.start()
-                kinds = _connect_and_report(safety, robot, log)
-                phase = DeployPhase.ASKING_TO_ARM
+                safety.connect()
+                phase = DeployPhase.FIRST_PLAN if args.arm else DeployPhase.ASKING_TO_ARM
+                kinds = _report_connection(safety, robot, log)
                 _ask_to_arm(args)
                 typed = _interactive(options)
                 on_tick = frame_hook(*((sim.world, sim.video, sim.viewer) if sim is not None else (None, None, None)), typed)
@@ -413,6 +416,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             log(f"first plan: {first.targets.frames} frames from the measured pose; controller: {skill.name}, planner: {config.planner_mode}")
             phase = DeployPhase.SOFT_START
             safety.arm()
+            log(f"armed: soft start over {args.soft_start_s:g} s into the first plan pose")
             if sim is not None and args.gantry:
                 sim.plant.hold_root()
             soft_ticks = node.soft_start(args.soft_start_s, first.targets.parts.hinges[0])
@@ -421,8 +425,8 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             started = time.perf_counter()
             stats = node.stats
             if not backend.closed:
-                log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
                 phase = DeployPhase.RUNNING
+                log(f"soft start: {soft_ticks} ticks into the first plan pose; running")
                 if sim is None:
                     _realtime_notes(args, config)
                 stats = node.run(options.seconds)
@@ -438,8 +442,12 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                            "estimated_final_root_xy": [float(v) for v in estimated_xy]})
         except StopRequested:
             pass
+        except HalFault as exc:
+            fault = str(exc)
         finally:
             if backend is not None:
+                if fault is None and backend.safety.state is SafetyState.FAULT:
+                    fault = backend.safety.reason
                 backend.close()
             if node is not None:
                 node.planner.close()
@@ -450,6 +458,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             if untune is not None:
                 untune()
             ended = {"stopped_by": stop.received, "stopped_in": phase.value if stop.requested else None,
+                     "hardware_fault": fault, "faulted_in": phase.value if fault is not None else None, "log_error": telemetry.error,
                      "safety_state": backend.safety.state.value if backend is not None else None,
                      "safety_reason": backend.safety.reason if backend is not None else None}
             summary = {**(result or {}), **ended}
@@ -457,6 +466,11 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             telemetry.close()
     if backend is not None:
         log(f"safety: {backend.safety.state.value} ({backend.safety.reason})")
+    if fault is not None:
+        log(f"insactor: hardware fault while {phase.value}, robot put in the safe state: {fault}")
+        if args.json:
+            print(json.dumps({**(result or {}), **ended}), flush=True)
+        return 1
     if result is None:
         print(f"stopped by {stop.received} while {phase.value}; torque off", flush=True)
         if args.json:

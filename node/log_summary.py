@@ -1,8 +1,10 @@
 """`insactor log summary FILE.mcap`: what a node run did, read back from its telemetry.
 
-Reads the file front to back (so a file cut short by a kill is read up to its last flushed chunk)
-and reports instructions, plans (by reason and outcome), faults, tick completeness (missing tick
-numbers) and timing percentiles."""
+Reads the file front to back, so a file cut short by a kill, or corrupted, is read up to its last
+whole record (a chunk that fails to decompress or a record that does not parse ends the reading,
+and the summary says the file is incomplete); reports instructions, plans (by reason and outcome),
+faults, tick completeness (missing tick numbers) and timing percentiles. A file that does not open
+with the header insactor writes is refused."""
 
 from __future__ import annotations
 
@@ -14,6 +16,9 @@ from pathlib import Path
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
+from mcap.records import Header
+from mcap.stream_reader import StreamReader
+from zstandard import ZstdError
 
 from insactor.errors import UserError
 
@@ -52,6 +57,16 @@ def _pcts(values: list[float]) -> dict[str, float] | None:
     return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3), "max": round(float(a.max()), 3)}
 
 
+def _check_header(f, path: Path) -> None:
+    """UserError unless the file opens with the MCAP header insactor writes (library "insactor")."""
+    try:
+        header = next(iter(StreamReader(f).records), None)
+    except (McapError, EOFError, ValueError, ZstdError, RuntimeError):
+        header = None
+    if not isinstance(header, Header) or header.library != "insactor":
+        raise UserError(f"{path}: not an insactor telemetry log (its MCAP header is missing, corrupted or another writer's)")
+
+
 def summarize_log(path: Path) -> LogSummary:
     """Read a node telemetry file and summarise it."""
     path = Path(path)
@@ -66,6 +81,8 @@ def summarize_log(path: Path) -> LogSummary:
     with open(path, "rb") as f:
         if f.read(8) != b"\x89MCAP0\r\n":
             raise UserError(f"{path}: not an MCAP file (bad magic)")
+        f.seek(0)
+        _check_header(f, path)
         f.seek(0)
         try:
             for _schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
@@ -93,7 +110,7 @@ def summarize_log(path: Path) -> LogSummary:
                         out.fault_messages.append(f"{body['t_s']:.2f} s {body['kind']}: {body['message']}")
                 elif topic == "summary":
                     out.run = body
-        except (McapError, EOFError, ValueError):
+        except (McapError, EOFError, ValueError, KeyError, TypeError, ZstdError, RuntimeError):
             out.complete = False
     if ticks:
         out.ticks, out.first_tick, out.last_tick = len(ticks), min(ticks), max(ticks)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from insactor.argtypes import positive_int, waypoint
+from insactor.argtypes import finite_float, nonnegative_float, output_dir, output_file, positive_float, positive_int, seed, waypoint
 from insactor.errors import UserError
 
 
@@ -25,12 +25,12 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("text", help='the instruction, e.g. "a person walks forward"')
     p.add_argument("--waypoint", type=waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another); write --waypoint=-1,3 when x is negative")
     p.add_argument("--history", type=Path, metavar="FILE", help="executed states to continue from: .npy (frames, dim) or .npz with 'states'")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--steps", type=positive_int, help="DDIM steps (default: the model's)")
-    p.add_argument("--guidance", type=float, help="classifier-free guidance scale (default: the model's, its waypoint_guidance with a waypoint)")
+    p.add_argument("--guidance", type=nonnegative_float, help="classifier-free guidance scale (default: the model's, its waypoint_guidance with a waypoint)")
     p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
-    p.add_argument("--out", type=Path, metavar="plan.npz", help="write states, fps, history_frames, text")
-    p.add_argument("--render", type=Path, metavar="plan.mp4", help="write a video of the plan played back kinematically")
+    p.add_argument("--out", type=output_file, metavar="plan.npz", help="write states, fps, history_frames, text")
+    p.add_argument("--render", type=output_file, metavar="plan.mp4", help="write a video of the plan played back kinematically")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.set_defaults(func=run_plan)
 
@@ -59,12 +59,12 @@ def render_plan(states: np.ndarray, fps: float, path: Path) -> None:
 
 def _read_history(path: Path) -> np.ndarray:
     if not path.is_file():
-        raise UserError(f"{path}: no such file")
+        raise UserError(f"--history {path}: no such file")
     try:
         data = np.load(path, allow_pickle=False)
         states = data["states"] if isinstance(data, np.lib.npyio.NpzFile) else data
-    except (OSError, ValueError, KeyError) as exc:
-        raise UserError(f"{path}: not a .npy states array or .npz with 'states' ({exc})") from None
+    except (OSError, ValueError, KeyError):
+        raise UserError(f"--history {path}: not a .npy states array or an .npz with 'states'") from None
     return np.asarray(states, dtype=float)
 
 
@@ -127,25 +127,25 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     d, m = TrainConfig, DenoiserConfig
     p = train_sub.add_parser("planner", help="train the diffusion planner (torch; runs under torchrun too)")
     p.add_argument("--data", default="deepmimic", help="deepmimic, synthetic, humanml3d:FOLDER or kit:FOLDER (default: %(default)s)")
-    p.add_argument("--out", type=Path, default=Path("models/planner"), help="folder for planner.onnx + planner.json (default: %(default)s)")
-    p.add_argument("--checkpoint-dir", type=Path, default=Path("runs/planner"), help="checkpoint folder (default: %(default)s)")
+    p.add_argument("--out", type=output_dir, default=Path("models/planner"), help="folder for planner.onnx + planner.json (default: %(default)s)")
+    p.add_argument("--checkpoint-dir", type=output_dir, default=Path("runs/planner"), help="checkpoint folder (default: %(default)s)")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint in --checkpoint-dir")
     p.add_argument("--steps", type=positive_int, default=d.steps)
-    p.add_argument("--max-minutes", type=float, help="stop (and export) after this much training wall time")
+    p.add_argument("--max-minutes", type=positive_float, help="stop (and export) after this much training wall time")
     p.add_argument("--stop-at-step", type=positive_int, help="stop (checkpoint and export) at this step; --resume goes on")
     p.add_argument("--batch-size", type=positive_int, default=d.batch_size)
-    p.add_argument("--lr", type=float, default=d.lr)
+    p.add_argument("--lr", type=positive_float, default=d.lr)
     p.add_argument("--width", type=positive_int, default=m.width)
     p.add_argument("--layers", type=positive_int, default=m.layers)
     p.add_argument("--heads", type=positive_int, default=m.heads)
     p.add_argument("--plan-frames", type=positive_int, default=m.plan_frames)
     p.add_argument("--checkpoint-every", type=positive_int, default=d.checkpoint_every)
-    p.add_argument("--velocity-weight", type=float, default=d.velocity_weight,
+    p.add_argument("--velocity-weight", type=finite_float, default=d.velocity_weight,
                    help="weight of the frame-to-frame change error beside the per-frame error (default: %(default)s)")
-    p.add_argument("--foot-contact-weight", type=float, default=d.foot_contact_weight,
+    p.add_argument("--foot-contact-weight", type=finite_float, default=d.foot_contact_weight,
                    help="weight of the squared error (m/s) of the world velocity of the feet that stand in the "
                         "reference, under the root path the sampler rebuilds from velocity (default: %(default)s)")
-    p.add_argument("--sampler-step-share", type=float, default=d.sampler_step_share,
+    p.add_argument("--sampler-step-share", type=finite_float, default=d.sampler_step_share,
                    help="share of each batch whose noise step is one of the run-time sampler's DDIM steps, the rest "
                         "uniform over the schedule (default: %(default)s)")
     p.add_argument("--skip-connection", action="store_true",
@@ -161,7 +161,7 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--student-steps", type=positive_int, default=d.student_ddim_steps,
                    help="the distilled student's DDIM steps, written into its manifest (default: %(default)s)")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads per process (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.set_defaults(func=run_train_planner)
 
 
@@ -219,7 +219,7 @@ def add_eval_plans(eval_sub: argparse._SubParsersAction) -> None:
     p = eval_sub.add_parser("plans", help="instruction fidelity of the planner on held-out paraphrases (needs torch)")
     p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
     p.add_argument("--steps", type=positive_int, nargs="+", default=[10, 20, 50], help="DDIM step counts (default: 10 20 50)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
     p.set_defaults(func=run_eval_plans)
 
@@ -254,7 +254,7 @@ def add_quantize_planner(quantize_sub: argparse._SubParsersAction) -> None:
     """Add `planner` to the subparsers of `insactor quantize`."""
     p = quantize_sub.add_parser("planner", help="write an int8 copy of a trained planner (needs the onnx package)")
     p.add_argument("--model", type=Path, default=Path("models/planner"), help="the float32 planner's manifest or folder (default: %(default)s)")
-    p.add_argument("--out", type=Path, required=True, help="folder for the int8 planner.onnx + planner.json")
+    p.add_argument("--out", type=output_dir, required=True, help="folder for the int8 planner.onnx + planner.json")
     p.set_defaults(func=run_quantize_planner)
 
 

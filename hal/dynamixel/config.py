@@ -9,6 +9,10 @@ stale_after_ms (a joint value older than this in a reading is flagged stale; def
 fast_sync_read (bool, default true: read the bus with Fast Sync Read, one status packet for all its
 servos; every model accepted here is X-series, which answers it from firmware 45 on, and connect falls
 back to the plain Sync Read on a bus where a servo reports an older Firmware Version).
+Every bus has a port of its own (not another bus's, not the IMU's). A joint's max_torque_nm and
+max_velocity_rad_s must lie within its model's stall torque and no-load speed at 12 V
+(control_table.RATINGS_12V), unless the config is a software-in-the-loop example
+(`[robot] software_in_the_loop = true`, which then never drives a real port: hal.rig).
 Joint `hardware` table: model (e.g. "XM430-W350", checked against the ping's model number),
 ticks_per_rev (default 4096), zero_ticks (ticks at motor angle 0, default ticks_per_rev / 2).
 Mapping: motor_rad = direction * joint_rad + offset_rad; ticks = zero_ticks + motor_rad * ticks_per_rev / 2 pi.
@@ -23,7 +27,7 @@ import numpy as np
 
 from insactor.errors import ConfigError
 from insactor.hal.dynamixel.control_table import (BAUD_RATE_CODES, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, MODEL_NUMBERS,
-                                                  TICKS_PER_REV, VELOCITY_UNIT_RAD_S)
+                                                  RATINGS_12V, TICKS_PER_REV, VELOCITY_UNIT_RAD_S)
 from insactor.robot import JointConfig, RobotConfig
 
 _BUS_KEYS = {"port", "baudrate", "latency_timer_ms", "retry_budget_ms", "fault_after_cycles", "bus_watchdog_ms",
@@ -95,14 +99,14 @@ class DxlBus:
 
 def dynamixel_buses(robot: RobotConfig) -> tuple[DxlBus, ...]:
     """Every Dynamixel bus of the robot with its joints; ConfigError naming file, field and value."""
-    buses = []
-    for name, bus in robot.buses.items():
-        if bus.kind != "dynamixel":
-            continue
-        settings = _bus_settings(robot, name, bus.settings)
-        maps = tuple(_tick_map(robot, i, j) for i, j in enumerate(robot.joints) if j.bus == name)
-        buses.append(DxlBus(settings, maps))
-    return tuple(buses)
+    settings = {name: _bus_settings(robot, name, bus.settings) for name, bus in robot.buses.items() if bus.kind == "dynamixel"}
+    ports = {robot.imu["port"]: "the IMU"} if isinstance(robot.imu.get("port"), str) else {}
+    for name, bus in settings.items():
+        if bus.port in ports:
+            raise ConfigError(robot.path, f"buses.{name}.port", f"{bus.port!r} is {ports[bus.port]}'s port too: one bus per port")
+        ports[bus.port] = f"bus {name!r}"
+    return tuple(DxlBus(bus, tuple(_tick_map(robot, i, j) for i, j in enumerate(robot.joints) if j.bus == name))
+                 for name, bus in settings.items())
 
 
 def _bus_settings(robot: RobotConfig, name: str, raw) -> DxlBusSettings:
@@ -154,6 +158,8 @@ def _tick_map(robot: RobotConfig, index: int, joint: JointConfig) -> TickMap:
     model = hw.get("model")
     if model not in MODEL_NUMBERS:
         raise fail("hardware.model", f"must be one of {', '.join(MODEL_NUMBERS)}, got {model!r}")
+    if not robot.software_in_the_loop:
+        _check_rating(fail, joint, model)
     tpr = hw.get("ticks_per_rev", TICKS_PER_REV)
     if isinstance(tpr, bool) or not isinstance(tpr, int) or tpr < 2:
         raise fail("hardware.ticks_per_rev", f"must be an integer >= 2, got {tpr!r}")
@@ -167,6 +173,20 @@ def _tick_map(robot: RobotConfig, index: int, joint: JointConfig) -> TickMap:
         raise fail("range_rad", f"{list(joint.range_rad)} maps to ticks {lo}..{hi}, outside 0..{tpr - 1} (one revolution in position mode)")
     return TickMap(index, joint.name, int(joint.id), model, MODEL_NUMBERS[model], joint.direction,
                    joint.offset_rad, tpr, zero, lo, hi)
+
+
+def _check_rating(fail, joint: JointConfig, model: str) -> None:
+    """ConfigError when the joint's limits ask more of the servo than its model can do at 12 V."""
+    rating = RATINGS_12V.get(model)
+    if rating is None:
+        raise fail("hardware.model", f"{model} has no rating to check max_torque_nm and max_velocity_rad_s against "
+                                     f"(rated: {', '.join(RATINGS_12V)})")
+    if joint.max_torque_nm > rating.stall_torque_nm:
+        raise fail("max_torque_nm", f"{joint.max_torque_nm:g} N*m is beyond the {model}'s stall torque "
+                                    f"{rating.stall_torque_nm:g} N*m at 12 V")
+    if joint.max_velocity_rad_s > rating.no_load_speed_rad_s:
+        raise fail("max_velocity_rad_s", f"{joint.max_velocity_rad_s:g} rad/s is beyond the {model}'s no-load speed "
+                                         f"{rating.no_load_speed_rad_s:.2f} rad/s at 12 V")
 
 
 class BusArrays:

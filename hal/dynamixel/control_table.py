@@ -94,6 +94,25 @@ MODEL_NUMBERS: dict[str, int] = {
     "XM540-W270": 1120,
 }
 
+
+
+@dataclass(frozen=True)
+class ServoRating:
+    """What a servo model can deliver at 12.0 V, from its ROBOTIS e-manual specifications page:
+    the stall torque (N*m) and the no-load speed (rad/s)."""
+
+    stall_torque_nm: float
+    no_load_speed_rad_s: float
+
+
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+RATINGS_12V: dict[str, ServoRating] = {
+    "XM430-W350": ServoRating(4.1, 46 * RPM_TO_RAD_S),
+    "XM540-W150": ServoRating(7.3, 53 * RPM_TO_RAD_S),
+    "XM540-W270": ServoRating(10.6, 30 * RPM_TO_RAD_S),
+}
+"""Ratings of the models a joint's limits are checked against (a model without one is refused)."""
+
 TICKS_PER_REV = 4096
 VELOCITY_UNIT_RAD_S = 0.229 * 2.0 * math.pi / 60.0
 OPERATING_MODE_POSITION = 3

@@ -36,7 +36,7 @@ def test_control_rate_and_substeps_are_configurable():
         (["sim", "--seconds", "-1"], "argument --seconds: must be a positive number, got -1"),
         (["sim", "--control-hz", "0"], "argument --control-hz: must be a positive number, got 0"),
         (["sim", "--robot", "missing.toml"], "insactor: error: missing.toml: file: no such file"),
-        (["train", "skills", "--threads", "0", "--out", "run"], "argument --threads: must be >= 1, got 0"),
+        (["train", "skills", "--threads", "0", "--out", "run"], "argument --threads: must be from 1 to 10000000, got 0"),
     ],
 )
 def test_bad_input_is_one_line_without_traceback(args, message):

@@ -9,7 +9,7 @@ from insactor.errors import ConfigError
 from insactor.hal.can.config import can_buses
 from insactor.hal.dynamixel.config import dynamixel_buses
 from insactor.hal.can.profiles import PROFILES
-from insactor.hal.hardware_configs import _HEADER, CAN_REDUCTION, CAN_WHAT, can_config, dynamixel_config, to_toml
+from insactor.hal.hardware_configs import _HEADER, CAN_REDUCTION, CAN_WHAT, DYNAMIXEL_WHAT, can_config, dynamixel_config, to_toml
 from insactor.robot import builtin_robot_path, load_robot
 
 SIM = load_robot(builtin_robot_path("humanoid"))
@@ -33,7 +33,7 @@ def test_can_config_caps_each_joint_torque_at_what_its_motor_gives_through_the_r
 
 
 @pytest.mark.parametrize("name, build, what", [
-    ("humanoid_dynamixel", dynamixel_config, "Dynamixel X-series servos, two buses"),
+    ("humanoid_dynamixel", dynamixel_config, DYNAMIXEL_WHAT),
     ("humanoid_can", can_config, CAN_WHAT),
 ])
 def test_hardware_config_file_is_what_the_generator_writes_now(name, build, what):
