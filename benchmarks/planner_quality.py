@@ -8,7 +8,7 @@ own velocity integrated from the start (`velocity_path_xy`) against the goal. Sa
 same goals and seeds: the default (smooth inpainting, the body velocities shifted at every step so
 the body walks to the goal, frames whose foot goes through the floor raised out of it, then the
 root path rebuilt from the standing feet), the same not lifted, the same with the root path rebuilt
-from the root's velocity, lifted and not (not lifted: the default until session 12), and, with the
+from the root's velocity, lifted and not, and, with the
 root from the velocity and not lifted: without the walking, without it and with the heading
 rebuilt from the yaw rate and steered to the goal, smooth inpainting keeping the network's root,
 and hard inpainting (known entries overwritten only).

@@ -24,8 +24,8 @@ CPU); a short GIL switch interval lets them answer within the buses' reply timeo
 
 def _tune_interpreter_for_emulators(cpu: int | None) -> Callable[[], None]:
     """--emulate: a short GIL switch interval, and the process on one CPU (`--cpu`, else the first it
-    may use): handing the GIL between threads on two cores was slow enough on a loaded 2-core VM that
-    CAN replies missed three cycles in a row and the HAL faulted. Returns what undoes both."""
+    may use): handing the GIL between the emulators' threads on two cores can delay their replies
+    past the buses' reply timeouts, and the HAL would fault. Returns what undoes both."""
     interval, cpus = sys.getswitchinterval(), os.sched_getaffinity(0)
     sys.setswitchinterval(EMULATOR_SWITCH_INTERVAL_S)
     os.sched_setaffinity(0, {cpu if cpu is not None else min(cpus)})

@@ -14,8 +14,8 @@ PLANNER_MODES = ("process", "thread")
 class PlanLimits:
     """What a plan frame may hold; a plan with any frame outside these is rejected and counted.
 
-    These are ranges, not plausibility: frame-to-frame jumps of the root (the committed planner's
-    jitter, models/planner/README.md) pass, so the node runs with the model it has."""
+    These are ranges, not plausibility: frame-to-frame jumps of a diffused plan's root pass, so the
+    node runs with the model it has."""
 
     min_root_height_m: float = -0.2
     max_root_height_m: float = 2.5

@@ -6,25 +6,23 @@ Per reading, on the robot's own MuJoCo model (kinematics only, no physics):
 - root height: the hinge angles are applied with the root at height 0, and the root is raised until
   the lowest corner of the lower foot box touches the floor (z = 0);
 - root x, y: the integral of the root linear velocity below (each reading advances it by the last
-  reading's velocity times the control tick). Leg odometry (the lower foot taken as standing still,
-  the root moved by the opposite of that foot's motion) jumps where the stance foot changes or
-  slides, and the skill controller, which follows the plan's global root path, answers each jump
-  as a root error: on 16 emulated Dynamixel waypoint episodes it fell in 7 and reached 2 goals;
-  with this integral 3 falls and 10 goals, the simulator's own 4 and 9 (docs/node.md);
+  reading's velocity times the control tick). Not leg odometry (the lower foot taken as standing
+  still, the root moved by the opposite of that foot's motion): it jumps where the stance foot
+  changes or slides, and the skill controller, which follows the plan's global root path, answers
+  each jump as a root error;
 - root linear velocity: the IMU's velocity change since the last reading (the difference of its
   velocity integral; the IMU sits at the root) carries the last estimate forward, and leg
   kinematics corrects it by a fraction `VELOCITY_CORRECTION_GAIN` of the disagreement each tick.
   The kinematic velocity takes the lower foot's lowest corner as standing still, so the root moves
   at the opposite of that point's velocity with the root's own linear velocity set to zero (its
-  Jacobian times the joint rates and the gyro). Alone it is right most ticks (median error 0.04
-  m/s on the sim walk) and far off when the stance foot slides, bounces or changes (p99 3.8 m/s);
-  the skill model fell at 4.4 s on it, where it walked on with the true velocity, even
-  low-passed. A disagreement over `VELOCITY_GATE_M_S` is taken as the foot slipping and skipped,
+  Jacobian times the joint rates and the gyro). Alone it is right while the stance foot holds and
+  far off when that foot slides, bounces or changes, which the skill controller does not survive.
+  A disagreement over `VELOCITY_GATE_M_S` is taken as the foot slipping and skipped,
   unless it lasts `MAX_SKIPPED_TICKS` (then the kinematic velocity is taken whole, as after a
   push or a fall). Without an integrating IMU the kinematic velocity is used alone;
 - root angular velocity: the IMU's gyro (body frame, as MuJoCo's free joint has it);
 - hinge angles and rates: the servos' readings.
-Errors against the sim's true state are in tests/node/test_estimator.py and docs/node.md.
+Its errors against the sim's true state are checked in tests/node/test_estimator.py.
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 `controller.skill_features` (tests/node/test_features.py checks them to 1e-12), with the per-frame
 rotation matrices of a plan computed once, in the worker, and small rotations as 2 x 2 math.
 
-At 30 Hz the generic batched helpers cost about 0.45 ms a tick in numpy call overhead; these keep
-the skill tick short enough for a 480 Hz inner loop on a loaded core."""
+For one character per call the generic batched helpers spend most of their time in numpy call
+overhead; these keep the skill tick short enough for a 480 Hz inner loop on a loaded core."""
 
 from __future__ import annotations
 

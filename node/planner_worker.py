@@ -5,7 +5,8 @@ only ever polls, so it never waits on the planner. The process kind talks over a
 ~40 KB of history, a result ~1.6 KB of plan targets a frame; pickling both is a memory copy),
 through two threads of the loop's process so that the loop never blocks on it; the
 thread kind keeps the planner's work inside onnxruntime and numpy, but the parts of planning that
-run Python bytecode hold the interpreter lock against the loop (benchmarks/node_planner_mode.py).
+run Python bytecode hold the interpreter lock against the loop (compare the two with
+`benchmarks/node_performance.py --parts modes`).
 """
 
 from __future__ import annotations

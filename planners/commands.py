@@ -149,9 +149,9 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
                    help="share of each batch whose noise step is one of the run-time sampler's DDIM steps, the rest "
                         "uniform over the schedule (default: %(default)s)")
     p.add_argument("--skip-connection", action="store_true",
-                   help="output sqrt(alpha_bar) x_t plus a scaled correction instead of x0 directly (the first default model)")
+                   help="output sqrt(alpha_bar) x_t plus a scaled correction instead of x0 directly")
     p.add_argument("--no-known-inputs", action="store_true",
-                   help="the denoiser sees only x_t, not the known entries and their mask (models before session 3)")
+                   help="the denoiser sees only x_t, not the known entries and their mask (a manifest with known_inputs false)")
     p.add_argument("--init-from", type=Path,
                    help="start from the weights of this checkpoint or exported planner.onnx (a model of the same size; a checkpoint may be without known inputs)")
     p.add_argument("--distill-from", type=Path,

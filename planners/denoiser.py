@@ -11,14 +11,13 @@ With `known_inputs` (the default) each frame also carries the known entries (val
 zero elsewhere) and their 0/1 mask, so the network is told what the plan must pass through
 (`planners.known_frames`) instead of only seeing it as noised entries of x_t; and the last frame's
 known root x, y (the goal) with its mask also goes into the condition token, which every frame
-attends to: through the per-frame inputs alone, 3,000 steps taught the model nothing about a goal
-(two numbers among 196 x 176).
+attends to: in the per-frame inputs alone the goal is two numbers among 196 x 176.
 
 By default the network's output is the clean plan itself, x0 = F(x_t, t, text), as in MDM. With
 `skip` it is x0 = sqrt(alpha_bar_t) x_t + sqrt(1 - alpha_bar_t) F(x_t, t, text), the best linear
-estimate plus a learnt correction: measured on the first default model, an under-trained network in
-that form passes the last DDIM step's noise into the plan (frame-to-frame jitter of metres), while
-direct x0 output regresses to smooth averages instead.
+estimate plus a learnt correction: an under-trained network in that form passes the last DDIM
+step's noise into the plan (frame-to-frame jitter of metres), while direct x0 output regresses to
+smooth averages instead.
 """
 
 from __future__ import annotations

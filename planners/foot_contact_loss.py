@@ -9,9 +9,8 @@ heading change, taken for the foot's lowest corner (the point it stands or pivot
 skating measure takes it). Where the reference has that foot down in both frames (its lowest
 corner below `kinematics.CONTACT_HEIGHT_M`), the loss is the mean squared difference of that step
 (as a speed, m/s) between the prediction and the reference. It is zero on the reference itself, so
-it asks for legs and root velocity that agree as the data's do and nothing more. A first form, the
-predicted speed itself, has its minimum at a plan that stands still (the data's own is 0.17 m/s);
-a model trained from scratch with it drew plans that hardly walked, with hovering feet.
+it asks for legs and root velocity that agree as the data's do and nothing more (a loss on the
+predicted foot speed itself would have its minimum at a plan that stands still).
 """
 
 from __future__ import annotations

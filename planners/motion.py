@@ -103,8 +103,8 @@ def append_aligned(first: np.ndarray, second: np.ndarray, layout: StateLayout, b
     The second sequence's first frame is put on the floor where `first` ends (same root position
     and heading), then moved so that the feet down in both `first`'s last frame and the frame that
     follows it (`second`'s second) stay where they stand (`standing_foot_shift`, the mean over such
-    feet): a cycle whose last frame does not quite close on its first slid the standing foot at the
-    seam by up to 0.13 m in one frame of the walk clips when only the roots were put together. The
+    feet): a cycle whose last frame does not quite close on its first would otherwise slide the
+    standing foot at the seam. The
     last `blend_frames` frames of `first` and first ones of `second` are blended (positions and
     velocities linearly, orientations by slerp), so the result is len(first) + len(second) -
     blend_frames - 1 frames long.

@@ -10,17 +10,15 @@ over those frames, so the plan still ends on the goal and every frame's drift is
 step (the remaining distance divided by the frames).
 
 The heading is rebuilt the same way, before the path: the network's root quaternion loses its
-length where a plan has turned far from its first frame (norms of 0.3-0.7 measured there), and
-its heading then jumps by up to 130 degrees between frames, where the clips' steps stay under 8. The root's yaw rate
+length where a plan has turned far from its first frame, and its heading then jumps between
+frames far more than the clips' heading does. The root's yaw rate
 (its angular velocity about the vertical, a local quantity the network gets right) integrates
 to a heading that turns as smoothly as the clips do; the root's tilt is the plan's own (the root
 body's orientation in the heading frame). The integral knows nothing of a goal, though, while the
 network's heading leans toward it; with a goal, the heading can get the constant extra turn rate
 (searched over +-1.5 rad/s) whose velocity path ends closest to the goal, so what is left for the
-linear spread above is small (200 goals: the velocity path ends a median 0.70 m from the goal,
-1.88 m with the network's heading; skating 0.42 m/s against 0.60). The sampler uses the rebuilt
-heading for plans without a goal only: through the whole node the committed skill models reach
-waypoints more often on the network's heading (docs/planner.md).
+linear spread above is small (`steer_goal_heading`). By default the sampler uses the rebuilt
+heading for plans without a goal only, and goal plans keep the network's heading (docs/planner.md).
 
 The root's own velocity and the network's legs disagree too: a foot on the floor slides under a
 root that follows the velocity. `root_from_feet` rebuilds the path from the feet instead: each

@@ -143,7 +143,7 @@ class TextEncoder:
     dim = EMBED_DIM
 
     def load(self) -> None:
-        """Load the model now (about 0.4 s once per process) instead of on the first `encode`."""
+        """Load the model now (once per process) instead of on the first `encode`."""
         _model()
 
     def encode(self, text: str) -> EncodedText:

@@ -16,7 +16,7 @@ WM_OUT_DIM = QSTATE_DIM + 3
 
 def cpu_has_bf16_matmul(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
     """Whether the CPU multiplies bfloat16 in hardware (AVX512-BF16 or AMX). Elsewhere torch emulates
-    it: a 512 x 512 matmul took 247 ms in bfloat16 against 5.5 ms in float32 on an AVX2 EPYC."""
+    it, far slower than float32, so training autocasts to bfloat16 only where this holds."""
     try:
         flags = set(cpuinfo.read_text().split())
     except OSError:
@@ -113,9 +113,9 @@ class SkillCVAE(nn.Module):
 
     The decoder's output is added to the measured hinge angles and squashed into the joint ranges
     (`lo_rad`, `hi_rad`) to give PD targets (rad). The squashing is smooth (tanh), so training sees
-    the same in-range targets that the sim applies, with gradients; measured before it existed,
-    32% of a trained policy's targets lay outside the ranges, by 1.8 rad on average, where the sim
-    clips them and the world model extrapolated. The `no-latent` variant feeds the target features
+    the same in-range targets that the sim applies, with gradients; unbounded targets outside the
+    ranges are clipped by the sim, where the world model, never trained on them, extrapolates and
+    a policy can learn to exploit its errors. The `no-latent` variant feeds the target features
     straight to the decoder (lambda = 0)."""
 
     def __init__(self, config: SkillNetConfig, lo_rad: torch.Tensor, hi_rad: torch.Tensor):

@@ -7,9 +7,9 @@ duplicate left there would pass for the next answer), sends each motor whose rep
 taken its last command again (same targets, same gains: damping after damp()), then drains the
 receive queue with zero-timeout polls on the control thread (no reader thread competing for the
 GIL) and waits only for replies still missing, at most reply_timeout_ms each, resending their frame
-while the cycle's retry budget lasts. Without asking again, a read after the physics moved returned
-where the joints were at the last write: a control tick (33 ms at 30 Hz) old, and the emulated
-humanoid fell within about a second on it. A motor without a good reply holds its last value; after
+while the cycle's retry budget lasts. Without asking again, a read after the physics moved would
+return where the joints were at the last write, a control tick old, and a controller acting on
+that state falls. A motor without a good reply holds its last value; after
 fault_after_cycles cycles in a row the HAL faults, naming bus, id and cause. Error frames on a bus
 for that many reads in a row, or a failed send, fault the bus. A gap between commands longer than
 the motors' firmware timeout (they went limp) faults instead of resuming at full stiffness (FAULT
