@@ -95,6 +95,7 @@ class Node:
         self.inflight: PlanJob | None = None
         self.inflight_generation = 0
         self.inflight_sent_s = 0.0
+        self.inflight_from_hold = False
         self.wanted: str | None = "start"
         self.safe_reason: str | None = None
         self.mode = HOLD
@@ -329,7 +330,7 @@ class Node:
             if self.inflight is None or result.plan_id != self.inflight.plan_id:
                 continue
             latency_ms = (time.perf_counter() - self.inflight_sent_s) * 1e3
-            generation = self.inflight_generation
+            generation, from_hold = self.inflight_generation, self.inflight_from_hold
             self.inflight = None
             self.stats.plan_latency_ms.append(latency_ms)
             self.stats.planner_ms.append(result.planner_ms)
@@ -353,8 +354,12 @@ class Node:
                 why = ", ".join(f"{name} {n}" for name, n in frame_problems(result.targets, self.config.limits).items())
                 self._fault(t_s, "plan_rejected", f"plan {result.plan_id}: {bad} of {result.targets.frames} frames rejected ({why})")
                 continue
-            due = tick + 1 if self.config.realtime else result.request_tick + self.budget_ticks
-            self.buffer.offer(result, max(due, tick + 1))
+            due = max(tick + 1 if self.config.realtime else result.request_tick + self.budget_ticks, tick + 1)
+            if from_hold and self.buffer.frame_for(tick) is None:
+                # Asked for and awaited holding the standing pose: the character waited where the
+                # plan begins, so a late plan is entered as on time, plan_budget_s into it.
+                result = dataclasses.replace(result, request_tick=max(result.request_tick, due - self.budget_ticks))
+            self.buffer.offer(result, due)
             self._plan_event(event, "received", frames=result.targets.frames, history_frames=result.history_frames,
                              waypoints_xy=[list(w) for w in result.waypoints_xy])
 
@@ -416,6 +421,7 @@ class Node:
         self.next_plan_id += 1
         self.last_request_tick = tick
         self.inflight, self.inflight_generation, self.wanted = job, self.generation, None
+        self.inflight_from_hold = self.buffer.frame_for(tick) is None
         self.inflight_sent_s = time.perf_counter()
         self.planner.submit(job)
         self.stats.replans += 1

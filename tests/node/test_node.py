@@ -54,6 +54,27 @@ def test_headless_node_holds_the_standing_pose_until_the_first_plan_is_due(make_
     assert stats.plans_installed == 1
 
 
+def test_a_first_plan_later_than_the_budget_is_entered_as_one_on_time_and_the_character_walks(make_node, monkeypatch):
+    late_ticks = 15  # the first plan reaches a paced run 0.5 s after its request (a loaded machine)
+    log = Recording()
+    node, _ = make_node(telemetry=log, realtime=True)
+    held, poll = [], node.planner.poll
+
+    def late_poll():
+        held.extend(poll())
+        if node.tick < late_ticks:
+            return []
+        out = held[:]
+        held.clear()
+        return out
+
+    monkeypatch.setattr(node.planner, "poll", late_poll)
+    stats = node.run(3.0)
+    assert stats.hold_ticks == late_ticks + 1
+    assert log.of("plan", event="installed")[0]["start_tick"] == late_ticks + 1 - node.budget_ticks
+    assert (stats.ticks, stats.falls) == (90, 0)
+
+
 def test_a_new_instruction_replans_at_once_and_the_plan_is_installed_after_the_budget(make_node):
     inputs = queue.SimpleQueue()
     log = Recording()
