@@ -11,6 +11,7 @@ from pathlib import Path
 
 from insactor.argtypes import positive_float, positive_int
 from insactor.errors import UserError
+from insactor.hal.stop_signals import StopSignals
 from insactor.node import commands as node_commands
 
 DEFAULT_CLIP = "humanoid3d_walk"
@@ -63,25 +64,30 @@ def _run_sim(args: argparse.Namespace) -> int:
         seconds=args.seconds, realtime=args.realtime, seed=args.seed, perturb=args.perturb,
         render_path=args.render, viewer=args.viewer,
     )
-    clip = import_clip(args.clip or DEFAULT_CLIP, robot)
-    world = make_world(robot, options)
-    world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
-    if args.controller == "skills":
-        from insactor.controller.commands import committed_skill_folder
-        from insactor.controller.reference import reference_from_clip
-        from insactor.controller.skill_model import SkillModel
-        from insactor.controller.skill_tracker import SkillTracker
+    stop = StopSignals()
+    with stop:
+        clip = import_clip(args.clip or DEFAULT_CLIP, robot)
+        world = make_world(robot, options)
+        world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
+        if args.controller == "skills":
+            from insactor.controller.commands import committed_skill_folder
+            from insactor.controller.reference import reference_from_clip
+            from insactor.controller.skill_model import SkillModel
+            from insactor.controller.skill_tracker import SkillTracker
 
-        model = SkillModel(args.skills or committed_skill_folder("full"), robot)
-        ref = reference_from_clip(clip, robot, min_loop_seconds=args.seconds + 1.0, model=world.model)
-        source = SkillTracker(world, model, ref)
-        print(f"controller: {source.name}", flush=True)
-    else:
-        source = ClipTrackingBaseline(clip, world.index.qpos_adr)
-        print(f"controller: {source.name} (a named baseline: open-loop PD tracking of the clip, no feedback)", flush=True)
-    summary = run(robot, world, source, options, log=lambda m: print(m, file=sys.stderr, flush=True))
-    result = summary.as_json()
+            model = SkillModel(args.skills or committed_skill_folder("full"), robot)
+            ref = reference_from_clip(clip, robot, min_loop_seconds=args.seconds + 1.0, model=world.model)
+            source = SkillTracker(world, model, ref)
+            print(f"controller: {source.name}", flush=True)
+        else:
+            source = ClipTrackingBaseline(clip, world.index.qpos_adr)
+            print(f"controller: {source.name} (a named baseline: open-loop PD tracking of the clip, no feedback)", flush=True)
+        summary = run(robot, world, source, options, log=lambda m: print(m, file=sys.stderr, flush=True),
+                      stop_requested=lambda: stop.requested)
+    result = {**summary.as_json(), "stopped_by": stop.received}
     status = f"fell at {summary.fell_at_s:.2f} s" if summary.fell else "did not fall"
+    if stop.requested:
+        status += f", stopped by {stop.received}"
     print(
         f"{summary.ticks} ticks at {robot.control_hz:g} Hz x {robot.physics_substeps} substeps, {status}, "
         f"root at ({result['final_root_xy'][0]:.2f}, {result['final_root_xy'][1]:.2f}) m, "

@@ -7,7 +7,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
@@ -68,8 +68,10 @@ class RunSummary:
         return out
 
 
-def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOptions, log=print) -> RunSummary:
-    """Run `source` on `world` for `options.seconds`; the world must already be reset to its start."""
+def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOptions, log=print,
+        stop_requested: Callable[[], bool] | None = None) -> RunSummary:
+    """Run `source` on `world` for `options.seconds`, or until `stop_requested()` (checked every
+    tick) is true; the world must already be reset to its start."""
     ticks = int(round(options.seconds * robot.control_hz))
     video = open_video(world, options, robot, log)
     viewer = open_viewer(world) if options.viewer else None
@@ -79,6 +81,8 @@ def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOpti
     wall_start = time.perf_counter()
     try:
         for tick in range(ticks):
+            if stop_requested is not None and stop_requested():
+                break
             if clock is not None:
                 clock.wait()
             world.step(source.targets(tick))

@@ -96,6 +96,22 @@ def test_ctrl_c_during_deploy_damps_closes_and_reports():
     assert result["ticks"] < 900
 
 
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
+@pytest.mark.parametrize("instruction", [["a person walks forward"], []], ids=["node", "clip"])
+def test_a_stop_signal_ends_a_paced_sim_with_its_summary(instruction, signum):
+    cmd = [sys.executable, "-m", "insactor.cli", "sim", *instruction, "--realtime", "--seconds", "30", "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = proc.stdout.readline() if not instruction else proc.stderr.readline()
+    assert first.startswith("controller:")
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=60)
+    result = json.loads(out.strip().splitlines()[-1])
+    assert proc.returncode == 0, err
+    assert result["stopped_by"] == signum.name
+    assert result["sim_seconds"] < 30
+    assert "Traceback" not in err
+
+
 def test_deploy_emulated_a_robot_too_weak_to_stand_falls_and_the_run_ends_damped_and_closed(tmp_path, capsys):
     import re
     import shutil
