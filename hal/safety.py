@@ -119,6 +119,11 @@ class SafetyLayer:
             self._guard(self.hal.damp)
         return state, imu
 
+    def sync(self) -> None:
+        """A HAL read whose replies come after the servos applied the last write: the barrier before
+        an emulated plant steps. A fault in it enters FAULT, as in read()."""
+        self._guard(self.hal.read)
+
     def write(self, targets_rad: np.ndarray) -> np.ndarray | None:
         """Send the safe version of the controller's targets; None while nothing may pass."""
         if self.state not in _PASSING:

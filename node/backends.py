@@ -139,7 +139,7 @@ class HalBackend:
         applied the write."""
         if self.plant_step is not None:
             if self.passing:
-                self.safety.hal.read()
+                self.safety.sync()
             self.plant_step(substeps)
 
     def safe(self, reason: str) -> None:

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from insactor.hal.interface import HalState
+from insactor.hal.interface import Fault, HalFault, HalState
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState, tilt_rad
 from insactor.hal.stop_signals import StopRequested
@@ -140,6 +140,19 @@ def test_nothing_passes_while_damping(rig):
     armed(rig)
     safety.damp("test")
     assert safety.write(np.zeros(hal.n_joints)) is None
+
+
+def test_a_fault_in_the_sync_read_enters_fault_with_its_cause(rig, monkeypatch):
+    robot, data, hal, safety, clock = rig
+    armed(rig)
+
+    def fail():
+        raise HalFault(Fault("lower", 3, "no status packet (timeout) (3 cycles in a row)"))
+
+    monkeypatch.setattr(hal, "read", fail)
+    with pytest.raises(HalFault):
+        safety.sync()
+    assert (safety.state, safety.reason) == (SafetyState.FAULT, "bus 'lower' id 3: no status packet (timeout) (3 cycles in a row)")
 
 
 def test_tilt_of_an_upright_quaternion_is_zero():

@@ -112,6 +112,32 @@ def test_a_stop_signal_ends_a_paced_sim_with_its_summary(instruction, signum):
     assert "Traceback" not in err
 
 
+def test_deploy_emulated_a_servo_that_goes_silent_mid_run_ends_with_exit_1_and_the_fault_in_the_summary(monkeypatch, capsys):
+    from insactor.hal import rig as rigs
+    from insactor.hal.emulators.dynamixel_chain import DynamixelChain
+    from insactor.hal.emulators.plant import MujocoPlant
+
+    made, make, step = [], rigs.emulated_rig, MujocoPlant.step
+    monkeypatch.setattr(rigs, "emulated_rig", lambda *a, **k: made.append(make(*a, **k)) or made[-1])
+
+    def step_then_silence(plant, substeps=1):
+        step(plant, substeps)
+        if plant.time_s() >= 1.0:
+            for chain in made[0].emulators:
+                if isinstance(chain, DynamixelChain) and 3 in chain.servos:
+                    chain.remove(3)
+
+    monkeypatch.setattr(MujocoPlant, "step", step_then_silence)
+    argv = ["deploy", "a person walks forward", "--robot", "configs/robots/humanoid_dynamixel.toml", "--emulate", "--arm",
+            "--soft-start-s", "0.2", "--seconds", "3", "--json"]
+    assert main(argv) == 1
+    out = _json(capsys)
+    assert (out["faulted_in"], out["safety_state"]) == ("running", "closed")
+    assert "id 3: no status packet" in out["hardware_fault"] and out["safety_reason"] == out["hardware_fault"]
+    assert out["ticks"] < 90
+    assert {s.value("torque_enable") for c in made[0].emulators if isinstance(c, DynamixelChain) for s in c.servos.values()} == {0}
+
+
 def test_deploy_emulated_a_robot_too_weak_to_stand_falls_and_the_run_ends_damped_and_closed(tmp_path, capsys):
     import re
     import shutil
