@@ -166,8 +166,6 @@ def run_report(args: argparse.Namespace) -> int:
     from insactor.evaluation.report import ReportConfig, write_report
     from insactor.evaluation.waypoint import WaypointConfig
 
-    if args.dir.exists() and not args.dir.is_dir():
-        raise UserError(f"{args.dir}: exists and is not a folder")
     config = ReportConfig(
         waypoint=WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed),
         instructions=InstructionsConfig(texts=args.texts, seeds=args.instruction_seeds, seed=args.seed, perturb=True),

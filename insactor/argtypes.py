@@ -127,7 +127,7 @@ def output_dir(text: str) -> Path:
     while not existing.exists():
         existing = existing.parent
     if not existing.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: {existing} is a file, not a folder")
+        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder" if existing == path else f"{text}: {existing} is a file, not a folder")
     if not os.access(existing, os.W_OK):
         raise argparse.ArgumentTypeError(f"{text}: {existing} is not writable")
     return path

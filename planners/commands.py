@@ -134,7 +134,7 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-minutes", type=positive_float, help="stop (and export) after this much training wall time")
     p.add_argument("--stop-at-step", type=positive_int, help="stop (checkpoint and export) at this step; --resume goes on")
     p.add_argument("--batch-size", type=positive_int, default=d.batch_size)
-    p.add_argument("--lr", type=positive_float, default=d.lr)
+    p.add_argument("--lr", type=nonnegative_float, default=d.lr, help="learning rate (0: the weights stay as they start)")
     p.add_argument("--width", type=positive_int, default=m.width)
     p.add_argument("--layers", type=positive_int, default=m.layers)
     p.add_argument("--heads", type=positive_int, default=m.heads)

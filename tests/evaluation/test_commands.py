@@ -21,20 +21,24 @@ def test_eval_waypoint_prints_the_issue_keys_as_json(capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["eval", "instructions", "--texts", "1"], "--texts must be at least 2"),
-    (["report", "pyproject.toml"], "pyproject.toml: exists and is not a folder"),
+    (["report", "pyproject.toml"], "argument dir: pyproject.toml is a file, not a folder"),
     (["eval", "waypoint", "--skills", "tests"], "tests: not a skill model folder (no manifest.json)"),
 ])
 def test_bad_values_give_one_line_and_exit_2(capsys, argv, message):
-    assert main(argv) == 2
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and message in err[0] and err[0].startswith("insactor: error: ")
+    assert len(err) == 1 and message in err[0] and err[0].startswith("insactor")
 
 
 def test_a_bad_number_is_refused_by_the_parser(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["eval", "waypoint", "--episodes", "0"])
     assert exc.value.code == 2
-    assert "must be >= 1, got 0" in capsys.readouterr().err
+    assert "argument --episodes: must be from 1 to 10000000, got 0" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv, arrive_m, window_s", [
