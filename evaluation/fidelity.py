@@ -13,7 +13,7 @@ import numpy as np
 
 from insactor.planners import motion
 from insactor.planners.corpus import Corpus, CorpusConfig, build_corpus, deepmimic_clips
-from insactor.planners.evaluator import Evaluator, EvaluatorConfig, fidelity, train_evaluator
+from insactor.planners.evaluator import Evaluator, EvaluatorConfig, fidelity_of_ranks, retrieval_ranks, train_evaluator
 
 
 @dataclass
@@ -52,14 +52,22 @@ class FidelityScorer:
 
     def score(self, sequences: list[np.ndarray], texts: list[str], clips: list[str]) -> dict[str, float]:
         """Fidelity of `sequences` against the captions `texts` (of `clips`, whose differences pick the R-precision negatives)."""
-        emb = self.evaluator.embed_motion(np.stack([self.window(s) for s in sequences]))
-        return fidelity(emb, self.evaluator.embed_text(texts), clips, self.reference, np.random.default_rng(self.seed))
+        return self.score_with_ranks(sequences, texts, clips)[0]
 
-    def score_real(self, texts: list[str], clips: list[str]) -> dict[str, float]:
-        """The same figures for real motion: for each caption, a seeded random unmirrored window of its clip."""
+    def score_with_ranks(self, sequences: list[np.ndarray], texts: list[str], clips: list[str]) -> tuple[dict[str, float], np.ndarray]:
+        """`score`, and each sequence's retrieval rank (0: its caption is the nearest of CANDIDATES)."""
+        emb = self.evaluator.embed_motion(np.stack([self.window(s) for s in sequences]))
+        return self._fidelity(emb, texts, clips)
+
+    def _fidelity(self, emb: np.ndarray, texts: list[str], clips: list[str]) -> tuple[dict[str, float], np.ndarray]:
+        text_emb, rng = self.evaluator.embed_text(texts), np.random.default_rng(self.seed)
+        ranks = retrieval_ranks(emb, text_emb, clips, rng)
+        return fidelity_of_ranks(ranks, emb, text_emb, self.reference, rng), ranks
+
+    def score_real(self, texts: list[str], clips: list[str]) -> tuple[dict[str, float], np.ndarray]:
+        """The same figures and ranks for real motion: for each caption, a seeded random unmirrored window of its clip."""
         groups = np.array(self.corpus.groups())
         recorded = self.corpus.recorded()
         rng = np.random.default_rng(self.seed)
         idx = [int(rng.choice(np.flatnonzero((groups == c) & recorded))) for c in clips]
-        emb = self.evaluator.embed_motion(self.corpus.windows[idx])
-        return fidelity(emb, self.evaluator.embed_text(texts), clips, self.reference, np.random.default_rng(self.seed))
+        return self._fidelity(self.evaluator.embed_motion(self.corpus.windows[idx]), texts, clips)

@@ -99,30 +99,62 @@ def kinematic_plans(config: InstructionsConfig, planner) -> list[list[np.ndarray
             for k in range(config.seeds)]
 
 
+def _top3(ranks: np.ndarray) -> float:
+    return round(float(np.mean(ranks < 3)), 3)
+
+
+def _family(clip: str, episodes: list[EpisodeResult], ranks: np.ndarray) -> dict:
+    """One physical row's figures on the episodes of one clip's captions (every seed): falls, executed
+    R@3, and the tracking errors of the ticks that tracked a plan (mean per episode, then over them)."""
+    mine = [k for k, r in enumerate(episodes) if r.spec.clip == clip]
+    return {
+        "episodes": len(mine),
+        "fall_rate": round(float(np.mean([episodes[k].fell for k in mine])), 3),
+        "r_precision_top3": _top3(ranks[mine]),
+        "mpjpe_mm": _tracked_mean([1e3 * episodes[k].mpjpe_m for k in mine], 1),
+        "root_error_m": _tracked_mean([episodes[k].root_error_m for k in mine], 3),
+    }
+
+
+def _tracked_mean(per_episode: list[np.ndarray], digits: int) -> float | None:
+    """Mean over episodes of each one's mean over the ticks it tracked a plan (NaN ticks did not); None if none did."""
+    means = [float(np.nanmean(e)) for e in per_episode if np.isfinite(e).any()]
+    return round(float(np.mean(means)), digits) if means else None
+
+
 def _row(name: str, per_seed: list[dict], extra: dict) -> dict:
     return {"name": name, **{key: interval95([s[key] for s in per_seed]).as_json() for key in per_seed[0]}, "per_seed": per_seed, **extra}
 
 
 def summarize_instructions(config: InstructionsConfig, results: list[EpisodeResult], plans: list[list[np.ndarray]], scorer) -> dict:
-    """The JSON of the evaluation: one object per row (figures as {mean, ci95, seeds}) and every physical episode."""
+    """The JSON of the evaluation: one object per row (figures as {mean, ci95, seeds}), the figures per
+    motion family (the clip a caption describes: the real clips' R@3 and, per physical row, falls, R@3
+    and tracking errors over every seed), and every physical episode."""
     captions = captions_of(config)
     texts, clips = [c.text for c in captions], [c.clip for c in captions]
-    rows = [_row(REAL_ROW, [scorer.score_real(texts, clips)], {"kind": "recorded"})]
+    real, real_ranks = scorer.score_real(texts, clips)
+    rows = [_row(REAL_ROW, [real], {"kind": "recorded"})]
+    families = {c: {REAL_ROW: {"captions": clips.count(c), "r_precision_top3": _top3(real_ranks[np.array(clips) == c])}}
+                for c in sorted(set(clips))}
     rows.append(_row(PLAN_ROW, [scorer.score(p, texts, clips) for p in plans], {"kind": "kinematic", "paper": PAPER_TABLE4[PLAN_ROW]}))
     for perturb in (False, True) if config.perturb else (False,):
         for row in PHYSICAL_ROWS:
             name = row_name(row, perturb)
-            per_seed = []
+            per_seed, episodes, ranks = [], [], []
             for k in range(config.seeds):
                 mine = [r for r in results if r.spec.variant == name and r.spec.repeat == k]
-                figures = scorer.score([r.states for r in mine], texts, clips)
+                figures, seed_ranks = scorer.score_with_ranks([r.states for r in mine], texts, clips)
                 figures["fall_rate"] = float(np.mean([r.fell for r in mine]))
                 per_seed.append(figures)
+                episodes += mine
+                ranks += list(seed_ranks)
+            for clip in families:
+                families[clip][name] = _family(clip, episodes, np.array(ranks))
             paper = PAPER_TABLE2.get(name) or PAPER_TABLE4.get(name)
             rows.append(_row(name, per_seed, {"kind": "physics", "skills": row.skills, "planner": row.planner, "perturb": perturb, "paper": paper}))
     return {
         "protocol": "instructions", "texts": len(captions), "seeds": config.seeds, "seed": config.seed, "perturb": config.perturb,
-        "ticks": config.ticks, "candidates": CANDIDATES, "rows": rows,
+        "ticks": config.ticks, "candidates": CANDIDATES, "rows": rows, "families": families,
         "per_episode": [{"variant": r.spec.variant, "text": r.spec.text, "clip": r.spec.clip, "seed": r.spec.seed, "fell": r.fell,
                          "fell_at_s": r.fell_at_s, "wall_s": round(r.wall_s, 3)} for r in results],
     }

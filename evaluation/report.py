@@ -20,7 +20,7 @@ from insactor.evaluation.bench import BenchConfig, bench_lines, run_bench
 from insactor.evaluation.episodes import EpisodeResult, EpisodeSpec, Resources, run_episode
 from insactor.evaluation.instructions import InstructionsConfig, run_instructions
 from insactor.evaluation.plots import plot_filmstrip, plot_lateness, plot_tracking_error, plot_waypoint_goals
-from insactor.evaluation.tables import instructions_table, waypoint_table
+from insactor.evaluation.tables import families_table, instructions_table, waypoint_table
 from insactor.evaluation.waypoint import SQUARE_HALF_M, VARIANTS, WaypointConfig, run_waypoint
 
 FILM_TEXTS = ("a person walks forward", "walk like a zombie", "someone does a cartwheel")
@@ -165,6 +165,11 @@ candidates. Paper figures: Table 2 (HumanML3D) for the full system and DReCon, T
 high-/low-level-only rows.
 
 {instructions_table(instructions)}
+
+Per motion family (the clip each caption describes), the full system clean, over every seed; MPJPE
+and root error over the ticks that tracked a plan:
+
+{families_table(instructions, "full system")}
 
 ![tracking error](tracking_error.png)
 

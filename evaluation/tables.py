@@ -42,3 +42,14 @@ def waypoint_table(summary: dict) -> str:
 def instructions_table(summary: dict) -> str:
     """Tables 1/2/4's columns plus falls, for every instruction row."""
     return markdown_table(summary["rows"], FIDELITY_KEYS + ("fall_rate",))
+
+
+def families_table(summary: dict, row: str) -> str:
+    """Per motion family: the real clips' R@3 beside one physical row's episodes, falls, R@3 and tracking errors."""
+    lines = ["| family | episodes | falls | R@3 | real R@3 | MPJPE mm | root error m |", "|---|---|---|---|---|---|---|"]
+    for clip, rows in summary["families"].items():
+        f = rows[row]
+        cells = [f["episodes"], f"{f['fall_rate']:.2f}", f"{f['r_precision_top3']:.2f}", f"{rows['real clips']['r_precision_top3']:.2f}",
+                 "-" if f["mpjpe_mm"] is None else f"{f['mpjpe_mm']:.0f}", "-" if f["root_error_m"] is None else f"{f['root_error_m']:.2f}"]
+        lines.append(f"| {clip} | " + " | ".join(str(c) for c in cells) + " |")
+    return "\n".join(lines)

@@ -126,25 +126,36 @@ def frechet_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sum((mu_a - mu_b) ** 2) + np.trace(ca) + np.trace(cb) - 2 * np.sum(np.sqrt(np.maximum(mid, 0))))
 
 
+def retrieval_ranks(motion_emb: np.ndarray, text_emb: np.ndarray, text_clip: list[str], rng: np.random.Generator) -> np.ndarray:
+    """Per motion, the rank of its own text among CANDIDATES texts (its own and texts of other clips,
+    drawn from `rng`): 0 when its own text is the nearest."""
+    clips = np.array(text_clip)
+    ranks = np.zeros(len(motion_emb), dtype=int)
+    for i in range(len(motion_emb)):
+        others = np.flatnonzero(clips != clips[i])
+        pool = np.concatenate([[i], rng.choice(others, size=min(CANDIDATES - 1, len(others)), replace=False)])
+        dist = np.linalg.norm(text_emb[pool] - motion_emb[i], axis=-1)
+        ranks[i] = int(np.sum(dist < dist[0]))
+    return ranks
+
+
 def fidelity(
     motion_emb: np.ndarray, text_emb: np.ndarray, text_clip: list[str], real_emb: np.ndarray, rng: np.random.Generator
 ) -> dict[str, float]:
     """R-precision top-1/2/3 (true text among CANDIDATES), multimodal distance, FID against `real_emb`, diversity."""
+    return fidelity_of_ranks(retrieval_ranks(motion_emb, text_emb, text_clip, rng), motion_emb, text_emb, real_emb, rng)
+
+
+def fidelity_of_ranks(ranks: np.ndarray, motion_emb: np.ndarray, text_emb: np.ndarray, real_emb: np.ndarray,
+                      rng: np.random.Generator) -> dict[str, float]:
+    """`fidelity` from the motions' retrieval ranks (`retrieval_ranks`, drawn from the same `rng` first)."""
     n = len(motion_emb)
-    clips = np.array(text_clip)
-    hits = np.zeros(3)
-    for i in range(n):
-        others = np.flatnonzero(clips != clips[i])
-        pool = np.concatenate([[i], rng.choice(others, size=min(CANDIDATES - 1, len(others)), replace=False)])
-        dist = np.linalg.norm(text_emb[pool] - motion_emb[i], axis=-1)
-        rank = int(np.sum(dist < dist[0]))
-        hits += np.array([rank < 1, rank < 2, rank < 3])
     pairs = rng.integers(n, size=(300, 2))
     pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     return {
-        "r_precision_top1": round(float(hits[0] / n), 3),
-        "r_precision_top2": round(float(hits[1] / n), 3),
-        "r_precision_top3": round(float(hits[2] / n), 3),
+        "r_precision_top1": round(float(np.sum(ranks < 1) / n), 3),
+        "r_precision_top2": round(float(np.sum(ranks < 2) / n), 3),
+        "r_precision_top3": round(float(np.sum(ranks < 3) / n), 3),
         "multimodal_distance": round(float(np.mean(np.linalg.norm(motion_emb - text_emb, axis=-1))), 4),
         "fid": round(frechet_distance(motion_emb, real_emb), 4),
         "diversity": round(float(np.mean(np.linalg.norm(motion_emb[pairs[:, 0]] - motion_emb[pairs[:, 1]], axis=-1))), 4),

@@ -42,7 +42,8 @@ def test_scores_of_executed_sequences_have_every_figure_in_range(scorer):
     assert set(figures) == FIGURES
     assert 0.0 <= figures["r_precision_top1"] <= figures["r_precision_top2"] <= figures["r_precision_top3"] <= 1.0
     assert figures["fid"] >= 0 and figures["diversity"] > 0
-    assert set(scorer.score_real(texts, names)) == FIGURES
+    figures, ranks = scorer.score_real(texts, names)
+    assert set(figures) == FIGURES and ranks.shape == (3,)
 
 
 def test_summaries_with_fidelity_add_the_figures_to_every_row(scorer):
@@ -65,3 +66,25 @@ def test_summaries_with_fidelity_add_the_figures_to_every_row(scorer):
     for key in FIGURES:
         assert out["rows"][1][key] == out["rows"][2][key] == out["rows"][4][key]
     assert out["rows"][2]["fall_rate"]["mean"] == 0.0
+
+
+def test_instruction_figures_per_family_follow_the_episodes_of_each_clip(scorer):
+    icfg = InstructionsConfig(texts=3)
+    captions = captions_of(icfg)
+    plans = [[clip_window(c.clip) for c in captions]]
+    first = captions[0].clip
+    mpjpe = {True: np.full(196, 0.05), False: np.full(196, 0.02)}
+    episodes = [EpisodeResult(spec=s, fell=s.clip == first, fell_at_s=1.0 if s.clip == first else None, final_xy=(0.0, 0.0),
+                              goal_error_m=None, success=None, goal_reached=None, states=clip_window(s.clip),
+                              root_error_m=np.r_[np.full(98, 0.1), np.full(98, np.nan)], mpjpe_m=mpjpe[s.clip == first],
+                              plans_installed=1, wall_s=0.0) for s in instruction_specs(icfg)]
+    out = summarize_instructions(icfg, episodes, plans, scorer)
+    assert list(out["families"]) == sorted(c.clip for c in captions)
+    full = out["families"][first]["full system"]
+    assert (full["episodes"], full["fall_rate"], full["mpjpe_mm"], full["root_error_m"]) == (1, 1.0, 50.0, 0.1)
+    other = out["families"][captions[1].clip]["full system"]
+    assert (other["fall_rate"], other["mpjpe_mm"]) == (0.0, 20.0)
+    # one caption per family here: the rows' R@3 are the means of their families'
+    for k, row in ((0, "real clips"), (2, "full system")):
+        assert out["rows"][k]["r_precision_top3"]["mean"] == round(
+            np.mean([out["families"][c.clip][row]["r_precision_top3"] for c in captions]), 3)
