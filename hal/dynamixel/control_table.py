@@ -99,21 +99,27 @@ MODEL_NUMBERS: dict[str, int] = {
 @dataclass(frozen=True)
 class ServoRating:
     """What a servo model can deliver at 12.0 V, from its ROBOTIS e-manual specifications page:
-    the stall torque (N*m) and the no-load speed (rad/s)."""
+    the stall torque (N*m), the current it draws stalled (A) and the no-load speed (rad/s)."""
 
     stall_torque_nm: float
+    stall_current_a: float
     no_load_speed_rad_s: float
 
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+RATING_VOLTAGE_V = 12.0
 RATINGS_12V: dict[str, ServoRating] = {
-    "XM430-W350": ServoRating(4.1, 46 * RPM_TO_RAD_S),
-    "XM540-W150": ServoRating(7.3, 53 * RPM_TO_RAD_S),
-    "XM540-W270": ServoRating(10.6, 30 * RPM_TO_RAD_S),
+    "XM430-W350": ServoRating(4.1, 2.3, 46 * RPM_TO_RAD_S),
+    "XM540-W150": ServoRating(7.3, 4.4, 53 * RPM_TO_RAD_S),
+    "XM540-W270": ServoRating(10.6, 4.4, 30 * RPM_TO_RAD_S),
 }
 """Ratings of the models a joint's limits are checked against (a model without one is refused)."""
 
 TICKS_PER_REV = 4096
+PWM_FULL_UNITS = 885
+"""PWM register value of a 100 % duty (0.113 % per unit)."""
+CURRENT_UNIT_A = 2.69e-3
+"""Current registers' unit (XM430, XM540)."""
 VELOCITY_UNIT_RAD_S = 0.229 * 2.0 * math.pi / 60.0
 OPERATING_MODE_POSITION = 3
 FAST_SYNC_READ_MIN_FIRMWARE = 45  # X-series firmware that answers Fast Sync Read (0x8A)

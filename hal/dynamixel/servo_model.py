@@ -1,0 +1,82 @@
+"""X-series servo physics in position mode, from the register values: what the firmware's position
+loop and the motor make of a goal, for the emulated servos and the MuJoCo plant alike.
+
+The firmware's position PID (e-Manual, Position PID Gain: KP = P / 128, KI = I / 65536, KD = D / 16,
+with the sampling time inside the constants) turns the position error in pulses into a PWM command
+in PWM units, limited by the PWM Limit register (885 = 100 % duty). The coreless DC motor turns a
+duty into output torque along its line: torque = stall_torque(V) x (duty - speed / no_load_speed(V)),
+stall torque and no-load speed scaling with the supply voltage V from their 12 V ratings (the
+e-Manual's 11.1 V and 14.8 V figures follow that scaling within their rounding). The current limit
+caps the torque at current x the stall point's torque per ampere.
+
+Stiffness the physics sees, at standstill in the linear range: kp = P / 128 x 4096 / 2 pi x
+stall_torque(V) / 885 N*m/rad (P 800 at 12 V: 18.9 N*m/rad against MuJoCo Menagerie's identified
+21.1 for the OP3's XM430-W350), and the motor line's damping stall_torque(V) / no_load_speed(V)
+(0.85 N*m*s/rad at 12 V against Menagerie's 1.084). The I and D terms act per `sample_s` (the
+firmware's loop period, which ROBOTIS does not publish; the ROBOTIS OP3 runs I = D = 0).
+The Velocity Limit register bounds Goal and Profile Velocity, which position mode with Profile
+Velocity 0 (the default) does not use, so the model does not apply it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from insactor.hal.dynamixel.control_table import (CURRENT_UNIT_A, PWM_FULL_UNITS, RATING_VOLTAGE_V, RATINGS_12V,
+                                                  TICKS_PER_REV, ServoRating)
+
+TICKS_PER_RAD = TICKS_PER_REV / (2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class PositionRegisters:
+    """The registers the position loop reads, per servo (arrays of register values)."""
+
+    p_gain: np.ndarray
+    i_gain: np.ndarray
+    d_gain: np.ndarray
+    pwm_limit: np.ndarray
+    current_limit: np.ndarray
+
+
+class XServoModel:
+    """The position loop and motor of `n` servos of one model at one supply voltage; keeps the loop's
+    integral and last error between calls (one call per firmware sample)."""
+
+    def __init__(self, model: str, supply_v: float, n: int, sample_s: float):
+        rating: ServoRating = RATINGS_12V[model]
+        scale = supply_v / RATING_VOLTAGE_V
+        self.stall_torque_nm = rating.stall_torque_nm * scale
+        self.no_load_speed_rad_s = rating.no_load_speed_rad_s * scale
+        self.torque_per_a = rating.stall_torque_nm / rating.stall_current_a
+        self.sample_s = sample_s
+        self._integral = np.zeros(n)
+        self._last_error = np.zeros(n)
+
+    def stiffness_nm_per_rad(self, p_gain: np.ndarray) -> np.ndarray:
+        """The linear range's stiffness for P-gain register values, at standstill."""
+        return np.asarray(p_gain) / 128.0 * TICKS_PER_RAD * self.stall_torque_nm / PWM_FULL_UNITS
+
+    def pwm_units(self, error_rad: np.ndarray, registers: PositionRegisters) -> np.ndarray:
+        """The loop's PWM command for a position error (goal - present, rad), limited by PWM Limit."""
+        error = np.asarray(error_rad) * TICKS_PER_RAD
+        self._integral += error
+        derivative = error - self._last_error
+        self._last_error = error
+        pwm = registers.p_gain / 128.0 * error + registers.i_gain / 65536.0 * self._integral + registers.d_gain / 16.0 * derivative
+        return np.clip(pwm, -registers.pwm_limit, registers.pwm_limit)
+
+    def torque_nm(self, pwm_units: np.ndarray, velocity_rad_s: np.ndarray, registers: PositionRegisters) -> np.ndarray:
+        """Output torque of a PWM command at a joint speed: the motor line, capped by the current limit."""
+        duty = np.asarray(pwm_units) / PWM_FULL_UNITS
+        torque = self.stall_torque_nm * (duty - np.asarray(velocity_rad_s) / self.no_load_speed_rad_s)
+        cap = registers.current_limit * CURRENT_UNIT_A * self.torque_per_a
+        return np.clip(torque, -cap, cap)
+
+    def reset(self) -> None:
+        """Clear the loop's memory (torque off)."""
+        self._integral[:] = 0.0
+        self._last_error[:] = 0.0
