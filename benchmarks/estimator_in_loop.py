@@ -26,7 +26,7 @@ from insactor.node.config import NodeConfig
 from insactor.node.estimator import StateEstimator
 from insactor.node.features import current_features
 from insactor.node.policy import BoundSkill
-from insactor.node.session import NodeOptions, build_node, standing_qpos
+from insactor.node.session import NodeOptions, build_node
 from insactor.node.telemetry import NullTelemetry
 from insactor.robot import load_robot
 from insactor.sim.world import World
@@ -61,7 +61,7 @@ class EstimatedSimBackend(SimBackend):
 def run(row: str, seconds: float) -> dict:
     robot = load_robot()
     world = World(robot)
-    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    world.reset_standing()
     backend = SimBackend(world) if row == "true" else EstimatedSimBackend(world, row == "estimated_true_velocity")
     skill = BoundSkill(SkillModel(committed_skill_folder("full"), robot))
     options = NodeOptions(instruction=TEXT, waypoints_xy=(), seconds=seconds, seed=0)

@@ -26,7 +26,7 @@ from insactor.controller.skill_model import SkillModel
 from insactor.node.backends import SimBackend
 from insactor.node.config import NodeConfig
 from insactor.node.policy import BoundSkill
-from insactor.node.session import NodeOptions, build_node, standing_qpos
+from insactor.node.session import NodeOptions, build_node
 from insactor.node.telemetry import NullTelemetry
 from insactor.robot import load_robot
 from insactor.sim.world import World
@@ -49,7 +49,7 @@ def run(model: Path, limited: bool, text: str, goal: np.ndarray, seconds: float,
     """One headless episode; when it fell (None: it did not)."""
     robot = load_robot()
     world = World(robot)
-    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    world.reset_standing()
     backend = RateLimitedSimBackend(world) if limited else SimBackend(world)
     skill = BoundSkill(SkillModel(model, robot))
     options = NodeOptions(instruction=text, waypoints_xy=(tuple(float(v) for v in goal),), seconds=seconds, seed=seed)

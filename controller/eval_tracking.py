@@ -46,10 +46,10 @@ def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetPa
     world.reset_to_qpos(ref.qpos[start], ref.qvel[start])
     fell_at_s = None
     local_errors, mean_errors = [], []
-    targets = ref.qpos[start, 7:35]
+    targets = ref.qpos[start, world.layout.hinge_qpos]
     for k in range(ticks):
         frame = start + k + 1
-        qpos, qvel = world.data.qpos[:35], world.data.qvel[:34]
+        qpos, qvel = world.robot_coordinates()
         cur = current_features(qpos, qvel, body_pos_heading(world))
         tgt = parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
         targets = model.limit(model.act(cur[None], tgt[None])[0], targets)

@@ -80,7 +80,7 @@ def training_errands(robot: RobotConfig, model: mujoco.MjModel, count: int, seed
     cfg = CorpusConfig()
     walkers = {n: np.asarray(clip_states(import_clip(n, robot), robot), dtype=float) for n in WALKER_CLIPS}
     standing = standing_state(robot, model)
-    layout = StateLayout(model_index(model, robot).body_names)
+    layout = model_index(model, robot).layout.state
     rng = np.random.default_rng([seed, 2])
     refs = []
     for k in range(count):

@@ -14,10 +14,11 @@ import numpy as np
 
 from insactor.datasets.deepmimic import Clip
 from insactor.robot import RobotConfig
+from insactor.sim.layout import RobotLayout
 from insactor.sim.model import build_model, model_index
 from insactor.controller.skill_features import target_features
 from insactor.sim.rotations import heading_angle, quat_conj, quat_mul, quat_normalize, quat_to_mat, rotate, yaw_quat
-from insactor.sim.state import StateLayout, heading_to_world, state_from_data, state_to_qpos_qvel
+from insactor.sim.state import heading_to_world, state_from_data, state_to_qpos_qvel
 
 
 @dataclass(frozen=True)
@@ -85,13 +86,13 @@ def reference_from_states(name: str, states: np.ndarray, robot: RobotConfig,
     positions are the plan's own, not those of the joint configuration."""
     model = model if model is not None else build_model(robot)
     index = model_index(model, robot)
-    layout = StateLayout(index.body_names)
+    layout = index.layout.state
     joints = [state_to_qpos_qvel(model, index, s) for s in states]
     parts = layout.split(states)
     world_pos, _, _, _ = heading_to_world(parts["root_pos"], parts["root_quat"], parts["body_pos"], parts["body_quat"],
                                           parts["body_linvel"], parts["body_angvel"])
-    return ReferenceMotion(name=name, qpos=np.asarray([j[0][:35] for j in joints]),
-                           qvel=np.asarray([j[1][:34] for j in joints]), states=np.asarray(states, dtype=float),
+    return ReferenceMotion(name=name, qpos=np.asarray([j[0][: index.layout.nq] for j in joints]),
+                           qvel=np.asarray([j[1][: index.layout.nv] for j in joints]), states=np.asarray(states, dtype=float),
                            world_body_pos=world_pos)
 
 
@@ -118,9 +119,9 @@ class TargetParts:
     hinges: np.ndarray
 
     @classmethod
-    def of(cls, ref: ReferenceMotion, layout) -> "TargetParts":
-        """The parts of a reference's frames."""
-        return cls.from_states(ref.states, ref.qpos[:, 7:35], layout)
+    def of(cls, ref: ReferenceMotion, layout: RobotLayout) -> "TargetParts":
+        """The parts of a reference's frames for the robot of `layout`."""
+        return cls.from_states(ref.states, ref.qpos[:, layout.hinge_qpos], layout.state)
 
     @classmethod
     def from_states(cls, states: np.ndarray, hinges: np.ndarray, layout) -> "TargetParts":
@@ -163,7 +164,7 @@ def fell_off_reference(world, ref: ReferenceMotion, frame: int) -> bool:
     index = world.index
     pelvis_drop = ref.world_body_pos[frame, 0, 2] - world.data.xpos[index.root_body, 2]
     torso = int(np.nonzero(index.body_ids == index.torso_body)[0][0])
-    parts = world.layout.split(ref.states[frame])
+    parts = world.layout.state.split(ref.states[frame])
     heading = yaw_quat(heading_angle(parts["root_quat"]))
     ref_up = quat_to_mat(quat_mul(heading, parts["body_quat"][torso]))[:, 2]
     sim_up = world.data.xmat[index.torso_body].reshape(3, 3)[:, 2]

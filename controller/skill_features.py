@@ -5,49 +5,88 @@ measured state and the latent skill. Both states are expressed in the measured c
 heading frame, so the controller is invariant to where the character stands and which way it
 faces, yet sees how far and in which direction the plan's root moves (global root tracking).
 
-- `qstate` (67): root tilt quaternion (yaw removed, 4), root height (1), root linear velocity in
-  the heading frame (3), root angular velocity in the root frame (3), hinge angles (28), hinge
-  rates (28).
-- current features (106): qstate + every body's position in the heading frame (39).
-- target features (151): the planned frame's body positions (39), orientations as 6D rotations
-  (78) and root linear and angular velocities (6), all in the measured heading frame, and its
-  hinge angles (28).
+For a robot of J hinges and B bodies (its RobotLayout; the humanoid: J = 28, B = 13):
 
+- `qstate` (11 + 2J): root tilt quaternion (yaw removed, 4), root height (1), root linear velocity
+  in the heading frame (3), root angular velocity in the root frame (3), hinge angles (J), hinge
+  rates (J).
+- current features (11 + 2J + 3B): qstate + every body's position in the heading frame (3B).
+- target features (9B + 6 + J): the planned frame's body positions (3B), orientations as 6D
+  rotations (6B) and root linear and angular velocities (6), all in the measured heading frame,
+  and its hinge angles (J).
+
+`FeatureSizes` gives these sizes for a robot layout.
 The training code (controller/training/) computes the same numbers in torch; a test checks the
 two agree.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from insactor.sim.layout import FREE_JOINT_QPOS, FREE_JOINT_QVEL, RobotLayout
 from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, quat_to_mat, rotate, yaw_quat
 
 if TYPE_CHECKING:
     from insactor.sim.world import World
 
-N_HINGES = 28
-N_BODIES = 13
-QSTATE_DIM = 4 + 1 + 3 + 3 + 2 * N_HINGES
-CURRENT_DIM = QSTATE_DIM + 3 * N_BODIES
-TARGET_DIM = 3 * N_BODIES + 6 * N_BODIES + 6 + N_HINGES
+QSTATE_ROOT_DIM = 4 + 1 + 3 + 3
+
+
+@dataclass(frozen=True)
+class FeatureSizes:
+    """Lengths of the skill features of a robot with `n_hinges` hinges and `n_bodies` state bodies."""
+
+    n_hinges: int
+    n_bodies: int
+
+    @classmethod
+    def of(cls, layout: RobotLayout) -> FeatureSizes:
+        """The feature sizes of a robot layout."""
+        return cls(n_hinges=layout.n_joints, n_bodies=layout.n_bodies)
+
+    @property
+    def qstate(self) -> int:
+        """Length of `qstate`."""
+        return QSTATE_ROOT_DIM + 2 * self.n_hinges
+
+    @property
+    def current(self) -> int:
+        """Length of the current-state features."""
+        return self.qstate + 3 * self.n_bodies
+
+    @property
+    def target(self) -> int:
+        """Length of the target features."""
+        return 9 * self.n_bodies + 6 + self.n_hinges
+
+    @property
+    def qstate_hinges(self) -> slice:
+        """The hinge angles inside `qstate` (and the current features)."""
+        return slice(QSTATE_ROOT_DIM, QSTATE_ROOT_DIM + self.n_hinges)
+
+    @property
+    def qstate_hinge_rates(self) -> slice:
+        """The hinge rates inside `qstate` (and the current features)."""
+        return slice(self.qstate_hinges.stop, self.qstate)
 
 
 def qstate(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-    """Root-invariant joint-space state (..., 67) of robot qpos (..., 35) and qvel (..., 34)."""
+    """Root-invariant joint-space state (..., 11 + 2J) of the robot's qpos (..., nq) and qvel (..., nv)."""
     root_quat = quat_normalize(qpos[..., 3:7])
     yaw = heading_angle(root_quat)
     tilt = quat_normalize(quat_mul(yaw_quat(-yaw), root_quat))
     linvel = rotate(yaw_quat(-yaw), qvel[..., 0:3])
     return np.concatenate(
-        [tilt, qpos[..., 2:3], linvel, qvel[..., 3:6], qpos[..., 7 : 7 + N_HINGES], qvel[..., 6 : 6 + N_HINGES]], axis=-1
+        [tilt, qpos[..., 2:3], linvel, qvel[..., 3:6], qpos[..., FREE_JOINT_QPOS:], qvel[..., FREE_JOINT_QVEL:]], axis=-1
     )
 
 
 def current_features(qpos: np.ndarray, qvel: np.ndarray, body_pos_heading: np.ndarray) -> np.ndarray:
-    """Current-state features (..., 106): qstate plus body positions (..., 13, 3) in the heading frame."""
+    """Current-state features (..., 11 + 2J + 3B): qstate plus body positions (..., B, 3) in the heading frame."""
     lead = body_pos_heading.shape[:-2]
     return np.concatenate([qstate(qpos, qvel), body_pos_heading.reshape(lead + (-1,))], axis=-1)
 
@@ -68,10 +107,10 @@ def target_features(
     target_root_angvel: np.ndarray,
     target_hinges: np.ndarray,
 ) -> np.ndarray:
-    """Features (..., 151) of a planned frame seen from the measured character's heading frame.
+    """Features (..., 9B + 6 + J) of a planned frame seen from the measured character's heading frame.
 
     Target body quantities are in the target's own heading frame (as in the state layout):
-    positions (..., 13, 3), quaternions (..., 13, 4), root velocities (..., 3).
+    positions (..., B, 3), quaternions (..., B, 4), root velocities (..., 3).
     """
     dyaw = target_yaw - current_yaw
     turn = yaw_quat(dyaw)
@@ -95,7 +134,7 @@ def target_features(
 
 
 def body_pos_heading(world: "World") -> np.ndarray:
-    """Body positions (13, 3) of the world's robot in its heading frame."""
+    """Body positions (B, 3) of the world's robot in its heading frame."""
     pos = world.data.xpos[world.index.body_ids]
     yaw = heading_angle(world.data.qpos[3:7])
     origin = np.array([pos[0, 0], pos[0, 1], 0.0])

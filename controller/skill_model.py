@@ -1,8 +1,8 @@
 """The trained skill controller at run time: an ONNX graph plus a manifest that is validated on load.
 
-A skill model folder holds `skill.onnx` (inputs `current` (N, 106) and `target` (N, 151), outputs
-`targets_rad` (N, 28) and `z` (N, latent)) and `manifest.json` describing what it was trained
-for: robot and joint order, state layout, control rate, feature sizes, variant, lambda, training
+A skill model folder holds `skill.onnx` (inputs `current` and `target`, (N, their sizes in
+`skill_features.FeatureSizes`), outputs `targets_rad` (N, joints) and `z` (N, latent)) and
+`manifest.json` describing what it was trained for: robot and joint order, state layout, control rate, feature sizes, variant, lambda, training
 data hash and the command that trained it, and the per-tick target step it was trained under
 (controller.target_rate_limit; absent in models trained without one). Nothing here imports torch.
 """
@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
+from insactor.controller.skill_features import FeatureSizes
 from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.errors import UserError
 from insactor.onnx_session import open_session
 from insactor.robot import RobotConfig
+from insactor.sim.model import robot_layout
 
 MANIFEST_FORMAT = "insactor-skill/1"
 ONNX_NAME = "skill.onnx"
@@ -102,8 +103,9 @@ class SkillModel:
             raise bad("joint_names", f"the model was trained for other joints than {robot.path}'s ({detail})")
         if m.control_hz != robot.control_hz:
             raise bad("control_hz", f"the model runs at {m.control_hz} Hz, the robot config at {robot.control_hz} Hz")
-        if (m.current_dim, m.target_dim) != (CURRENT_DIM, TARGET_DIM):
-            raise bad("current_dim", f"feature sizes {m.current_dim}/{m.target_dim}, this insactor uses {CURRENT_DIM}/{TARGET_DIM}")
+        sizes = FeatureSizes.of(robot_layout(robot))
+        if (m.current_dim, m.target_dim) != (sizes.current, sizes.target):
+            raise bad("current_dim", f"feature sizes {m.current_dim}/{m.target_dim}, {robot.path} has {sizes.current}/{sizes.target}")
         step = m.max_target_step_rad
         if step is not None and (len(step) != len(m.joint_names) or not all(isinstance(v, (int, float)) and v > 0 for v in step)):
             raise bad("max_target_step_rad", f"expected {len(m.joint_names)} positive numbers, got {step!r}")
@@ -113,7 +115,7 @@ class SkillModel:
             raise UserError(f"{onnx_path}: corrupt or replaced (its SHA-256 is not the manifest's onnx_sha256)")
 
     def act(self, current: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """PD targets (N, 28) in rad for features (N, 106) and (N, 151)."""
+        """PD targets (N, joints) in rad for current and target features (N, their FeatureSizes)."""
         out = self.session.run(["targets_rad"], {"current": current.astype(np.float32), "target": target.astype(np.float32)})
         return out[0]
 

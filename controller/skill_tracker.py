@@ -23,11 +23,11 @@ class SkillTracker:
         self.ref = ref
         self.parts = TargetParts.of(ref, world.layout)
         self.name = f"{model.name} tracking {ref.name}"
-        self.last_targets_rad = world.data.qpos[7:35].copy()
+        self.last_targets_rad = world.joint_positions()
 
     def targets(self, tick: int) -> np.ndarray:
         frame = min(tick + 1, self.ref.frames - 1)
-        qpos, qvel = self.world.data.qpos[:35], self.world.data.qvel[:34]
+        qpos, qvel = self.world.robot_coordinates()
         cur = current_features(qpos, qvel, body_pos_heading(self.world))
         tgt = self.parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
         self.last_targets_rad = self.model.limit(self.model.act(cur[None], tgt[None])[0], self.last_targets_rad)

@@ -25,7 +25,6 @@ from insactor.node.session import NodeOptions, build_node, open_telemetry
 from insactor.node.stats import LatencyHistogram
 from insactor.robot import load_robot
 from insactor.sim.pacing import SPIN_S
-from insactor.sim.standing import standing_qpos
 from insactor.sim.world import World
 
 TEXTS = ("walk like a zombie", "a person walks forward", "someone runs", "a person turns left while walking",
@@ -93,7 +92,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
 
     robot = load_robot()
     world = World(robot)
-    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    world.reset_standing()
     config = NodeConfig(planner_mode=mode, inner_hz=inner_hz, realtime=realtime, overrun_storm=(10**9, 30), recover_falls=True,
                         spin_ms=spin_ms)
     telemetry = open_telemetry(log_path)

@@ -39,7 +39,7 @@ def skill_latency(model: Path | None = None, calls: int = 5000) -> dict:
     for k in range(calls):
         frame = 1 + k % (ref.frames - 2)
         t0 = time.perf_counter()
-        q, v = world.data.qpos[:35], world.data.qvel[:34]
+        q, v = world.robot_coordinates()
         cur = current_features(q, v, body_pos_heading(world))[None]
         tgt = parts.features(frame, q[:2], heading_angle(q[3:7]))[None]
         t1 = time.perf_counter()

@@ -23,7 +23,6 @@ from insactor.node.session import NodeOptions, build_node
 from insactor.node.telemetry import NullTelemetry
 from insactor.robot import RobotConfig, load_robot
 from insactor.sim.perturb import PerturbConfig
-from insactor.sim.standing import standing_qpos
 from insactor.sim.state import state_from_data
 from insactor.sim.world import World
 
@@ -207,7 +206,7 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
     """Run one episode of the node in physics and score it."""
     robot = resources.robot
     world = World(robot, PerturbConfig() if spec.perturb else None, seed=spec.seed)
-    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    world.reset_standing()
     waypoints = (spec.goal_xy,) if spec.use_waypoint and spec.goal_xy is not None else ()
     options = NodeOptions(instruction=spec.text, waypoints_xy=waypoints, seconds=spec.ticks / robot.control_hz, seed=spec.seed)
     config = NodeConfig(planner_mode="thread", seed=spec.seed, goal_replan_s=spec.goal_replan_s, arrive_m=spec.arrive_m,

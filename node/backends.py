@@ -19,6 +19,7 @@ from insactor.node.features import current_features
 from insactor.hal.safety import SafetyLayer, SafetyState
 from insactor.robot import RobotConfig
 from insactor.node.estimator import StateEstimator
+from insactor.sim.layout import RobotLayout
 from insactor.sim.rotations import yaw_quat
 from insactor.sim.standing import standing_qpos
 from insactor.sim.world import FallStatus, World
@@ -26,7 +27,7 @@ from insactor.sim.world import FallStatus, World
 
 @dataclass(frozen=True)
 class Measured:
-    """One measurement: robot qpos (35) and qvel (34), skill current features (106), fall test."""
+    """One measurement: the robot's qpos (nq) and qvel (nv), skill current features, fall test."""
 
     qpos: np.ndarray
     qvel: np.ndarray
@@ -42,6 +43,7 @@ class SimBackend:
 
     def __init__(self, world: World):
         self.world = world
+        self.layout: RobotLayout = world.layout
         self.joints = MujocoJoints(world.robot, world.model, world.data)
         self._lo = np.array([j.range_rad[0] for j in world.robot.joints])
         self._hi = np.array([j.range_rad[1] for j in world.robot.joints])
@@ -57,8 +59,8 @@ class SimBackend:
         qpos = self._standing.copy()
         qpos[:2] = xy
         qpos[3:7] = yaw_quat(np.asarray(yaw_rad, dtype=float))
-        self.world.data.qpos[:35] = qpos
-        self.world.data.qvel[:34] = 0.0
+        self.world.data.qpos[: self.layout.nq] = qpos
+        self.world.data.qvel[: self.layout.nv] = 0.0
 
     def read(self) -> Measured:
         """The true state. Body poses are recomputed first (mj_step leaves them a substep old) by
@@ -66,7 +68,7 @@ class SimBackend:
         contacts), and the next `mj_step` recomputes all of it from qpos and qvel, so a run steps
         through the same states as with a full `mj_forward` here (tests/node/test_backends.py)."""
         mujoco.mj_kinematics(self.world.model, self.world.data)
-        qpos, qvel = self.world.data.qpos[:35].copy(), self.world.data.qvel[:34].copy()
+        qpos, qvel = self.world.data.qpos[: self.layout.nq].copy(), self.world.data.qvel[: self.layout.nv].copy()
         xpos = self.world.data.xpos[self.world.index.body_ids]
         return Measured(qpos, qvel, current_features(qpos, qvel, xpos), self.world.fall_status())
 
@@ -102,6 +104,7 @@ class HalBackend:
                  true_root: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None):
         self.safety = safety
         self.estimator = estimator
+        self.layout: RobotLayout = estimator.index.layout
         self.plant_step = plant_step
         self.true_root = true_root
 

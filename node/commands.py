@@ -15,7 +15,7 @@ import numpy as np
 
 from insactor.errors import UserError
 from insactor.node.config import PLANNER_MODES, NodeConfig
-from insactor.node.session import NodeOptions, build_node, open_telemetry, standing_qpos, summary_json
+from insactor.node.session import NodeOptions, build_node, open_telemetry, summary_json
 from insactor.sim.pacing import SPIN_S
 
 EMULATOR_SWITCH_INTERVAL_S = 0.0005
@@ -175,7 +175,7 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
     run_options = RunOptions(seconds=options.seconds, realtime=config.realtime, seed=options.seed, perturb=options.perturb,
                              render_path=options.render_path, viewer=options.viewer)
     world = make_world(robot, run_options)
-    world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+    world.reset_standing()
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     telemetry = open_telemetry(options.log_path)
     stop = StopSignals()
@@ -344,7 +344,7 @@ class _Plant:
         self.run_options = RunOptions(seconds=options.seconds, realtime=realtime, seed=options.seed, perturb=options.perturb,
                                       render_path=options.render_path, viewer=options.viewer)
         self.world = make_world(robot, self.run_options)
-        self.world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
+        self.world.reset_standing()
         self.plant = MujocoPlant(robot, self.world.model, self.world.data)
         self.video = open_video(self.world, self.run_options, robot, log)
         self.viewer = open_viewer(self.world) if options.viewer else None

@@ -46,7 +46,7 @@ BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1
 
 @dataclass(frozen=True)
 class Estimate:
-    """Estimated robot joint coordinates: qpos (35) and qvel (34), root first."""
+    """Estimated robot joint coordinates: qpos (nq) and qvel (nv) of its RobotLayout, root first."""
 
     qpos: np.ndarray
     qvel: np.ndarray
@@ -104,7 +104,7 @@ class StateEstimator:
         contact_point = lowest[stance] + q[0:3]
         mujoco.mj_jac(self.model, self.data, self._jacp, None, contact_point, self._foot_bodies[stance])
         v[0:3] = self._fused_velocity(-(self._jacp @ v), imu.velocity_integral_m_s)
-        return Estimate(q[:35].copy(), v[:34].copy())
+        return self._estimate()
 
     def override_root(self, root_qpos: np.ndarray, root_qvel: np.ndarray) -> Estimate:
         """The last estimate with its root pose (7) and velocity (6) replaced, kinematics redone."""
@@ -113,7 +113,11 @@ class StateEstimator:
         self.root_xy = np.array(root_qpos[:2], dtype=float)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
-        return Estimate(self.data.qpos[:35].copy(), self.data.qvel[:34].copy())
+        return self._estimate()
+
+    def _estimate(self) -> Estimate:
+        layout = self.index.layout
+        return Estimate(self.data.qpos[: layout.nq].copy(), self.data.qvel[: layout.nv].copy())
 
     def _fused_velocity(self, kinematic: np.ndarray, integral: np.ndarray | None) -> np.ndarray:
         """The root velocity: the last one moved on by the IMU's velocity change, corrected toward

@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from insactor.controller.reference import TargetParts
+from insactor.sim.layout import FREE_JOINT_QPOS, FREE_JOINT_QVEL
 from insactor.sim.rotations import quat_to_mat
 
 
@@ -28,7 +29,8 @@ def heading(qpos: np.ndarray) -> float:
 
 
 def current_features(qpos: np.ndarray, qvel: np.ndarray, body_xpos: np.ndarray) -> np.ndarray:
-    """Current-state features (106) of robot qpos (35), qvel (34) and world body positions (13, 3)."""
+    """Current-state features (FeatureSizes.current) of the robot's qpos (nq), qvel (nv) and world
+    body positions (B, 3)."""
     q = qpos[3:7] / math.sqrt(float(qpos[3:7] @ qpos[3:7]))
     if q[0] < 0:
         q = -q
@@ -43,7 +45,7 @@ def current_features(qpos: np.ndarray, qvel: np.ndarray, body_xpos: np.ndarray) 
     raw_yaw = heading(qpos)
     inv_body = rz(-raw_yaw)
     rel = body_xpos - np.array([body_xpos[0, 0], body_xpos[0, 1], 0.0])
-    return np.concatenate([tilt, qpos[2:3], inv @ qvel[0:3], qvel[3:6], qpos[7:35], qvel[6:34], (rel @ inv_body.T).ravel()])
+    return np.concatenate([tilt, qpos[2:3], inv @ qvel[0:3], qvel[3:6], qpos[FREE_JOINT_QPOS:], qvel[FREE_JOINT_QVEL:], (rel @ inv_body.T).ravel()])
 
 
 class PlanTargets:
@@ -60,7 +62,7 @@ class PlanTargets:
         return self.parts.frames
 
     def features(self, frame: int, cur_xy: np.ndarray, cur_yaw: float, in_place: bool = False) -> np.ndarray:
-        """Target features (151) of `frame` seen from the measured character (root at `cur_xy`, heading
+        """Target features (FeatureSizes.target) of `frame` seen from the measured character (root at `cur_xy`, heading
         `cur_yaw`); `in_place`: the frame's pose where the character stands, facing its way (the hold)."""
         p = self.parts
         txy, tyaw = (cur_xy, cur_yaw) if in_place else (p.xy[frame], float(p.yaw[frame]))

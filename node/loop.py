@@ -102,8 +102,9 @@ class Node:
         self.tick = 0
         self.ended_by_fall = False
         self.final_xy = np.zeros(2)
-        self._hist_qpos = np.zeros((config.history_frames, 35))
-        self._hist_qvel = np.zeros((config.history_frames, 34))
+        self._hinges = backend.layout.hinge_qpos
+        self._hist_qpos = np.zeros((config.history_frames, backend.layout.nq))
+        self._hist_qvel = np.zeros((config.history_frames, backend.layout.nv))
         self._history_start_tick = 0
         self._stand_up_at: tuple[np.ndarray, float] | None = None
         self._restarts: collections.deque[float] = collections.deque()
@@ -186,11 +187,11 @@ class Node:
             t0 = time.perf_counter()
             frame = self.buffer.frame_for(tick)
             raw = self.skill.act(measured.features[None], self._target(measured, frame)[None])[0]
-            targets = self.skill.limit(raw, self._last_targets if self._last_targets is not None else measured.qpos[7:35])
+            targets = self.skill.limit(raw, self._last_targets if self._last_targets is not None else measured.qpos[self._hinges])
             policy_us = (time.perf_counter() - t0) * 1e6
             self.stats.policy.add(policy_us)
         else:
-            targets = self._last_targets if self._last_targets is not None else measured.qpos[7:35]
+            targets = self._last_targets if self._last_targets is not None else measured.qpos[self._hinges]
         self.mode = SAFE if self.safe_reason is not None else (TRACK if frame is not None else HOLD)
         if self.mode == HOLD:
             self.stats.hold_ticks += 1

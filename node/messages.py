@@ -23,7 +23,7 @@ class Instruction:
 @dataclass(frozen=True)
 class PlanJob:
     """One planning request: instruction, remaining waypoints and the executed history as joint
-    coordinates (H, 35) / (H, 34), its last row measured at control tick `request_tick`."""
+    coordinates (H, nq) / (H, nv) (RobotLayout), its last row measured at control tick `request_tick`."""
 
     plan_id: int
     text: str

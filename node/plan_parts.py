@@ -11,11 +11,11 @@ from insactor.node.messages import PlannedPosture
 from insactor.robot import FallConfig
 from insactor.sim.model import ModelIndex
 from insactor.sim.rotations import hinge_angles, quat_normalize, quat_to_mat
-from insactor.sim.state import StateLayout, heading_to_world, world_to_heading
+from insactor.sim.state import heading_to_world, world_to_heading
 
 
 def states_from_joints(model: mujoco.MjModel, index: ModelIndex, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-    """Character states (H, dim) of robot joint coordinates (H, 35) and (H, 34): `state_from_data`
+    """Character states (H, dim) of robot joint coordinates (H, nq) and (H, nv): `state_from_data`
     of each frame, bit for bit (tests/node/test_plan_parts.py), with only the stages of the forward
     pass that body poses and velocities need (kinematics, com positions, com velocities) per frame
     and the change to the heading frame done for all frames at once."""
@@ -37,13 +37,13 @@ def states_from_joints(model: mujoco.MjModel, index: ModelIndex, qpos: np.ndarra
             angvel[k, j], linvel[k, j] = vel[:3], vel[3:]
     root_pos, root_quat = pos[:, 0], quat_normalize(quat[:, 0])
     local = world_to_heading(root_pos, root_quat, pos, quat, linvel, angvel)
-    return StateLayout(index.body_names).join(root_pos, root_quat, *local)
+    return index.layout.state.join(root_pos, root_quat, *local)
 
 
 def plan_hinges(model: mujoco.MjModel, index: ModelIndex, states: np.ndarray) -> np.ndarray:
     """Hinge angles (N, joints) in config order of each state: the nearest joint configuration,
     as `sim.state.state_to_qpos_qvel` gives it, computed for all frames at once."""
-    layout = StateLayout(index.body_names)
+    layout = index.layout.state
     parts = layout.split(np.asarray(states, dtype=float))
     _, quat, _, _ = heading_to_world(parts["root_pos"], parts["root_quat"], parts["body_pos"], parts["body_quat"],
                                      parts["body_linvel"], parts["body_angvel"])
@@ -64,13 +64,13 @@ def plan_hinges(model: mujoco.MjModel, index: ModelIndex, states: np.ndarray) ->
 
 def plan_parts(model: mujoco.MjModel, index: ModelIndex, states: np.ndarray) -> TargetParts:
     """The pieces of a plan's frames that the skill target features are made of."""
-    return TargetParts.from_states(states, plan_hinges(model, index, states), StateLayout(index.body_names))
+    return TargetParts.from_states(states, plan_hinges(model, index, states), index.layout.state)
 
 
 def planned_posture(index: ModelIndex, states: np.ndarray, fall: FallConfig) -> PlannedPosture:
     """Which of a plan's frames break the robot's fall test by design (a crawl's low pelvis, a
     cartwheel's inverted torso): pelvis height and torso tilt of each frame against `fall`."""
-    parts = StateLayout(index.body_names).split(np.asarray(states, dtype=float))
+    parts = index.layout.state.split(np.asarray(states, dtype=float))
     torso = int(np.flatnonzero(index.body_ids == index.torso_body)[0])
     up_z = quat_to_mat(quat_normalize(parts["body_quat"][:, torso]))[:, 2, 2]
     tilt = np.arccos(np.clip(up_z, -1.0, 1.0))

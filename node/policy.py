@@ -34,7 +34,7 @@ class BoundSkill:
         return self.skill.limit(raw_rad, last_rad)
 
     def act(self, current: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """PD targets (1, 28) in rad for features (1, 106) and (1, 151); a new array each call."""
+        """PD targets (1, joints) in rad for current and target features (1, FeatureSizes); a new array each call."""
         self._current[:] = current
         self._target[:] = target
         self.skill.session.run_with_iobinding(self._binding)

@@ -46,7 +46,7 @@ def standing_targets(robot: RobotConfig) -> PlanTargets:
     model = build_model(robot)
     index = model_index(model, robot)
     data = mujoco.MjData(model)
-    data.qpos[:35] = standing_qpos(robot)
+    data.qpos[: index.layout.nq] = standing_qpos(robot)
     mujoco.mj_forward(model, data)
     return PlanTargets(plan_parts(model, index, state_from_data(model, data, index)[None]))
 

@@ -11,9 +11,10 @@ from insactor.planners.schedule import Schedule
 
 @dataclass(frozen=True)
 class DenoiserConfig:
-    """Size of the denoiser."""
+    """Size of the denoiser. `feature_dim`, the length of one plan frame, is the robot's state size
+    (StateLayout.dim); None takes it from the training corpus."""
 
-    feature_dim: int = 176
+    feature_dim: int | None = None
     plan_frames: int = 196
     patch_frames: int = 4
     width: int = 192

@@ -11,7 +11,7 @@ With `known_inputs` (the default) each frame also carries the known entries (val
 zero elsewhere) and their 0/1 mask, so the network is told what the plan must pass through
 (`planners.known_frames`) instead of only seeing it as noised entries of x_t; and the last frame's
 known root x, y (the goal) with its mask also goes into the condition token, which every frame
-attends to: in the per-frame inputs alone the goal is two numbers among 196 x 176.
+attends to: in the per-frame inputs alone the goal is two numbers among plan_frames x feature_dim.
 
 By default the network's output is the clean plan itself, x0 = F(x_t, t, text), as in MDM. With
 `skip` it is x0 = sqrt(alpha_bar_t) x_t + sqrt(1 - alpha_bar_t) F(x_t, t, text), the best linear

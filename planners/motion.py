@@ -22,12 +22,11 @@ _MIRROR_QUAT = np.array([1.0, -1.0, 1.0, -1.0])
 
 @lru_cache(maxsize=1)
 def humanoid_layout() -> StateLayout:
-    """The state layout of the built-in humanoid (13 bodies, dim 176)."""
+    """The state layout of the built-in humanoid."""
     from insactor.robot import load_robot
-    from insactor.sim.model import build_model, model_index
+    from insactor.sim.model import robot_layout
 
-    robot = load_robot()
-    return StateLayout(model_index(build_model(robot), robot).body_names)
+    return robot_layout(load_robot()).state
 
 
 def move_on_floor(states: np.ndarray, layout: StateLayout, yaw_rad: float, shift_xy: np.ndarray) -> np.ndarray:

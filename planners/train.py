@@ -20,7 +20,7 @@ import datetime as dt
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -214,6 +214,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     layout = humanoid_layout()
     clips, captions = load_clips(cfg.data)
     corpus = corpus_mod.build_corpus(clips, layout, cfg.corpus, captions=captions)
+    if cfg.model.feature_dim is None:
+        cfg = replace(cfg, model=replace(cfg.model, feature_dim=layout.dim))
     if cfg.model.plan_frames != cfg.corpus.plan_frames or cfg.model.feature_dim != layout.dim:
         raise UserError("model plan_frames/feature_dim must match the corpus")
     windows = corpus.windows.astype(np.float64)

@@ -14,6 +14,7 @@ import numpy as np
 
 from insactor.errors import ConfigError
 from insactor.robot import RobotConfig
+from insactor.sim.layout import FREE_JOINT_QPOS, FREE_JOINT_QVEL, RobotLayout
 
 IMU_SITE = "imu"
 IMU_SENSORS = ("imu_quat", "imu_gyro", "imu_accel")
@@ -32,6 +33,7 @@ class ModelIndex:
     body_ids: np.ndarray
     body_names: tuple[str, ...]
     imu_sensor_adr: dict[str, slice]
+    layout: RobotLayout
 
 
 def build_spec(robot: RobotConfig) -> mujoco.MjSpec:
@@ -90,6 +92,10 @@ def model_index(model: mujoco.MjModel, robot: RobotConfig) -> ModelIndex:
     if torso < 0:
         raise ConfigError(robot.path, "robot.torso_body", f"no body {robot.torso_body!r}")
     body_ids = _robot_bodies(model, root)
+    body_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) for b in body_ids)
+    qpos_adr, qvel_adr = model.jnt_qposadr[joint_ids].copy(), model.jnt_dofadr[joint_ids].copy()
+    layout = RobotLayout.of(robot.joint_names, body_names, robot.imu_body)
+    _check_layout(model, robot, root, qpos_adr, qvel_adr, layout)
     sensors = {}
     for name in IMU_SENSORS:
         sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
@@ -97,15 +103,34 @@ def model_index(model: mujoco.MjModel, robot: RobotConfig) -> ModelIndex:
         sensors[name] = slice(adr, adr + int(model.sensor_dim[sid]))
     return ModelIndex(
         joint_ids=joint_ids,
-        qpos_adr=model.jnt_qposadr[joint_ids].copy(),
-        qvel_adr=model.jnt_dofadr[joint_ids].copy(),
+        qpos_adr=qpos_adr,
+        qvel_adr=qvel_adr,
         actuator_ids=actuator_ids,
         root_body=root,
         torso_body=torso,
         body_ids=body_ids,
-        body_names=tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) for b in body_ids),
+        body_names=body_names,
         imu_sensor_adr=sensors,
+        layout=layout,
     )
+
+
+def robot_layout(robot: RobotConfig) -> RobotLayout:
+    """The layout of a robot, from its freshly built model."""
+    return model_index(build_model(robot), robot).layout
+
+
+def _check_layout(model: mujoco.MjModel, robot: RobotConfig, root: int, qpos_adr: np.ndarray, qvel_adr: np.ndarray,
+                  layout: RobotLayout) -> None:
+    """ConfigError unless the model's coordinates are as `layout` says: the root body's free joint
+    first, then the hinges in config order (the config lists them in the MJCF's tree order)."""
+    root_joint = int(model.body_jntadr[root])
+    if root_joint < 0 or int(model.jnt_type[root_joint]) != mujoco.mjtJoint.mjJNT_FREE or int(model.jnt_qposadr[root_joint]) != 0:
+        raise ConfigError(robot.mjcf_path, "root_body", f"{robot.root_body!r} needs a free joint, the model's first joint")
+    expected_q = np.arange(FREE_JOINT_QPOS, layout.nq)
+    if not (np.array_equal(qpos_adr, expected_q) and np.array_equal(qvel_adr, np.arange(FREE_JOINT_QVEL, layout.nv))):
+        order = [robot.joints[k].name for k in np.argsort(qpos_adr)]
+        raise ConfigError(robot.path, "joints", f"must list the hinges in the MJCF's tree order: {', '.join(order)}")
 
 
 def _robot_bodies(model: mujoco.MjModel, root: int) -> np.ndarray:

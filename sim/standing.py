@@ -30,7 +30,7 @@ def standing_qpos(robot: RobotConfig) -> np.ndarray:
     model = build_model(robot)
     index = model_index(model, robot)
     data = mujoco.MjData(model)
-    qpos = np.zeros(7 + len(robot.joints))
+    qpos = np.zeros(index.layout.nq)
     qpos[3] = 1.0
     data.qpos[: len(qpos)] = qpos
     mujoco.mj_forward(model, data)

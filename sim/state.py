@@ -23,11 +23,11 @@ coordinates, so the simulation can be reset to any state, such as a plan frame.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
-from insactor.sim.model import ModelIndex
 from insactor.sim.rotations import (
     axis_angle_to_quat,
     heading_angle,
@@ -38,6 +38,9 @@ from insactor.sim.rotations import (
     rotate,
     yaw_quat,
 )
+
+if TYPE_CHECKING:
+    from insactor.sim.model import ModelIndex
 
 
 @dataclass(frozen=True)
@@ -52,7 +55,7 @@ class StateLayout:
 
     @property
     def dim(self) -> int:
-        return 7 + 13 * self.n_bodies
+        return self.body_angvel.stop
 
     @property
     def root_pos(self) -> slice:
@@ -109,11 +112,6 @@ class StateLayout:
         return np.concatenate([p.reshape(lead + (-1,)) for p in parts], axis=-1)
 
 
-def layout_for(index: ModelIndex) -> StateLayout:
-    """The state layout of the robot whose model index is `index`."""
-    return StateLayout(body_names=index.body_names)
-
-
 def world_to_heading(
     root_pos: np.ndarray, root_quat: np.ndarray, pos: np.ndarray, quat: np.ndarray, linvel: np.ndarray, angvel: np.ndarray
 ) -> tuple[np.ndarray, ...]:
@@ -168,7 +166,7 @@ def state_from_data(model: mujoco.MjModel, data: mujoco.MjData, index: ModelInde
     pos, quat, linvel, angvel = world_body_kinematics(model, data, index)
     root_pos, root_quat = pos[0], quat_normalize(quat[0])
     local = world_to_heading(root_pos, root_quat, pos, quat, linvel, angvel)
-    return StateLayout(index.body_names).join(root_pos, root_quat, *local)
+    return index.layout.state.join(root_pos, root_quat, *local)
 
 
 def state_to_qpos_qvel(model: mujoco.MjModel, index: ModelIndex, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -178,8 +176,7 @@ def state_to_qpos_qvel(model: mujoco.MjModel, index: ModelIndex, state: np.ndarr
     Joint angles come from the parent-to-child rotations, joint velocities from the relative
     angular velocities; body positions follow from the kinematic tree and are not used.
     """
-    layout = StateLayout(index.body_names)
-    parts = layout.split(np.asarray(state, dtype=float))
+    parts = index.layout.state.split(np.asarray(state, dtype=float))
     root_pos, root_quat = parts["root_pos"], quat_normalize(parts["root_quat"])
     _, quat, linvel, angvel = heading_to_world(
         root_pos, root_quat, parts["body_pos"], parts["body_quat"], parts["body_linvel"], parts["body_angvel"]

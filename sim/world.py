@@ -8,9 +8,11 @@ import mujoco
 import numpy as np
 
 from insactor.robot import RobotConfig
+from insactor.sim.layout import RobotLayout
 from insactor.sim.model import ModelIndex, build_model, build_spec, model_index
 from insactor.sim.perturb import BoxThrower, PerturbConfig, add_box
-from insactor.sim.state import StateLayout, layout_for, set_state, state_from_data
+from insactor.sim.standing import standing_qpos
+from insactor.sim.state import set_state, state_from_data
 
 
 @dataclass(frozen=True)
@@ -33,7 +35,7 @@ class World:
         self.model: mujoco.MjModel = build_model(robot, spec)
         self.data = mujoco.MjData(self.model)
         self.index: ModelIndex = model_index(self.model, robot)
-        self.layout: StateLayout = layout_for(self.index)
+        self.layout: RobotLayout = self.index.layout
         self.rng = np.random.default_rng(seed)
         self.thrower = BoxThrower(self.model, self.index.root_body, perturb, self.rng) if perturb else None
         self.substeps = robot.physics_substeps
@@ -49,6 +51,10 @@ class World:
         if self.thrower is not None:
             self.thrower.restart()
         mujoco.mj_forward(self.model, self.data)
+
+    def reset_standing(self) -> None:
+        """Put the robot in its standing pose (sim/standing.py), still."""
+        self.reset_to_qpos(standing_qpos(self.robot), np.zeros(self.layout.nv))
 
     def reset_to_state(self, state: np.ndarray) -> None:
         """Put the robot at a character state (sim/state.py layout)."""
@@ -66,6 +72,10 @@ class World:
             self.thrower.maybe_throw(self.data)
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         mujoco.mj_forward(self.model, self.data)
+
+    def robot_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's own part of qpos (nq) and qvel (nv), root first: views into the data."""
+        return self.data.qpos[: self.layout.nq], self.data.qvel[: self.layout.nv]
 
     def joint_positions(self) -> np.ndarray:
         """Hinge angles in config order (rad)."""

@@ -87,7 +87,7 @@ class Collector:
         ref = self.refs[ref_id]
         self.worlds[k].reset_to_qpos(ref.qpos[frame], ref.qvel[frame])
         self.ref_id[k], self.frame[k] = ref_id, frame
-        self.last_targets[k] = ref.qpos[frame, 7:35]
+        self.last_targets[k] = ref.qpos[frame, self.worlds[k].layout.hinge_qpos]
         self.episode[k] = self.next_episode
         self.next_episode += 1
 
@@ -95,7 +95,7 @@ class Collector:
         """Current and target features of every world for the next tick."""
         cur, tgt = [], []
         for k, w in enumerate(self.worlds):
-            q, v = w.data.qpos[:35], w.data.qvel[:34]
+            q, v = w.robot_coordinates()
             cur.append(current_features(q, v, body_pos_heading(w)))
             tgt.append(self.parts[self.ref_id[k]].features(self.frame[k] + 1, q[:2], heading_angle(q[3:7])))
         return np.asarray(cur), np.asarray(tgt)
@@ -106,21 +106,21 @@ class Collector:
         rec: dict[str, list[np.ndarray]] = {f: [] for f in Transitions.__dataclass_fields__}
         for _ in range(ticks):
             if policy is None:
-                targets = np.stack([self.refs[self.ref_id[k]].qpos[self.frame[k] + 1, 7:35] for k in range(n)])
+                targets = np.stack([self.refs[self.ref_id[k]].qpos[self.frame[k] + 1, self.worlds[k].layout.hinge_qpos] for k in range(n)])
             else:
                 targets = policy(*self.features())
             targets = np.clip(targets + self.rng.normal(0.0, self.noise_rad, targets.shape), self.lo, self.hi)
             if self.max_step_rad is not None:
                 targets = soft_rate_limit(targets, self.last_targets, self.max_step_rad)
             for k, w in enumerate(self.worlds):
-                rec["qpos"].append(w.data.qpos[:35].copy())
-                rec["qvel"].append(w.data.qvel[:34].copy())
+                rec["qpos"].append(w.robot_coordinates()[0].copy())
+                rec["qvel"].append(w.robot_coordinates()[1].copy())
                 w.step(targets[k])
                 rec["targets"].append(targets[k])
                 rec["last_targets"].append(self.last_targets[k].copy())
                 self.last_targets[k] = targets[k]
-                rec["next_qpos"].append(w.data.qpos[:35].copy())
-                rec["next_qvel"].append(w.data.qvel[:34].copy())
+                rec["next_qpos"].append(w.robot_coordinates()[0].copy())
+                rec["next_qvel"].append(w.robot_coordinates()[1].copy())
                 rec["ref_id"].append(np.array(self.ref_id[k]))
                 rec["frame"].append(np.array(self.frame[k]))
                 rec["episode"].append(np.array(self.episode[k]))

@@ -51,7 +51,7 @@ def closed_loop_errors(trainer: SkillTrainer, start: int, ticks: int) -> tuple[l
             body, _ = heading_frame_bodies(trainer.fk, qs)
             pos = (yaw_mat(yaw)[:, None] @ body.unsqueeze(-1)).squeeze(-1) + torch.cat([xy, torch.zeros(1, 1)], -1)[:, None]
             model_err.append(float((pos - trainer.ref.world_pos[g]).norm(dim=-1).mean()))
-            q, v = world.data.qpos[:35], world.data.qvel[:34]
+            q, v = world.robot_coordinates()
             cur = current_features(q, v, body_pos_heading(world))
             tgt = parts.features(start + k + 1, q[:2], heading_angle(q[3:7]))
             act, _ = trainer.skill(torch.tensor(cur[None], dtype=torch.float32), torch.tensor(tgt[None], dtype=torch.float32), sample=False)

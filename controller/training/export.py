@@ -11,7 +11,6 @@ from pathlib import Path
 
 import torch
 
-from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
 from insactor.controller.skill_model import MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest, sha256_of
 from insactor.controller.training.nets import ExportedPolicy, MixedPrecision
 from insactor.controller.training.train_skills import SkillTrainer
@@ -32,7 +31,8 @@ def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> P
     onnx_path = folder / ONNX_NAME
     MixedPrecision.enabled = False
     graph = ExportedPolicy(trainer.skill).eval()
-    example = (torch.zeros(1, CURRENT_DIM), torch.zeros(1, TARGET_DIM))
+    sizes = trainer.skill.sizes
+    example = (torch.zeros(1, sizes.current), torch.zeros(1, sizes.target))
     torch.onnx.export(
         graph, example, str(onnx_path), input_names=["current", "target"], output_names=["targets_rad", "z"],
         dynamic_axes={"current": {0: "n"}, "target": {0: "n"}, "targets_rad": {0: "n"}, "z": {0: "n"}},
@@ -42,9 +42,9 @@ def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> P
     c = trainer.config
     manifest = SkillManifest(
         format=MANIFEST_FORMAT, robot=robot.name, joint_names=list(robot.joint_names),
-        body_names=list(trainer.index.body_names), state_dim=7 + 13 * len(trainer.index.body_names),
-        control_hz=robot.control_hz, physics_substeps=robot.physics_substeps, current_dim=CURRENT_DIM,
-        target_dim=TARGET_DIM, latent_dim=c.latent_dim if c.variant == "full" else 0, variant=c.variant,
+        body_names=list(trainer.index.body_names), state_dim=trainer.index.layout.state.dim,
+        control_hz=robot.control_hz, physics_substeps=robot.physics_substeps, current_dim=sizes.current,
+        target_dim=sizes.target, latent_dim=c.latent_dim if c.variant == "full" else 0, variant=c.variant,
         kl_weight=c.kl_weight if c.variant == "full" else 0.0, onnx_sha256=sha256_of(onnx_path),
         training_data_hash=training_data_hash(trainer),
         training_command=command or " ".join(shlex.quote(a) for a in sys.argv),

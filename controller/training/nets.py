@@ -8,10 +8,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from insactor.controller.skill_features import CURRENT_DIM, N_HINGES, QSTATE_DIM, TARGET_DIM
+from insactor.controller.skill_features import FeatureSizes
 from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies
-
-WM_OUT_DIM = QSTATE_DIM + 3
 
 
 def cpu_has_bf16_matmul(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
@@ -69,14 +67,16 @@ class WorldModel(nn.Module):
     def __init__(self, fk: HumanoidFK, hidden: int = 512, layers: int = 3):
         super().__init__()
         self.fk = fk
-        in_dim = QSTATE_DIM + 39 + N_HINGES
+        self.sizes = fk.sizes
+        in_dim = self.sizes.current + self.sizes.n_hinges
+        out_dim = self.sizes.qstate + 3
         self.inp = Normalizer(in_dim)
-        self.out = Normalizer(WM_OUT_DIM)
-        self.net = mlp([in_dim] + [hidden] * layers + [WM_OUT_DIM])
+        self.out = Normalizer(out_dim)
+        self.net = mlp([in_dim] + [hidden] * layers + [out_dim])
 
     def inputs(self, qstate: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         body_pos, _ = heading_frame_bodies(self.fk, qstate)
-        hinges = qstate[..., 11 : 11 + N_HINGES]
+        hinges = qstate[..., self.sizes.qstate_hinges]
         return torch.cat([qstate, body_pos.flatten(-2), targets - hinges], -1)
 
     def forward(self, qstate: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
@@ -88,10 +88,11 @@ class WorldModel(nn.Module):
     def step(self, qstate: torch.Tensor, xy: torch.Tensor, yaw: torch.Tensor, targets: torch.Tensor):
         """One predicted tick: (qstate, root xy, yaw) -> the same after applying `targets`."""
         delta = self.out.inverse(self.forward(qstate, targets))
-        nxt = qstate + delta[..., :QSTATE_DIM]
+        n = self.sizes.qstate
+        nxt = qstate + delta[..., :n]
         tilt = nxt[..., 0:4] / nxt[..., 0:4].norm(dim=-1, keepdim=True)
         nxt = torch.cat([tilt, nxt[..., 4:]], -1)
-        dx, dy, dyaw = delta[..., QSTATE_DIM], delta[..., QSTATE_DIM + 1], delta[..., QSTATE_DIM + 2]
+        dx, dy, dyaw = delta[..., n], delta[..., n + 1], delta[..., n + 2]
         c, s = torch.cos(yaw), torch.sin(yaw)
         xy = xy + torch.stack([c * dx - s * dy, s * dx + c * dy], -1)
         return nxt, xy, yaw + dyaw
@@ -116,25 +117,27 @@ class SkillCVAE(nn.Module):
     the same in-range targets that the sim applies, with gradients; unbounded targets outside the
     ranges are clipped by the sim, where the world model, never trained on them, extrapolates and
     a policy can learn to exploit its errors. The `no-latent` variant feeds the target features
-    straight to the decoder (lambda = 0)."""
+    straight to the decoder (lambda = 0). `sizes`: the robot's feature sizes (its joint count is
+    the length of the ranges)."""
 
-    def __init__(self, config: SkillNetConfig, lo_rad: torch.Tensor, hi_rad: torch.Tensor):
+    def __init__(self, config: SkillNetConfig, lo_rad: torch.Tensor, hi_rad: torch.Tensor, sizes: FeatureSizes):
         super().__init__()
         self.config = config
+        self.sizes = sizes
         self.register_buffer("range_mid", (hi_rad + lo_rad) / 2)
         self.register_buffer("range_half", (hi_rad - lo_rad) / 2)
-        self.cur_norm = Normalizer(CURRENT_DIM)
-        self.tgt_norm = Normalizer(TARGET_DIM)
+        self.cur_norm = Normalizer(sizes.current)
+        self.tgt_norm = Normalizer(sizes.target)
         h = config.encoder_hidden
         if config.variant == "full":
-            self.encoder = mlp([CURRENT_DIM + TARGET_DIM, h, h, 2 * config.latent_dim])
-            dec_in = CURRENT_DIM + config.latent_dim
+            self.encoder = mlp([sizes.current + sizes.target, h, h, 2 * config.latent_dim])
+            dec_in = sizes.current + config.latent_dim
         elif config.variant == "no-latent":
             self.encoder = None
-            dec_in = CURRENT_DIM + TARGET_DIM
+            dec_in = sizes.current + sizes.target
         else:
             raise ValueError(f"unknown variant {config.variant!r}")
-        self.decoder = mlp([dec_in] + [config.decoder_hidden] * config.decoder_layers + [N_HINGES])
+        self.decoder = mlp([dec_in] + [config.decoder_hidden] * config.decoder_layers + [sizes.n_hinges])
         last = self.decoder[-1]
         nn.init.zeros_(last.bias)
         last.weight.data.mul_(0.1)
@@ -160,7 +163,7 @@ class SkillCVAE(nn.Module):
         """PD targets (rad) inside the joint ranges: measured hinges plus the decoder's offsets, squashed."""
         with MixedPrecision.context():
             offsets = self.decoder(decoder_in).float()
-        raw = cur[..., 11 : 11 + N_HINGES] + offsets
+        raw = cur[..., self.sizes.qstate_hinges] + offsets
         return self.range_mid + self.range_half * torch.tanh((raw - self.range_mid) / self.range_half)
 
 

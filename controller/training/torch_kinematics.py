@@ -10,7 +10,8 @@ import mujoco
 import numpy as np
 import torch
 
-from insactor.controller.skill_features import N_HINGES
+from insactor.controller.skill_features import FeatureSizes
+from insactor.sim.layout import FREE_JOINT_QPOS
 from insactor.sim.model import ModelIndex
 
 
@@ -40,6 +41,7 @@ class HumanoidFK(torch.nn.Module):
 
     def __init__(self, model: mujoco.MjModel, index: ModelIndex):
         super().__init__()
+        self.sizes = FeatureSizes.of(index.layout)
         ids = [int(b) for b in index.body_ids]
         slot = {b: k for k, b in enumerate(ids)}
         self.parents = [-1] + [slot[int(model.body_parentid[b])] for b in ids[1:]]
@@ -48,22 +50,22 @@ class HumanoidFK(torch.nn.Module):
         axes = []
         for b in ids:
             first, n = int(model.body_jntadr[b]), int(model.body_jntnum[b])
-            hinge_cols = [int(model.jnt_qposadr[j]) - 7 for j in range(first, first + n)
+            hinge_cols = [int(model.jnt_qposadr[j]) - FREE_JOINT_QPOS for j in range(first, first + n)
                           if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
             self.hinges.append(hinge_cols)
-        axes = np.zeros((N_HINGES, 3))
+        axes = np.zeros((self.sizes.n_hinges, 3))
         for j in range(model.njnt):
             if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
-                axes[int(model.jnt_qposadr[j]) - 7] = model.jnt_axis[j]
+                axes[int(model.jnt_qposadr[j]) - FREE_JOINT_QPOS] = model.jnt_axis[j]
         a = torch.tensor(axes, dtype=torch.float32)
-        skew = torch.zeros(N_HINGES, 3, 3)
+        skew = torch.zeros(self.sizes.n_hinges, 3, 3)
         skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
         skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = a[:, 2], -a[:, 1], a[:, 0]
         self.register_buffer("skew", skew)
         self.register_buffer("outer", a[:, :, None] * a[:, None, :])
 
     def hinge_rotations(self, hinges: torch.Tensor) -> torch.Tensor:
-        """Rotation matrices (..., 28, 3, 3) of every hinge, all at once (Rodrigues)."""
+        """Rotation matrices (..., J, 3, 3) of every hinge, all at once (Rodrigues)."""
         c, s = torch.cos(hinges)[..., None, None], torch.sin(hinges)[..., None, None]
         return c * torch.eye(3) + s * self.skew + (1 - c) * self.outer
 
@@ -87,11 +89,11 @@ def rot6d(rot: torch.Tensor) -> torch.Tensor:
 
 
 def heading_frame_bodies(fk: HumanoidFK, qstate: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Body positions and rotations in the heading frame from a qstate (..., 67)."""
+    """Body positions and rotations in the heading frame from a qstate (..., 11 + 2J)."""
     tilt = qstate[..., 0:4]
     height = qstate[..., 4:5]
     root_pos = torch.cat([torch.zeros_like(height), torch.zeros_like(height), height], -1)
-    hinges = qstate[..., 11 : 11 + N_HINGES]
+    hinges = qstate[..., fk.sizes.qstate_hinges]
     return fk(root_pos, quat_to_mat(tilt), hinges)
 
 

@@ -26,13 +26,14 @@ import torch
 
 from insactor.controller.plan_references import training_caption_clips, training_errands, training_plans
 from insactor.controller.reference import ReferenceMotion, TargetParts, reference_from_clip
-from insactor.controller.skill_features import N_HINGES, qstate
+from insactor.controller.skill_features import qstate
 from insactor.controller.training.collect import Collector, Transitions
 from insactor.controller.training.config import SkillTrainConfig
 from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel, cpu_has_bf16_matmul
 from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies, quat_to_mat, target_features, yaw_mat
 from insactor.datasets.deepmimic import import_clip
 from insactor.robot import RobotConfig, load_robot
+from insactor.sim.layout import FREE_JOINT_QVEL
 from insactor.sim.model import build_model, model_index
 from insactor.sim.rotations import heading_angle
 
@@ -51,7 +52,7 @@ class RefTensors:
         quat = cat("body_quat")
         self.body_rot = quat_to_mat(quat)
         self.root_linvel, self.root_angvel, self.hinges = cat("root_linvel"), cat("root_angvel"), cat("hinges")
-        self.hinge_vel = torch.tensor(np.concatenate([r.qvel[:, 6:34] for r in refs]), dtype=torch.float32)
+        self.hinge_vel = torch.tensor(np.concatenate([r.qvel[:, FREE_JOINT_QVEL:] for r in refs]), dtype=torch.float32)
         self.world_pos = torch.tensor(np.concatenate([r.world_body_pos for r in refs]), dtype=torch.float32)
         self.world_rot = yaw_mat(self.yaw)[:, None] @ self.body_rot
 
@@ -97,7 +98,7 @@ class SkillTrainer:
         self.ref = RefTensors(self.refs, self.collector.worlds[0].layout)
         self.wm = WorldModel(self.fk)
         lo, hi = (torch.tensor(v, dtype=torch.float32) for v in (self.collector.lo, self.collector.hi))
-        self.skill = SkillCVAE(SkillNetConfig(latent_dim=config.latent_dim, variant=config.variant), lo, hi)
+        self.skill = SkillCVAE(SkillNetConfig(latent_dim=config.latent_dim, variant=config.variant), lo, hi, self.fk.sizes)
         self.wm_opt = torch.optim.AdamW(self.wm.net.parameters(), lr=config.lr)
         self.skill_opt = torch.optim.AdamW(self.skill.parameters(), lr=config.lr)
         self.buffer: Transitions | None = None
@@ -257,8 +258,8 @@ class SkillTrainer:
                 world_rot = turn[:, None] @ rot_h
                 e_pos = (world_pos - self.ref.world_pos[g]).norm(dim=-1).mean(-1)
                 e_rot = (world_rot - self.ref.world_rot[g]).abs().mean((-1, -2, -3))
-                e_hinge = (qs[:, 11 : 11 + N_HINGES] - self.ref.hinges[g]).abs().mean(-1)
-                e_vel = (qs[:, 39 : 39 + N_HINGES] - self.ref.hinge_vel[g]).abs().mean(-1)
+                e_hinge = (qs[:, self.fk.sizes.qstate_hinges] - self.ref.hinges[g]).abs().mean(-1)
+                e_vel = (qs[:, self.fk.sizes.qstate_hinge_rates] - self.ref.hinge_vel[g]).abs().mean(-1)
                 step_loss = w["pos"] * e_pos + w["rot"] * e_rot + w["hinge"] * e_hinge + w["vel"] * e_vel
                 loss = loss + (step_loss + c.kl_weight * kl).mean()
                 pos_err = pos_err + e_pos.mean()

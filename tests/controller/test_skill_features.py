@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from insactor.controller.reference import TargetParts, extend_loop, reference_from_clip
-from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM, body_pos_heading, current_features, qstate
+from insactor.controller.skill_features import FeatureSizes, body_pos_heading, current_features, qstate
 from insactor.datasets.deepmimic import import_clip
 from insactor.robot import load_robot
 from insactor.sim.rotations import heading_angle
@@ -31,8 +31,13 @@ def walk_world():
     return world, ref
 
 
-def test_feature_sizes():
-    assert (CURRENT_DIM, TARGET_DIM) == (106, 151)
+def test_the_humanoids_feature_sizes_follow_its_28_hinges_and_13_bodies(walk_world):
+    world, _ = walk_world
+    sizes = FeatureSizes.of(world.layout)
+    assert (sizes.n_hinges, sizes.n_bodies, sizes.qstate, sizes.current, sizes.target) == (28, 13, 67, 106, 151)
+    assert (sizes.qstate_hinges, sizes.qstate_hinge_rates) == (slice(11, 39), slice(39, 67))
+    q, v = world.robot_coordinates()
+    assert current_features(q, v, body_pos_heading(world)).shape == (sizes.current,)
 
 
 def test_torch_kinematics_matches_mujoco_body_positions(walk_world):

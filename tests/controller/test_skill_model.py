@@ -6,7 +6,6 @@ import shutil
 import numpy as np
 import pytest
 
-from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
 from insactor.controller.skill_model import SkillModel
 from insactor.errors import UserError
 from insactor.robot import load_robot
@@ -18,8 +17,9 @@ def test_exported_model_gives_torchs_targets(tiny_skill):
     trainer, folder = tiny_skill
     model = SkillModel(folder, load_robot())
     rng = np.random.default_rng(0)
-    cur = rng.normal(size=(3, CURRENT_DIM)).astype(np.float32)
-    tgt = rng.normal(size=(3, TARGET_DIM)).astype(np.float32)
+    sizes = trainer.skill.sizes
+    cur = rng.normal(size=(3, sizes.current)).astype(np.float32)
+    tgt = rng.normal(size=(3, sizes.target)).astype(np.float32)
     with torch.no_grad():
         expected, _ = trainer.skill(torch.tensor(cur), torch.tensor(tgt), sample=False)
     np.testing.assert_allclose(model.act(cur, tgt), expected.numpy(), atol=1e-4)

@@ -8,7 +8,7 @@ from insactor.datasets.deepmimic import CLIP_FILES, clip_states, import_clip, lo
 from insactor.errors import UserError
 from insactor.robot import load_robot
 from insactor.sim.model import build_model, model_index
-from insactor.sim.state import layout_for, set_state
+from insactor.sim.state import set_state
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_kinematic_replay_reproduces_the_clip_joint_angles(clips):
 
 def test_clip_states_follow_the_state_layout(clips):
     states = clip_states(clips["humanoid3d_run"])
-    layout = layout_for(model_index(build_model(load_robot()), load_robot()))
+    layout = model_index(build_model(load_robot()), load_robot()).layout.state
     assert states.shape == (clips["humanoid3d_run"].frames, layout.dim)
     np.testing.assert_allclose(states[:, layout.root_pos], clips["humanoid3d_run"].qpos[:, :3], atol=1e-12)
 

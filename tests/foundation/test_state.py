@@ -6,7 +6,7 @@ import numpy as np
 from insactor.robot import load_robot
 from insactor.sim.model import build_model, model_index
 from insactor.sim.rotations import quat_normalize
-from insactor.sim.state import layout_for, set_state, state_from_data, state_to_qpos_qvel
+from insactor.sim.state import set_state, state_from_data, state_to_qpos_qvel
 
 
 def _random_pose(seed):
@@ -25,7 +25,7 @@ def _random_pose(seed):
 
 def test_layout_is_root_pose_plus_13_values_per_body():
     _, index, _ = _random_pose(0)
-    layout = layout_for(index)
+    layout = index.layout.state
     assert layout.n_bodies == 13
     assert layout.dim == 7 + 13 * 13
     assert layout.body_angvel.stop == layout.dim
@@ -48,7 +48,7 @@ def test_resetting_the_sim_to_a_state_reproduces_that_state():
 
 def test_body_positions_are_in_the_heading_frame():
     model, index, data = _random_pose(5)
-    parts = layout_for(index).split(state_from_data(model, data, index))
+    parts = index.layout.state.split(state_from_data(model, data, index))
     root_local = parts["body_pos"][0]
     np.testing.assert_allclose(root_local[:2], [0.0, 0.0], atol=1e-12)
     assert root_local[2] == data.xpos[index.root_body, 2]
@@ -56,6 +56,6 @@ def test_body_positions_are_in_the_heading_frame():
 
 def test_split_and_join_are_inverse():
     model, index, data = _random_pose(6)
-    layout = layout_for(index)
+    layout = index.layout.state
     state = state_from_data(model, data, index)
     np.testing.assert_array_equal(layout.join(**layout.split(state)), state)

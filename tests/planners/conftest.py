@@ -24,7 +24,7 @@ def tiny_config(tmp: Path, steps: int = 30, resume: bool = False, stop_at_step: 
         checkpoint_every=10,
         resume=resume,
         stop_at_step=stop_at_step,
-        model=DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=1, heads=2),
+        model=DenoiserConfig(feature_dim=176, plan_frames=TINY_FRAMES, width=32, layers=1, heads=2),
         corpus=CorpusConfig(plan_frames=TINY_FRAMES, chain_count=8, speed_factors=(1.0,)),
     )
 

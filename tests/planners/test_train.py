@@ -24,7 +24,7 @@ def test_onnx_export_matches_torch(tmp_path):
     import onnxruntime as ort
 
     torch.manual_seed(0)
-    model = Denoiser(DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=2, heads=2)).eval()
+    model = Denoiser(DenoiserConfig(feature_dim=176, plan_frames=TINY_FRAMES, width=32, layers=2, heads=2)).eval()
     export_onnx(model, str(tmp_path / "m.onnx"))
     x = torch.randn(3, TINY_FRAMES, 176)
     t = torch.tensor([0, 500, 999])
@@ -43,7 +43,7 @@ def test_a_plain_model_starts_a_known_inputs_model_with_the_same_output(tmp_path
     from insactor.planners.train import init_weights
 
     torch.manual_seed(0)
-    cfg = DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=1, heads=2)
+    cfg = DenoiserConfig(feature_dim=176, plan_frames=TINY_FRAMES, width=32, layers=1, heads=2)
     plain = Denoiser(dataclasses.replace(cfg, known_inputs=False)).eval()
     torch.save({"ema": plain.state_dict()}, tmp_path / "checkpoint.pt")
     widened = Denoiser(cfg).eval()
@@ -66,7 +66,7 @@ def test_frame_difference_loss_ignores_a_constant_offset_and_counts_jitter():
 
 def test_direct_x0_output_does_not_pass_the_noisy_input_through():
     torch.manual_seed(0)
-    cfg = DenoiserConfig(plan_frames=TINY_FRAMES, width=32, layers=2, heads=2, known_inputs=False)
+    cfg = DenoiserConfig(feature_dim=176, plan_frames=TINY_FRAMES, width=32, layers=2, heads=2, known_inputs=False)
     model = Denoiser(cfg).eval()
     torch.nn.init.zeros_(model.out.weight)
     torch.nn.init.zeros_(model.out.bias)
