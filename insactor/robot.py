@@ -68,6 +68,7 @@ class RobotConfig:
     root_body: str
     torso_body: str
     imu_body: str
+    foot_bodies: tuple[str, ...]
     control_hz: float
     physics_substeps: int
     joints: tuple[JointConfig, ...]
@@ -229,11 +230,14 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     top = _Reader(path, raw, "")
     top.unknown_keys({"robot", "fall", "buses", "joints", "imu"})
     robot = _Reader(path, top.get("robot", ..., dict), "robot.")
-    robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "control_hz", "physics_substeps",
+    robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "foot_bodies", "control_hz", "physics_substeps",
                         "software_in_the_loop"})
     mjcf_path = (path.parent / robot.get("mjcf", ..., str)).resolve()
     if not mjcf_path.is_file():
         raise robot.fail("mjcf", f"no such file {str(mjcf_path)!r}")
+    feet = robot.get("foot_bodies", ["left_foot", "right_foot"], list)
+    if not feet or not all(isinstance(f, str) for f in feet):
+        raise robot.fail("foot_bodies", f"expected a list of body names, got {feet!r}")
     substeps = robot.get("physics_substeps", 16, int)
     if substeps < 1:
         raise robot.fail("physics_substeps", f"must be >= 1, got {substeps}")
@@ -277,6 +281,7 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         root_body=robot.get("root_body", "pelvis", str),
         torso_body=robot.get("torso_body", "chest", str),
         imu_body=robot.get("imu_body", "pelvis", str),
+        foot_bodies=tuple(feet),
         control_hz=robot.number("control_hz", 30.0, positive=True),
         physics_substeps=substeps,
         joints=joints,

@@ -37,7 +37,6 @@ from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
 from insactor.sim.world import FallStatus, fall_status_of
 
-FOOT_BODIES = ("left_foot", "right_foot")
 VELOCITY_CORRECTION_GAIN = 0.1
 VELOCITY_GATE_M_S = 1.0
 MAX_SKIPPED_TICKS = 15
@@ -62,7 +61,7 @@ class StateEstimator:
         self.data = mujoco.MjData(self.model)
         self.index = model_index(self.model, robot)
         self.root_xy = np.asarray(start_xy, dtype=float)
-        self._foot_geoms = [self._foot_geom(name) for name in FOOT_BODIES]
+        self._foot_geoms = [self._foot_geom(name) for name in self.index.layout.foot_bodies]
         self._foot_bodies = [int(self.model.geom_bodyid[g]) for g in self._foot_geoms]
         self._jacp = np.zeros((3, self.model.nv))
         self._velocity: np.ndarray | None = None
@@ -75,7 +74,7 @@ class StateEstimator:
         return geoms[0]
 
     def _feet_lowest(self) -> np.ndarray:
-        """World position of the lowest corner of each foot box (2, 3)."""
+        """World position of the lowest corner of each foot box (feet, 3)."""
         lowest = []
         for g in self._foot_geoms:
             corners = self.data.geom_xpos[g] + (BOX_CORNERS * self.model.geom_size[g]) @ self.data.geom_xmat[g].reshape(3, 3).T

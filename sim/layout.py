@@ -24,6 +24,7 @@ class RobotLayout:
     joint_names: tuple[str, ...]
     body_names: tuple[str, ...]
     imu_body: str
+    foot_bodies: tuple[str, ...]
     root_qpos: slice
     root_qvel: slice
     hinge_qpos: slice
@@ -55,7 +56,8 @@ class RobotLayout:
         return StateLayout(self.body_names)
 
     @classmethod
-    def of(cls, joint_names: tuple[str, ...], body_names: tuple[str, ...], imu_body: str) -> RobotLayout:
+    def of(cls, joint_names: tuple[str, ...], body_names: tuple[str, ...], imu_body: str,
+           foot_bodies: tuple[str, ...]) -> RobotLayout:
         """The layout of a robot whose free root joint comes first in qpos/qvel and whose hinges
         follow it in `joint_names` order, one qpos and one qvel entry each."""
         n = len(joint_names)
@@ -63,6 +65,7 @@ class RobotLayout:
             joint_names=joint_names,
             body_names=body_names,
             imu_body=imu_body,
+            foot_bodies=foot_bodies,
             root_qpos=slice(0, FREE_JOINT_QPOS),
             root_qvel=slice(0, FREE_JOINT_QVEL),
             hinge_qpos=slice(FREE_JOINT_QPOS, FREE_JOINT_QPOS + n),

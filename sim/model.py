@@ -94,7 +94,10 @@ def model_index(model: mujoco.MjModel, robot: RobotConfig) -> ModelIndex:
     body_ids = _robot_bodies(model, root)
     body_names = tuple(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(b)) for b in body_ids)
     qpos_adr, qvel_adr = model.jnt_qposadr[joint_ids].copy(), model.jnt_dofadr[joint_ids].copy()
-    layout = RobotLayout.of(robot.joint_names, body_names, robot.imu_body)
+    for foot in robot.foot_bodies:
+        if foot not in body_names:
+            raise ConfigError(robot.path, "robot.foot_bodies", f"no body {foot!r} of the robot in {robot.mjcf_path.name}")
+    layout = RobotLayout.of(robot.joint_names, body_names, robot.imu_body, robot.foot_bodies)
     _check_layout(model, robot, root, qpos_adr, qvel_adr, layout)
     sensors = {}
     for name in IMU_SENSORS:

@@ -13,6 +13,7 @@ from insactor.errors import ConfigError
 from insactor.controller.skill_features import FeatureSizes, body_pos_heading, current_features
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState
+from insactor.node.estimator import StateEstimator
 from insactor.node.features import PlanTargets
 from insactor.node.plan_parts import plan_parts
 from insactor.robot import load_robot
@@ -54,7 +55,7 @@ def test_the_layout_follows_the_bipeds_8_hinges_and_7_bodies(world):
     assert (layout.root_qpos, layout.root_qvel) == (slice(0, 7), slice(0, 6))
     assert (layout.hinge_qpos, layout.hinge_qvel) == (slice(7, 15), slice(6, 14))
     assert layout.body_names == BODIES
-    assert layout.imu_body == "pelvis"
+    assert (layout.imu_body, layout.foot_bodies) == ("pelvis", ("left_foot", "right_foot"))
     assert layout.state.dim == 7 + 13 * 7 == world.state().shape[0]
     q, v = world.robot_coordinates()
     assert (q.shape, v.shape) == ((15,), (14,))
@@ -64,6 +65,11 @@ def test_a_config_that_lists_the_hinges_out_of_tree_order_is_refused(biped):
     swapped = biped.joints[4:] + biped.joints[:4]
     with pytest.raises(ConfigError, match="joints: must list the hinges in the MJCF's tree order: left_hip_pitch, left_hip_roll, left_hip_yaw, left_knee, right_hip_pitch"):
         World(dataclasses.replace(biped, joints=swapped))
+
+
+def test_a_foot_that_is_not_a_body_of_the_robot_is_refused(biped):
+    with pytest.raises(ConfigError, match="robot.foot_bodies: no body 'left_toe' of the robot in biped.xml"):
+        World(dataclasses.replace(biped, foot_bodies=("left_toe", "right_foot")))
 
 
 def test_the_skill_features_follow_its_hinge_and_body_counts(world):
@@ -114,3 +120,11 @@ def test_the_mujoco_hal_and_the_safety_layer_clip_a_target_beyond_the_knee_limit
     assert knee_commands[-1] == biped.joints[knee].range_rad[1] == 2.2
     assert data.ctrl[knee] == 2.2
     assert hal.read().positions_rad[knee] > 1.0
+
+
+def test_the_state_estimator_stands_it_on_its_feet_from_the_hal_readings(biped, world):
+    hal = MujocoHal(biped, world.model, world.data)
+    hal.connect()
+    estimate = StateEstimator(biped).update(hal.read(), hal.read_imu())
+    assert (estimate.qpos.shape, estimate.qvel.shape) == ((15,), (14,))
+    np.testing.assert_allclose(estimate.qpos, world.data.qpos[:15], atol=1e-9)
