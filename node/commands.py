@@ -357,7 +357,8 @@ class _Plant:
 
     def true_root(self) -> tuple[np.ndarray, np.ndarray]:
         """The simulated robot's root pose (7) and velocity (6)."""
-        return self.world.data.qpos[:7].copy(), self.world.data.qvel[:6].copy()
+        layout = self.world.layout
+        return self.world.data.qpos[layout.root_qpos].copy(), self.world.data.qvel[layout.root_qvel].copy()
 
     def close(self) -> None:
         """Finish the video and close the viewer."""

@@ -107,8 +107,8 @@ class StateEstimator:
 
     def override_root(self, root_qpos: np.ndarray, root_qvel: np.ndarray) -> Estimate:
         """The last estimate with its root pose (7) and velocity (6) replaced, kinematics redone."""
-        self.data.qpos[0:7] = root_qpos
-        self.data.qvel[0:6] = root_qvel
+        self.data.qpos[self.index.layout.root_qpos] = root_qpos
+        self.data.qvel[self.index.layout.root_qvel] = root_qvel
         self.root_xy = np.array(root_qpos[:2], dtype=float)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)

@@ -31,7 +31,6 @@ class ModelIndex:
     root_body: int
     torso_body: int
     body_ids: np.ndarray
-    body_names: tuple[str, ...]
     imu_sensor_adr: dict[str, slice]
     layout: RobotLayout
 
@@ -112,7 +111,6 @@ def model_index(model: mujoco.MjModel, robot: RobotConfig) -> ModelIndex:
         root_body=root,
         torso_body=torso,
         body_ids=body_ids,
-        body_names=body_names,
         imu_sensor_adr=sensors,
         layout=layout,
     )
@@ -129,7 +127,7 @@ def _check_layout(model: mujoco.MjModel, robot: RobotConfig, root: int, qpos_adr
     first, then the hinges in config order (the config lists them in the MJCF's tree order)."""
     root_joint = int(model.body_jntadr[root])
     if root_joint < 0 or int(model.jnt_type[root_joint]) != mujoco.mjtJoint.mjJNT_FREE or int(model.jnt_qposadr[root_joint]) != 0:
-        raise ConfigError(robot.mjcf_path, "root_body", f"{robot.root_body!r} needs a free joint, the model's first joint")
+        raise ConfigError(robot.path, "robot.root_body", f"{robot.root_body!r} needs a free joint, the model's first")
     expected_q = np.arange(FREE_JOINT_QPOS, layout.nq)
     if not (np.array_equal(qpos_adr, expected_q) and np.array_equal(qvel_adr, np.arange(FREE_JOINT_QVEL, layout.nv))):
         order = [robot.joints[k].name for k in np.argsort(qpos_adr)]

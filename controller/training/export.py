@@ -42,7 +42,7 @@ def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> P
     c = trainer.config
     manifest = SkillManifest(
         format=MANIFEST_FORMAT, robot=robot.name, joint_names=list(robot.joint_names),
-        body_names=list(trainer.index.body_names), state_dim=trainer.index.layout.state.dim,
+        body_names=list(trainer.index.layout.body_names), state_dim=trainer.index.layout.state.dim,
         control_hz=robot.control_hz, physics_substeps=robot.physics_substeps, current_dim=sizes.current,
         target_dim=sizes.target, latent_dim=c.latent_dim if c.variant == "full" else 0, variant=c.variant,
         kl_weight=c.kl_weight if c.variant == "full" else 0.0, onnx_sha256=sha256_of(onnx_path),

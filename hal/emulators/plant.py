@@ -35,6 +35,7 @@ class MujocoPlant:
         self.powered = threading.Event()
         self.after_step: list[Callable[[], None]] = []
         self._held_root: np.ndarray | None = None
+        self._root_qpos, self._root_qvel = self.joints.index.layout.root_qpos, self.joints.index.layout.root_qvel
         self.joints.set_gains(0.0, 0.0)
         mujoco.mj_forward(model, data)
 
@@ -74,8 +75,8 @@ class MujocoPlant:
             for _ in range(substeps):
                 mujoco.mj_step(self.joints.model, data)
                 if self._held_root is not None:
-                    data.qpos[0:7] = self._held_root
-                    data.qvel[0:6] = 0.0
+                    data.qpos[self._root_qpos] = self._held_root
+                    data.qvel[self._root_qvel] = 0.0
             if self._held_root is not None:
                 mujoco.mj_forward(self.joints.model, data)
         for listener in self.after_step:
@@ -84,7 +85,7 @@ class MujocoPlant:
     def hold_root(self) -> None:
         """Hold the root where it is now (a gantry) until `release_root()`."""
         with self.lock:
-            self._held_root = self.joints.data.qpos[0:7].copy()
+            self._held_root = self.joints.data.qpos[self._root_qpos].copy()
 
     def release_root(self) -> None:
         """Let the root go (the robot stands on its own from the next step)."""

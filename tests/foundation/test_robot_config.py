@@ -82,3 +82,14 @@ def test_unknown_body_is_rejected_when_the_model_is_built(tmp_path):
     path = _write_variant(tmp_path, 'name = "chest_pitch"\nbody = "chest"', 'name = "chest_pitch"\nbody = "torso"')
     with pytest.raises(ConfigError, match=r"joints\[0\]\.body: no body 'torso'"):
         build_model(load_robot(path))
+
+
+def test_the_humanoid_stands_on_its_left_and_right_foot_by_default():
+    assert load_robot().foot_bodies == ("left_foot", "right_foot")
+
+
+def test_foot_bodies_that_are_not_a_list_of_names_are_rejected(tmp_path):
+    path = _write_variant(tmp_path, 'imu_body = "pelvis"', 'imu_body = "pelvis"\nfoot_bodies = ["left_foot", 3]')
+    with pytest.raises(ConfigError) as err:
+        load_robot(path)
+    assert str(err.value) == f"{path}: robot.foot_bodies: expected a list of body names, got ['left_foot', 3]"

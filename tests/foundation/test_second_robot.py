@@ -67,6 +67,13 @@ def test_a_config_that_lists_the_hinges_out_of_tree_order_is_refused(biped):
         World(dataclasses.replace(biped, joints=swapped))
 
 
+def test_a_root_body_without_a_free_joint_is_refused(biped, tmp_path):
+    mjcf = tmp_path / "biped.xml"
+    mjcf.write_text(biped.mjcf_path.read_text().replace('<freejoint name="root"/>', ""))
+    with pytest.raises(ConfigError, match="robot.root_body: 'pelvis' needs a free joint, the model's first"):
+        World(dataclasses.replace(biped, mjcf_path=mjcf))
+
+
 def test_a_foot_that_is_not_a_body_of_the_robot_is_refused(biped):
     with pytest.raises(ConfigError, match="robot.foot_bodies: no body 'left_toe' of the robot in biped.xml"):
         World(dataclasses.replace(biped, foot_bodies=("left_toe", "right_foot")))
