@@ -2,9 +2,10 @@
 
 A skill model folder holds `skill.onnx` (inputs `current` and `target`, (N, their sizes in
 `skill_features.FeatureSizes`), outputs `targets_rad` (N, joints) and `z` (N, latent)) and
-`manifest.json` describing what it was trained for: robot and joint order, state layout, control rate, feature sizes, variant, lambda, training
-data hash and the command that trained it, and the per-tick target step it was trained under
-(controller.target_rate_limit; absent in models trained without one). Nothing here imports torch.
+`manifest.json` describing what it was trained for: robot and joint order, state layout, control
+rate, feature sizes, variant, lambda, training data hash and the command that trained it, and the
+per-tick target step it was trained under (controller.target_rate_limit; absent in models trained
+without one). Nothing here imports torch.
 """
 
 from __future__ import annotations

@@ -113,14 +113,16 @@ class Collector:
             if self.max_step_rad is not None:
                 targets = soft_rate_limit(targets, self.last_targets, self.max_step_rad)
             for k, w in enumerate(self.worlds):
-                rec["qpos"].append(w.robot_coordinates()[0].copy())
-                rec["qvel"].append(w.robot_coordinates()[1].copy())
+                q, v = w.robot_coordinates()
+                rec["qpos"].append(q.copy())
+                rec["qvel"].append(v.copy())
                 w.step(targets[k])
                 rec["targets"].append(targets[k])
                 rec["last_targets"].append(self.last_targets[k].copy())
                 self.last_targets[k] = targets[k]
-                rec["next_qpos"].append(w.robot_coordinates()[0].copy())
-                rec["next_qvel"].append(w.robot_coordinates()[1].copy())
+                q, v = w.robot_coordinates()
+                rec["next_qpos"].append(q.copy())
+                rec["next_qvel"].append(v.copy())
                 rec["ref_id"].append(np.array(self.ref_id[k]))
                 rec["frame"].append(np.array(self.frame[k]))
                 rec["episode"].append(np.array(self.episode[k]))
