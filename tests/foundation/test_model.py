@@ -5,6 +5,8 @@ import numpy as np
 
 from insactor.robot import load_robot
 from insactor.sim.model import build_model, model_index
+from insactor.sim.perturb import PerturbConfig
+from insactor.sim.world import World
 
 
 def _model():
@@ -47,6 +49,22 @@ def test_actuators_are_position_servos_with_the_config_gains_and_limits():
 def test_config_joint_order_is_the_qpos_order():
     _, _, index = _model()
     assert list(index.qpos_adr) == list(range(7, 35))
+
+
+def test_the_humanoids_layout_is_a_free_root_then_28_hinges_over_13_bodies():
+    robot, _, index = _model()
+    layout = index.layout
+    assert (layout.n_joints, layout.n_bodies, layout.nq, layout.nv, layout.state.dim) == (28, 13, 35, 34, 176)
+    assert (layout.root_qpos, layout.root_qvel, layout.hinge_qpos, layout.hinge_qvel) == (
+        slice(0, 7), slice(0, 6), slice(7, 35), slice(6, 34))
+    assert layout.joint_names == robot.joint_names
+    assert (layout.body_names[0], layout.imu_body, layout.foot_bodies) == ("pelvis", "pelvis", ("left_foot", "right_foot"))
+
+
+def test_a_world_with_the_thrown_box_keeps_the_robots_coordinates_first():
+    world = World(load_robot(), PerturbConfig())
+    q, v = world.robot_coordinates()
+    assert (world.model.nq, world.model.nv, q.shape, v.shape) == (42, 40, (35,), (34,))
 
 
 def test_every_link_collides_with_the_floor_and_not_with_other_links():

@@ -1,4 +1,4 @@
-"""A robot other than the humanoid (tests/foundation/robots/biped.toml: 8 hinges, 7 bodies) runs
+"""A robot other than the humanoid (tests/foundation/robots/biped.toml: 6 hinges, 7 bodies) runs
 through the layout, the sim loop, the skill features, the MuJoCo HAL and the safety layer with
 sizes that follow its own joints and bodies."""
 
@@ -9,10 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from insactor.errors import ConfigError
 from insactor.controller.skill_features import FeatureSizes, body_pos_heading, current_features
+from insactor.errors import ConfigError
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState
+from insactor.node.backends import SimBackend
 from insactor.node.estimator import StateEstimator
 from insactor.node.features import PlanTargets
 from insactor.node.plan_parts import plan_parts
@@ -37,33 +38,36 @@ def world(biped):
     return world
 
 
-class KneesBent:
-    """Every hinge at 0 but both knees at `knee_rad`."""
+class Squat:
+    """Both legs bent with the pelvis level and the feet flat: hips at -`bend_rad`, knees at
+    2 `bend_rad`, ankles at -`bend_rad`."""
 
-    name = "knees-bent"
+    name = "squat"
 
-    def __init__(self, robot, knee_rad: float):
-        self.pose_rad = np.array([knee_rad if j.name.endswith("_knee") else 0.0 for j in robot.joints])
+    def __init__(self, robot, bend_rad: float):
+        share = {"hip_pitch": -1.0, "knee": 2.0, "ankle_pitch": -1.0}
+        self.pose_rad = np.array([share[j.name.split("_", 1)[1]] * bend_rad for j in robot.joints])
 
     def targets(self, tick: int) -> np.ndarray:
         return self.pose_rad
 
 
-def test_the_layout_follows_the_bipeds_8_hinges_and_7_bodies(world):
+def test_the_layout_follows_the_bipeds_6_hinges_and_7_bodies(world):
     layout = world.layout
-    assert (layout.n_joints, layout.n_bodies, layout.nq, layout.nv) == (8, 7, 15, 14)
+    assert (layout.n_joints, layout.n_bodies, layout.nq, layout.nv) == (6, 7, 13, 12)
     assert (layout.root_qpos, layout.root_qvel) == (slice(0, 7), slice(0, 6))
-    assert (layout.hinge_qpos, layout.hinge_qvel) == (slice(7, 15), slice(6, 14))
+    assert (layout.hinge_qpos, layout.hinge_qvel) == (slice(7, 13), slice(6, 12))
     assert layout.body_names == BODIES
     assert (layout.imu_body, layout.foot_bodies) == ("pelvis", ("left_foot", "right_foot"))
     assert layout.state.dim == 7 + 13 * 7 == world.state().shape[0]
     q, v = world.robot_coordinates()
-    assert (q.shape, v.shape) == ((15,), (14,))
+    assert (q.shape, v.shape) == ((13,), (12,))
 
 
 def test_a_config_that_lists_the_hinges_out_of_tree_order_is_refused(biped):
-    swapped = biped.joints[4:] + biped.joints[:4]
-    with pytest.raises(ConfigError, match="joints: must list the hinges in the MJCF's tree order: left_hip_pitch, left_hip_roll, left_hip_yaw, left_knee, right_hip_pitch"):
+    swapped = biped.joints[3:] + biped.joints[:3]
+    tree_order = "left_hip_pitch, left_knee, left_ankle_pitch, right_hip_pitch, right_knee, right_ankle_pitch"
+    with pytest.raises(ConfigError, match=f"joints: must list the hinges in the MJCF's tree order: {tree_order}"):
         World(dataclasses.replace(biped, joints=swapped))
 
 
@@ -81,7 +85,7 @@ def test_a_foot_that_is_not_a_body_of_the_robot_is_refused(biped):
 
 def test_the_skill_features_follow_its_hinge_and_body_counts(world):
     sizes = FeatureSizes.of(world.layout)
-    assert (sizes.qstate, sizes.current, sizes.target) == (11 + 2 * 8, 11 + 2 * 8 + 3 * 7, 9 * 7 + 6 + 8)
+    assert (sizes.qstate, sizes.current, sizes.target) == (11 + 2 * 6, 11 + 2 * 6 + 3 * 7, 9 * 7 + 6 + 6)
     q, v = world.robot_coordinates()
     current = current_features(q, v, body_pos_heading(world))
     assert current.shape == (sizes.current,)
@@ -89,16 +93,20 @@ def test_the_skill_features_follow_its_hinge_and_body_counts(world):
     plan = PlanTargets(plan_parts(world.model, world.index, world.state()[None]))
     target = plan.features(0, q[:2], 0.0)
     assert target.shape == (sizes.target,)
-    np.testing.assert_allclose(target[-8:], world.joint_positions(), atol=1e-9)
+    np.testing.assert_allclose(target[-6:], world.joint_positions(), atol=1e-9)
+    measured = SimBackend(world).read()
+    assert (measured.qpos.shape, measured.qvel.shape, measured.features.shape) == ((13,), (12,), (sizes.current,))
 
 
-def test_the_sim_loop_runs_it_and_its_knees_bend_to_the_targets(biped, world):
-    summary = run(biped, world, KneesBent(biped, 0.6), RunOptions(seconds=1.0), log=lambda _: None)
-    assert (summary.ticks, summary.control_hz, summary.physics_substeps) == (50, 50.0, 10)
+def test_the_sim_loop_runs_it_into_a_squat_that_lowers_the_pelvis_in_place(biped, world):
+    standing_height_m = float(world.data.qpos[2])
+    summary = run(biped, world, Squat(biped, 0.4), RunOptions(seconds=1.0), log=lambda _: None)
+    assert (summary.ticks, summary.control_hz, summary.physics_substeps, summary.fell) == (50, 50.0, 10, False)
     assert summary.sim_seconds == pytest.approx(1.0)
-    knees = [biped.joint_names.index(n) for n in ("left_knee", "right_knee")]
-    np.testing.assert_allclose(world.joint_positions()[knees], 0.6, atol=0.05)
-    assert world.data.qpos[2] < 0.47
+    np.testing.assert_allclose(world.joint_positions(), Squat(biped, 0.4).pose_rad, atol=0.05)
+    thigh_and_shin_m = 0.4
+    assert standing_height_m - float(world.data.qpos[2]) == pytest.approx(thigh_and_shin_m * (1 - np.cos(0.4)), abs=0.01)
+    np.testing.assert_allclose(summary.final_root_xy, [0.0, 0.0], atol=0.01)
 
 
 def test_the_mujoco_hal_and_the_safety_layer_clip_a_target_beyond_the_knee_limit(biped):
@@ -111,7 +119,7 @@ def test_the_mujoco_hal_and_the_safety_layer_clip_a_target_beyond_the_knee_limit
     safety.connect()
     safety.arm()
     knee = biped.joint_names.index("left_knee")
-    targets = np.zeros(8)
+    targets = np.zeros(6)
     targets[knee] = 5.0
     max_step_rad = biped.joints[knee].max_velocity_rad_s * biped.control_dt_s
     commands = []
@@ -120,7 +128,7 @@ def test_the_mujoco_hal_and_the_safety_layer_clip_a_target_beyond_the_knee_limit
         commands.append(safety.write(targets))
         hal.step()
         clock[0] += biped.control_dt_s
-    assert state.positions_rad.shape == (8,) and imu.quat_wxyz.shape == (4,)
+    assert state.positions_rad.shape == (6,) and imu.quat_wxyz.shape == (4,)
     assert safety.state is SafetyState.RUNNING
     knee_commands = np.array([c[knee] for c in commands])
     assert np.all(np.diff(knee_commands) <= max_step_rad + 1e-12)
@@ -133,5 +141,5 @@ def test_the_state_estimator_stands_it_on_its_feet_from_the_hal_readings(biped, 
     hal = MujocoHal(biped, world.model, world.data)
     hal.connect()
     estimate = StateEstimator(biped).update(hal.read(), hal.read_imu())
-    assert (estimate.qpos.shape, estimate.qvel.shape) == ((15,), (14,))
-    np.testing.assert_allclose(estimate.qpos, world.data.qpos[:15], atol=1e-9)
+    assert (estimate.qpos.shape, estimate.qvel.shape) == ((13,), (12,))
+    np.testing.assert_allclose(estimate.qpos, world.data.qpos[:13], atol=1e-9)

@@ -1,6 +1,6 @@
 <mujoco model="test_biped">
   <!-- A small two-legged robot for the robot-generic tests: a box pelvis and two legs of
-       thigh, shin and foot; bodies and geoms only (the config adds the 8 hinges). -->
+       thigh, shin and foot; bodies and geoms only (the config adds the 6 hinges). -->
   <option gravity="0 0 -9.81"/>
   <worldbody>
     <geom name="floor" type="plane" size="5 5 0.1" rgba="0.8 0.8 0.8 1"/>
