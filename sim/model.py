@@ -128,8 +128,9 @@ def _check_layout(model: mujoco.MjModel, robot: RobotConfig, root: int, qpos_adr
     root_joint = int(model.body_jntadr[root])
     if root_joint < 0 or int(model.jnt_type[root_joint]) != mujoco.mjtJoint.mjJNT_FREE or int(model.jnt_qposadr[root_joint]) != 0:
         raise ConfigError(robot.path, "robot.root_body", f"{robot.root_body!r} needs a free joint, the model's first")
-    expected_q = np.arange(FREE_JOINT_QPOS, layout.nq)
-    if not (np.array_equal(qpos_adr, expected_q) and np.array_equal(qvel_adr, np.arange(FREE_JOINT_QVEL, layout.nv))):
+    in_order = np.array_equal(qpos_adr, np.arange(FREE_JOINT_QPOS, layout.nq)) and \
+        np.array_equal(qvel_adr, np.arange(FREE_JOINT_QVEL, layout.nv))
+    if not in_order:
         order = [robot.joints[k].name for k in np.argsort(qpos_adr)]
         raise ConfigError(robot.path, "joints", f"must list the hinges in the MJCF's tree order: {', '.join(order)}")
 
