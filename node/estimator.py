@@ -37,7 +37,6 @@ from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
 from insactor.sim.world import FallStatus, fall_status_of
 
-FOOT_BODIES = ("left_foot", "right_foot")
 VELOCITY_CORRECTION_GAIN = 0.1
 VELOCITY_GATE_M_S = 1.0
 MAX_SKIPPED_TICKS = 15
@@ -46,7 +45,7 @@ BOX_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1
 
 @dataclass(frozen=True)
 class Estimate:
-    """Estimated robot joint coordinates: qpos (35) and qvel (34), root first."""
+    """Estimated robot joint coordinates: qpos (nq) and qvel (nv) of its RobotLayout, root first."""
 
     qpos: np.ndarray
     qvel: np.ndarray
@@ -62,7 +61,7 @@ class StateEstimator:
         self.data = mujoco.MjData(self.model)
         self.index = model_index(self.model, robot)
         self.root_xy = np.asarray(start_xy, dtype=float)
-        self._foot_geoms = [self._foot_geom(name) for name in FOOT_BODIES]
+        self._foot_geoms = [self._foot_geom(name) for name in self.index.layout.foot_bodies]
         self._foot_bodies = [int(self.model.geom_bodyid[g]) for g in self._foot_geoms]
         self._jacp = np.zeros((3, self.model.nv))
         self._velocity: np.ndarray | None = None
@@ -75,7 +74,7 @@ class StateEstimator:
         return geoms[0]
 
     def _feet_lowest(self) -> np.ndarray:
-        """World position of the lowest corner of each foot box (2, 3)."""
+        """World position of the lowest corner of each foot box (feet, 3)."""
         lowest = []
         for g in self._foot_geoms:
             corners = self.data.geom_xpos[g] + (BOX_CORNERS * self.model.geom_size[g]) @ self.data.geom_xmat[g].reshape(3, 3).T
@@ -104,16 +103,20 @@ class StateEstimator:
         contact_point = lowest[stance] + q[0:3]
         mujoco.mj_jac(self.model, self.data, self._jacp, None, contact_point, self._foot_bodies[stance])
         v[0:3] = self._fused_velocity(-(self._jacp @ v), imu.velocity_integral_m_s)
-        return Estimate(q[:35].copy(), v[:34].copy())
+        return self._estimate()
 
     def override_root(self, root_qpos: np.ndarray, root_qvel: np.ndarray) -> Estimate:
         """The last estimate with its root pose (7) and velocity (6) replaced, kinematics redone."""
-        self.data.qpos[0:7] = root_qpos
-        self.data.qvel[0:6] = root_qvel
+        self.data.qpos[self.index.layout.root_qpos] = root_qpos
+        self.data.qvel[self.index.layout.root_qvel] = root_qvel
         self.root_xy = np.array(root_qpos[:2], dtype=float)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_comPos(self.model, self.data)
-        return Estimate(self.data.qpos[:35].copy(), self.data.qvel[:34].copy())
+        return self._estimate()
+
+    def _estimate(self) -> Estimate:
+        layout = self.index.layout
+        return Estimate(self.data.qpos[: layout.nq].copy(), self.data.qvel[: layout.nv].copy())
 
     def _fused_velocity(self, kinematic: np.ndarray, integral: np.ndarray | None) -> np.ndarray:
         """The root velocity: the last one moved on by the IMU's velocity change, corrected toward
