@@ -14,37 +14,26 @@ from __future__ import annotations
 
 import torch
 
+from insactor.planners.ddim_torch import TorchDDIM
 from insactor.planners.denoiser import Denoiser
-from insactor.planners.schedule import Schedule
-
-
-def ddim_step(x_t: torch.Tensor, x0: torch.Tensor, ab_t: torch.Tensor, ab_next: torch.Tensor) -> torch.Tensor:
-    """The deterministic DDIM step (eta = 0) from x_t with predicted x0 to the step whose signal
-    fraction is `ab_next` (alpha_bar values broadcast over the plan)."""
-    eps = (x_t - ab_t.sqrt() * x0) / (1 - ab_t).sqrt()
-    return ab_next.sqrt() * x0 + (1 - ab_next).sqrt() * eps
-
-
-def x0_reaching(x_t: torch.Tensor, x_next: torch.Tensor, ab_t: torch.Tensor, ab_next: torch.Tensor) -> torch.Tensor:
-    """The x0 whose DDIM step from x_t lands on x_next (the inverse of `ddim_step` in x0)."""
-    along = (1 - ab_next).sqrt() / (1 - ab_t).sqrt()
-    return (x_next - along * x_t) / (ab_next.sqrt() - along * ab_t.sqrt())
 
 
 class Distillation:
-    """The teacher and the student's schedule: draws student steps and computes their targets."""
+    """The teacher and the student's DDIM schedule: draws student steps and computes their targets.
+    A student step runs from one visited step to the next; the last, from step 0 to the clean plan,
+    has no step between to split it at, so a student needs at least 2 steps."""
 
-    def __init__(self, teacher: Denoiser, schedule: Schedule, student_steps: int):
-        if student_steps < 2:
-            raise ValueError(f"a distilled student needs at least 2 DDIM steps, got {student_steps}")
+    def __init__(self, teacher: Denoiser, student: TorchDDIM):
+        if len(student.timesteps) < 2:
+            raise ValueError(f"a distilled student needs at least 2 DDIM steps, got {len(student.timesteps)}")
         self.teacher = teacher.eval().requires_grad_(False)
-        self.alpha_bar = torch.tensor(schedule.alpha_bar, dtype=torch.float32)
-        visits = torch.from_numpy(schedule.ddim_timesteps(student_steps).copy())
-        self.starts, self.ends = visits[:-1], visits[1:]
+        self.scheduler = student
+        self.starts = torch.from_numpy(student.timesteps[:-1]).to(student.device)
+        self.ends = torch.from_numpy(student.next_timesteps[:-1]).to(student.device)
 
     def draw_steps(self, generator: torch.Generator, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
         """(t, t_next) of `batch` student steps drawn uniformly from the student's schedule."""
-        k = torch.randint(0, len(self.starts), (batch,), generator=generator)
+        k = torch.randint(0, len(self.starts), (batch,), generator=generator).to(self.starts.device)
         return self.starts[k], self.ends[k]
 
     @torch.no_grad()
@@ -56,11 +45,8 @@ class Distillation:
         x = x_t
         for start, end in ((t, mid), (mid, t_next)):
             x0_hat = self.teacher(x, start, text, x0, mask) if mask is not None else self.teacher(x, start, text)
-            x = ddim_step(x, x0_hat, self._ab(start), self._ab(end))
+            x = self.scheduler.step(x0_hat, start, x, end)
             if mask is not None:
                 x = mask * x0 + (1 - mask) * x
-        reached = x0_reaching(x_t, x, self._ab(t), self._ab(t_next))
+        reached = self.scheduler.x0_reaching(x_t, x, t, t_next)
         return reached if mask is None else mask * x0 + (1 - mask) * reached
-
-    def _ab(self, t: torch.Tensor) -> torch.Tensor:
-        return self.alpha_bar.to(t.device)[t][:, None, None]

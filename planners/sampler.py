@@ -47,6 +47,7 @@ import numpy as np
 from insactor.errors import ConfigError, UserError
 from insactor.onnx_session import open_session
 from insactor.planners import motion
+from insactor.planners.ddim import DDIMScheduler
 from insactor.planners.inpainting import SmoothInpainting
 from insactor.planners.known_frames import known_mask
 from insactor.planners.manifest import PlannerManifest, load_manifest
@@ -134,7 +135,7 @@ class Planner:
         if takes_known != self.manifest.known_inputs:
             raise ConfigError(path, "known_inputs", f"manifest says {str(self.manifest.known_inputs).lower()}, the ONNX model's inputs are {[i.name for i in inputs]}")
         self.mean, self.std = self.manifest.mean_std()
-        self.alpha_bar = self.manifest.diffusion.alpha_bar
+        self.scheduler = DDIMScheduler(self.manifest.diffusion, self.manifest.ddim_steps)
         self.encoder = TextEncoder()
         self.encoder.load()
         self.vocabulary = frozenset(self.manifest.vocabulary)
@@ -169,23 +170,17 @@ class Planner:
         clean_known = self.manifest.known_inputs
         known_values = np.where(known, target, 0.0).astype(np.float32)
         smooth = SmoothInpainting(known, (ROOT_XY.start, ROOT_XY.start + 1), FADE_FRAMES) if self.smooth_inpainting else None
-        timesteps = self.manifest.diffusion.ddim_timesteps(steps)
-        for i, t in enumerate(timesteps):
-            ab = self.alpha_bar[t]
+        self.scheduler.set_timesteps(steps)
+        for t, t_next in zip(self.scheduler.timesteps, self.scheduler.next_timesteps):
             if clean_known:
                 x = np.where(known, target, x).astype(np.float32)
             else:
-                x = np.where(known, np.sqrt(ab) * target + np.sqrt(1.0 - ab) * rng.standard_normal(target.shape), x).astype(np.float32)
+                x = np.where(known, self.scheduler.add_noise(target, rng.standard_normal(target.shape), t), x).astype(np.float32)
             x0 = self.denoise(x, int(t), text, guidance, known_values, mask)
             x0 = smooth.apply(x0, target) if smooth is not None else np.where(known, target, x0)
             if walk_from is not None:
                 x0 = np.where(known, x0, self._walking_to_goal(x0, target, walk_from))
-            if i == len(timesteps) - 1:
-                x = x0
-                break
-            ab_prev = self.alpha_bar[timesteps[i + 1]]
-            eps = (x - np.sqrt(ab) * x0) / np.sqrt(1.0 - ab)
-            x = (np.sqrt(ab_prev) * x0 + np.sqrt(1.0 - ab_prev) * eps).astype(np.float32)
+            x = self.scheduler.step(x0, t, x, t_next)
         return x.astype(np.float64)
 
     def _walking_to_goal(self, x0: np.ndarray, target: np.ndarray, start: int) -> np.ndarray:

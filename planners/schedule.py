@@ -1,4 +1,5 @@
-"""The diffusion noise schedule shared by training (torch) and sampling (numpy): linear betas, as the official code."""
+"""The diffusion noise schedule shared by training (torch) and sampling (numpy): linear betas, as the
+official code. The DDIM steps over it: `planners.ddim`."""
 
 from __future__ import annotations
 
@@ -21,8 +22,3 @@ class Schedule:
         betas = np.linspace(self.beta_start, self.beta_end, self.train_steps, dtype=np.float64)
         return np.cumprod(1.0 - betas)
 
-    def ddim_timesteps(self, steps: int) -> np.ndarray:
-        """`steps` training steps to visit, from the noisiest (train_steps - 1) down to 0, evenly spaced."""
-        if not 1 <= steps <= self.train_steps:
-            raise ValueError(f"DDIM steps must be in 1..{self.train_steps}, got {steps}")
-        return np.unique(np.round(np.linspace(0, self.train_steps - 1, steps)).astype(np.int64))[::-1]

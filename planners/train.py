@@ -31,6 +31,8 @@ from torch import nn
 from insactor.errors import UserError
 from insactor.planners import corpus as corpus_mod
 from insactor.planners.config import TrainConfig
+from insactor.planners.ddim import DDIMScheduler
+from insactor.planners.ddim_torch import TorchDDIM
 from insactor.planners.denoiser import Denoiser, export_onnx, weights_from_onnx, widen_input_layer
 from insactor.planners.distillation import Distillation
 from insactor.planners.foot_contact_loss import FootContactLoss, reference_contacts
@@ -164,7 +166,7 @@ def draw_noise_steps(gen: torch.Generator, cfg: TrainConfig) -> torch.Tensor:
     from the run-time sampler's `ddim_steps` DDIM steps, the only ones a plan asks the network for."""
     t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen)
     if cfg.sampler_step_share > 0:
-        visited = torch.from_numpy(cfg.schedule.ddim_timesteps(cfg.ddim_steps).copy())
+        visited = torch.from_numpy(DDIMScheduler(cfg.schedule, cfg.ddim_steps).timesteps)
         pick = torch.rand(cfg.batch_size, generator=gen) < cfg.sampler_step_share
         t = torch.where(pick, visited[torch.randint(0, len(visited), (cfg.batch_size,), generator=gen)], t)
     return t
@@ -230,7 +232,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     foot_loss = FootContactLoss(layout, corpus_mod.PLAN_FPS, mean, std) if cfg.foot_contact_weight > 0 else None
     if foot_loss is not None:
         down, lowest = (torch.from_numpy(a) for a in reference_contacts(corpus.windows, layout))
-    alpha_bar = torch.tensor(cfg.schedule.alpha_bar, dtype=torch.float32)
+    noising = TorchDDIM(cfg.schedule, cfg.ddim_steps, dist.device)
 
     torch.manual_seed(cfg.seed)
     model = Denoiser(cfg.model, cfg.schedule)
@@ -241,7 +243,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     if cfg.distill_from is not None:
         teacher = Denoiser(cfg.model, cfg.schedule)
         init_weights(teacher, cfg.distill_from)
-        distillation = Distillation(teacher.to(dist.device), cfg.schedule, cfg.student_ddim_steps)
+        distillation = Distillation(teacher.to(dist.device), TorchDDIM(cfg.schedule, cfg.student_ddim_steps, dist.device))
     ema = copy.deepcopy(model).requires_grad_(False)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     ckpt_path = ckpt_path_of(cfg)
@@ -279,10 +281,9 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         if distillation is not None:
             t, t_next = distillation.draw_steps(gen, cfg.batch_size)
         else:
-            t = draw_noise_steps(gen, cfg)
+            t = draw_noise_steps(gen, cfg).to(dist.device)
         noise = torch.randn(x0.shape, generator=gen).to(dist.device)
-        ab = alpha_bar[t].to(dist.device)[:, None, None]
-        x_t = ab.sqrt() * x0 + (1 - ab).sqrt() * noise
+        x_t = noising.add_noise(x0, noise, t)
         for group in opt.param_groups:
             group["lr"] = _lr_at(cfg, step)
         mask = None
@@ -291,12 +292,12 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
             mask = torch.from_numpy(training_masks(rng, cfg.batch_size, cfg.model.plan_frames, cfg.model.feature_dim, history))
             mask = mask.to(dist.device, torch.float32)
             x_t = mask * x0 + (1 - mask) * x_t
-            x0_hat = net(x_t, t.to(dist.device), text.to(dist.device), x0, mask)
+            x0_hat = net(x_t, t, text.to(dist.device), x0, mask)
         else:
-            x0_hat = net(x_t, t.to(dist.device), text.to(dist.device))
+            x0_hat = net(x_t, t, text.to(dist.device))
         target = x0
         if distillation is not None:
-            target = distillation.target(x_t, t.to(dist.device), t_next.to(dist.device), text.to(dist.device), x0, mask)
+            target = distillation.target(x_t, t, t_next, text.to(dist.device), x0, mask)
         loss = torch.mean((x0_hat - target) ** 2) + cfg.velocity_weight * frame_difference_loss(x0_hat, target)
         if foot_loss is not None:
             loss = loss + cfg.foot_contact_weight * foot_loss(x0_hat, x0, down[idx].to(dist.device), lowest[idx].to(dist.device))

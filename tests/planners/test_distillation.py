@@ -7,7 +7,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from insactor.planners.distillation import Distillation, ddim_step, x0_reaching  # noqa: E402
+from insactor.planners.ddim_torch import TorchDDIM  # noqa: E402
+from insactor.planners.distillation import Distillation  # noqa: E402
 from insactor.planners.schedule import Schedule  # noqa: E402
 
 
@@ -22,20 +23,18 @@ class OracleTeacher(torch.nn.Module):
         return self.x0.expand_as(x_t)
 
 
-def noised(x0, t, schedule=Schedule()):
-    ab = torch.tensor(schedule.alpha_bar, dtype=torch.float32)[t][:, None, None]
-    return ab.sqrt() * x0 + (1 - ab).sqrt() * torch.randn(x0.shape, generator=torch.Generator().manual_seed(1))
+def student():
+    """A student that samples in 5 DDIM steps: 999, 749, 500, 250, 0."""
+    return TorchDDIM(Schedule(), 5)
 
 
-def test_x0_reaching_inverts_a_ddim_step():
-    x_t, x0 = torch.randn(2, 8, 5), torch.randn(2, 8, 5)
-    ab_t, ab_next = torch.tensor(0.2), torch.tensor(0.6)
-    assert torch.allclose(x0_reaching(x_t, ddim_step(x_t, x0, ab_t, ab_next), ab_t, ab_next), x0, atol=1e-5)
+def noised(x0, t):
+    return student().add_noise(x0, torch.randn(x0.shape, generator=torch.Generator().manual_seed(1)), t)
 
 
 def test_with_a_perfect_teacher_the_target_is_the_clean_plan():
     x0 = torch.randn(3, 8, 5)
-    distillation = Distillation(OracleTeacher(x0), Schedule(), student_steps=5)
+    distillation = Distillation(OracleTeacher(x0), student())
     t, t_next = torch.tensor([999, 749, 250]), torch.tensor([749, 500, 0])
     target = distillation.target(noised(x0, t), t, t_next, torch.zeros(3, 4), x0, None)
     assert torch.allclose(target, x0, atol=1e-3)
@@ -47,12 +46,12 @@ def test_known_entries_of_the_target_are_the_known_values():
     mask = torch.zeros(2, 8, 5)
     mask[:, 0, :2] = 1.0
     t, t_next = torch.tensor([500, 250]), torch.tensor([250, 0])
-    target = Distillation(teacher, Schedule(), student_steps=5).target(noised(x0, t), t, t_next, torch.zeros(2, 4), x0, mask)
+    target = Distillation(teacher, student()).target(noised(x0, t), t, t_next, torch.zeros(2, 4), x0, mask)
     assert torch.equal(target[:, 0, :2], x0[:, 0, :2])
 
 
 def test_student_steps_come_from_the_students_schedule():
-    distillation = Distillation(OracleTeacher(torch.zeros(1)), Schedule(), student_steps=5)
+    distillation = Distillation(OracleTeacher(torch.zeros(1)), student())
     t, t_next = distillation.draw_steps(torch.Generator().manual_seed(0), 200)
     pairs = {(int(a), int(b)) for a, b in zip(t, t_next)}
     assert pairs == {(999, 749), (749, 500), (500, 250), (250, 0)}

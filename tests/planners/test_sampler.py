@@ -7,7 +7,6 @@ from insactor.errors import ConfigError, UserError
 from insactor.planners.kinematics import velocity_path_xy
 from insactor.planners.root_path import root_from_feet
 from insactor.planners.sampler import Planner, PlanRequest
-from insactor.planners.schedule import Schedule
 from insactor.planners.synthetic import posed_clip
 
 N = 32
@@ -17,10 +16,6 @@ Q = N // 4
 @pytest.fixture(scope="module")
 def planner(tiny_model):
     return Planner(tiny_model)
-
-
-def test_ddim_visits_evenly_spaced_steps_from_noisiest_to_zero():
-    assert Schedule().ddim_timesteps(4).tolist() == [999, 666, 333, 0]
 
 
 def test_plan_without_waypoint_is_one_plan_long(planner):

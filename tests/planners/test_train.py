@@ -155,7 +155,7 @@ def test_a_full_sampler_step_share_draws_only_the_run_time_ddim_steps(tmp_path):
 
     cfg = TrainConfig(tmp_path, tmp_path, batch_size=256, ddim_steps=10, sampler_step_share=1.0)
     t = draw_noise_steps(torch.Generator().manual_seed(0), cfg)
-    assert set(t.tolist()) == set(cfg.schedule.ddim_timesteps(10).tolist())
+    assert set(t.tolist()) == {999, 888, 777, 666, 555, 444, 333, 222, 111, 0}
 
 
 def test_no_sampler_step_share_draws_the_same_uniform_steps_as_before(tmp_path):
