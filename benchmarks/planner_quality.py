@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from insactor.percentiles import percentile_summary
 from insactor.planners.corpus import deepmimic_clips
 from insactor.planners.kinematics import kinematic_stats, velocity_path_xy
 from insactor.planners.sampler import Planner, PlanRequest
@@ -46,7 +47,7 @@ def summary(stats: list) -> dict:
 
 def percentiles(values: list[float]) -> dict[str, float]:
     """Median and p90 (rounded)."""
-    return {"p50": round(float(np.percentile(values, 50)), 3), "p90": round(float(np.percentile(values, 90)), 3)}
+    return percentile_summary(values, digits=3, percentiles=(50, 90), with_max=False)
 
 
 def largest_root_step_m(states: np.ndarray) -> float:

@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from insactor.datasets.deepmimic import import_clip
+from insactor.percentiles import percentile_summary
 from insactor.robot import load_robot
 from insactor.sim.clip_baseline import ClipTrackingBaseline
 from insactor.sim.runner import RunOptions, make_world, run
@@ -48,7 +49,7 @@ def main() -> None:
         "perturb": args.perturb,
         "cpu_affinity": sorted(os.sched_getaffinity(0)),
         "realtime_factor": {"median": float(np.median(factors)), "p99_slowest": float(np.percentile(factors, 1))},
-        "tick_wall_us": {"p50": float(np.median(tick_us)), "p99": float(np.percentile(tick_us, 99))},
+        "tick_wall_us": percentile_summary(tick_us, with_max=False),
     }))
 
 

@@ -16,6 +16,7 @@ from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.emulators.can_motors import robot_motor_buses
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.interface import Hal
+from insactor.percentiles import percentile_summary
 from insactor.robot import RobotConfig, builtin_robot_path, load_robot
 
 SILENT_CYCLES = 2  # a silent servo is held this long before the default fault_after_cycles (3) faults
@@ -30,9 +31,8 @@ def _stall_tolerant(robot: RobotConfig, settings: dict) -> RobotConfig:
 
 
 def _percentiles_ms(samples_s: list[float]) -> dict[str, float]:
-    a = np.array(samples_s) * 1000.0
-    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3),
-            "max": round(float(a.max()), 3)}
+    """p50, p99 and max of durations given in s, in ms to 0.001 ms."""
+    return percentile_summary(np.array(samples_s) * 1000.0, digits=3)
 
 
 def _cycles(hal: Hal, n: int) -> dict[str, dict[str, float]]:

@@ -23,6 +23,7 @@ from insactor.node.policy import BoundSkill
 from insactor.node.realtime import prepare_realtime, restore_normal_scheduling
 from insactor.node.session import NodeOptions, build_node, open_telemetry
 from insactor.node.stats import LatencyHistogram
+from insactor.percentiles import percentile_summary
 from insactor.robot import load_robot
 from insactor.sim.pacing import SPIN_S
 from insactor.sim.standing import standing_qpos
@@ -120,7 +121,8 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
         "realtime_factor": round(stats.ticks * robot.control_dt_s / wall_s, 2),
         "final_root_xy": node.final_xy.tolist(), "instructions": hook.count[0] + 1, "falls": stats.falls, "replans": stats.replans, "plans_installed": stats.plans_installed,
         "plans_rejected": stats.plans_rejected, "plans_superseded": stats.plans_superseded,
-        "plan_latency_ms": percentiles(stats.plan_latency_ms), "planner_compute_ms": percentiles(stats.planner_ms),
+        "plan_latency_ms": percentile_summary(stats.plan_latency_ms, digits=1),
+        "planner_compute_ms": percentile_summary(stats.planner_ms, digits=1),
         "policy_us": histogram_summary(stats.policy),
     }
     if realtime:
@@ -145,14 +147,6 @@ def histogram_summary(h: LatencyHistogram) -> dict | None:
     """{p50, p99, max} of a latency histogram in us (None when empty)."""
     s = h.summary()
     return None if s is None else {**s, "max": round(h.max_us, 1)}
-
-
-def percentiles(values) -> dict | None:
-    """{p50, p99, max} of a list, rounded to 0.1 (None when empty)."""
-    if not values:
-        return None
-    return {"p50": round(float(np.percentile(values, 50)), 1), "p99": round(float(np.percentile(values, 99)), 1),
-            "max": round(float(np.max(values)), 1)}
 
 
 def public(result: dict) -> dict:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from insactor.percentiles import percentile_summary
 from insactor.planners.sampler import Planner, PlanRequest
 
 INSTRUCTIONS = ("a person walks forward", "someone does a cartwheel", "a person turns left", "dance", "a person runs forward")
@@ -15,8 +16,7 @@ INSTRUCTIONS = ("a person walks forward", "someone does a cartwheel", "a person 
 
 def percentiles_ms(samples_ms: np.ndarray | list[float]) -> dict[str, float]:
     """p50, p99 and max of durations in ms, rounded to 0.01 ms."""
-    return {"p50_ms": round(float(np.percentile(samples_ms, 50)), 2), "p99_ms": round(float(np.percentile(samples_ms, 99)), 2),
-            "max_ms": round(float(np.max(samples_ms)), 2)}
+    return {f"{k}_ms": v for k, v in percentile_summary(samples_ms, digits=2).items()}
 
 
 def _plan_ms(planners: list[Planner], k: int, steps: int, waypoint: bool) -> list[float]:

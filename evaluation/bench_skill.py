@@ -13,17 +13,12 @@ from insactor.controller.reference import TargetParts, reference_from_clip
 from insactor.controller.skill_features import body_pos_heading, current_features
 from insactor.controller.skill_model import SkillModel
 from insactor.datasets.deepmimic import import_clip
+from insactor.percentiles import percentile_summary
 from insactor.robot import load_robot
 from insactor.sim.rotations import heading_angle
 from insactor.sim.world import World
 
 WARMUP_CALLS = 100
-
-
-def percentiles_us(samples_s: list[float]) -> dict[str, float]:
-    """p50, p99 and max of durations given in s, in us."""
-    us = np.asarray(samples_s) * 1e6
-    return {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)), "max": float(us.max())}
 
 
 def skill_latency(model: Path | None = None, calls: int = 5000) -> dict:
@@ -49,5 +44,6 @@ def skill_latency(model: Path | None = None, calls: int = 5000) -> dict:
         infer.append(t2 - t1)
     return {
         "model": str(folder), "variant": skill.manifest.variant, "calls": calls, "intra_op_threads": 1,
-        "encoder_decoder_us": percentiles_us(infer[WARMUP_CALLS:]), "features_us": percentiles_us(features[WARMUP_CALLS:]),
+        "encoder_decoder_us": percentile_summary(np.asarray(infer[WARMUP_CALLS:]) * 1e6),
+        "features_us": percentile_summary(np.asarray(features[WARMUP_CALLS:]) * 1e6),
     }

@@ -13,7 +13,6 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from mcap.records import Header
@@ -21,6 +20,7 @@ from mcap.stream_reader import StreamReader
 from zstandard import ZstdError
 
 from insactor.errors import UserError
+from insactor.percentiles import percentile_summary
 
 
 @dataclass
@@ -48,13 +48,6 @@ class LogSummary:
     def as_json(self) -> dict:
         """The summary as a JSON-ready dict."""
         return dict(self.__dict__)
-
-
-def _pcts(values: list[float]) -> dict[str, float] | None:
-    if not values:
-        return None
-    a = np.asarray(values, dtype=float)
-    return {"p50": round(float(np.percentile(a, 50)), 3), "p99": round(float(np.percentile(a, 99)), 3), "max": round(float(a.max()), 3)}
 
 
 def _check_header(f, path: Path) -> None:
@@ -116,7 +109,7 @@ def summarize_log(path: Path) -> LogSummary:
         out.ticks, out.first_tick, out.last_tick = len(ticks), min(ticks), max(ticks)
         out.missing_ticks = out.last_tick - out.first_tick + 1 - len(set(ticks))
     out.modes, out.plans, out.plan_reasons, out.faults = dict(modes), dict(plans), dict(reasons), dict(faults)
-    out.plan_latency_ms, out.loop_late_us, out.policy_us = _pcts(latency), _pcts(late), _pcts(policy)
+    out.plan_latency_ms, out.loop_late_us, out.policy_us = (percentile_summary(v, digits=3) for v in (latency, late, policy))
     return out
 
 

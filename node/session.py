@@ -18,6 +18,7 @@ from insactor.node.messages import Instruction
 from insactor.node.plan_parts import plan_parts
 from insactor.node.planner_worker import PlannerSpec, make_planner
 from insactor.node.telemetry import McapTelemetry, NullTelemetry
+from insactor.percentiles import percentile_summary
 from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
 from insactor.sim.standing import standing_qpos
@@ -67,12 +68,6 @@ def build_node(robot: RobotConfig, backend: Any, options: NodeOptions, config: N
                 standing_targets(robot), telemetry, inputs=inputs, log=log, on_tick=on_tick)
 
 
-def _pcts(values: list[float], digits: int = 3) -> dict[str, float] | None:
-    if not values:
-        return None
-    return {"p50": round(float(np.percentile(values, 50)), digits), "p99": round(float(np.percentile(values, 99)), digits)}
-
-
 def summary_json(node: Node, stats: NodeStats, controller: str, final_xy: np.ndarray, sim_seconds: float,
                  wall_seconds: float, options: NodeOptions, config: NodeConfig, boxes_thrown: int, render: str | None) -> dict:
     """The run's JSON: the sim runner's fields plus the node's."""
@@ -113,8 +108,8 @@ def summary_json(node: Node, stats: NodeStats, controller: str, final_xy: np.nda
         "plan_errors": stats.plan_errors,
         "planner_restarts": stats.planner_restarts,
         "planner_mode": config.planner_mode,
-        "plan_latency_ms": _pcts(stats.plan_latency_ms),
-        "planner_compute_ms": _pcts(stats.planner_ms),
+        "plan_latency_ms": percentile_summary(stats.plan_latency_ms, digits=3, with_max=False),
+        "planner_compute_ms": percentile_summary(stats.planner_ms, digits=3, with_max=False),
         "policy_latency_us": stats.policy.summary(),
         "hold_ticks": stats.hold_ticks,
         "safe_state": node.safe_reason,

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from insactor.percentiles import percentile_summary
+
 SPIN_S = 0.0005
 """The last part of each wait is spent spinning on perf_counter instead of sleeping."""
 
@@ -43,7 +45,4 @@ class DeadlineClock:
 
     def lateness_percentiles_us(self) -> dict[str, float] | None:
         """p50 and p99 of the tick lateness in microseconds (None before the first tick)."""
-        if not self.lateness_s:
-            return None
-        late_us = np.asarray(self.lateness_s) * 1e6
-        return {"p50": float(np.percentile(late_us, 50)), "p99": float(np.percentile(late_us, 99))}
+        return percentile_summary(np.asarray(self.lateness_s) * 1e6, with_max=False)
