@@ -9,7 +9,6 @@ data hash and the command that trained it, and the per-tick target step it was t
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import MISSING, dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
 from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.errors import UserError
+from insactor.hashing import matches_sha256
 from insactor.onnx_session import open_session
 from insactor.robot import RobotConfig
 
@@ -65,11 +65,6 @@ class SkillManifest:
         return SkillManifest(**{f: raw[f] for f in fields if f in raw})
 
 
-def sha256_of(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 class SkillModel:
     """The encoder + decoder graph on onnxruntime (one intra-op thread): features in, PD targets out."""
 
@@ -109,7 +104,7 @@ class SkillModel:
             raise bad("max_target_step_rad", f"expected {len(m.joint_names)} positive numbers, got {step!r}")
         if not onnx_path.is_file():
             raise UserError(f"{onnx_path}: missing")
-        if sha256_of(onnx_path) != m.onnx_sha256:
+        if not matches_sha256(onnx_path, m.onnx_sha256):
             raise UserError(f"{onnx_path}: corrupt or replaced (its SHA-256 is not the manifest's onnx_sha256)")
 
     def act(self, current: np.ndarray, target: np.ndarray) -> np.ndarray:

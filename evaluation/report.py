@@ -5,7 +5,6 @@ every part (waypoint.json, instructions.json, bench.json)."""
 from __future__ import annotations
 
 import datetime
-import hashlib
 import json
 import os
 import platform
@@ -22,6 +21,7 @@ from insactor.evaluation.instructions import InstructionsConfig, run_instruction
 from insactor.evaluation.plots import plot_filmstrip, plot_lateness, plot_tracking_error, plot_waypoint_goals
 from insactor.evaluation.tables import instructions_table, waypoint_table
 from insactor.evaluation.waypoint import SQUARE_HALF_M, VARIANTS, WaypointConfig, run_waypoint
+from insactor.hashing import SHA256_PREFIX, file_sha256
 
 FILM_TEXTS = ("a person walks forward", "walk like a zombie", "someone does a cartwheel")
 FILM_FRAMES = 6
@@ -43,7 +43,7 @@ def model_hashes() -> dict[str, str]:
     root = Path(str(resources.files("insactor.models")))
     files = {"planner": root / "planner" / "planner.onnx", "skills full": root / "skills" / "full" / "skill.onnx",
              "skills no-latent": root / "skills" / "no-latent" / "skill.onnx"}
-    return {name: hashlib.sha256(path.read_bytes()).hexdigest()[:16] for name, path in files.items()}
+    return {name: file_sha256(path).removeprefix(SHA256_PREFIX)[:16] for name, path in files.items()}
 
 
 def source_state() -> str:

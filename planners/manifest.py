@@ -12,7 +12,6 @@ mismatching file raises ConfigError naming the file and the field.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from insactor.errors import ConfigError
+from insactor.hashing import matches_sha256
 from insactor.planners.schedule import Schedule
 from insactor.planners.text_encoder import EMBED_DIM, ENCODER_ID
 from insactor.sim.state import StateLayout
@@ -97,11 +97,6 @@ class PlannerManifest:
         raw = asdict(self)
         raw["body_names"] = list(self.body_names)
         return json.dumps(raw, indent=1) + "\n"
-
-
-def file_sha256(path: Path) -> str:
-    """sha256 of a file's bytes, as "sha256:<hex>"."""
-    return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def save_manifest(manifest: PlannerManifest, path: Path) -> None:
@@ -230,6 +225,6 @@ def load_manifest(path: Path, layout: StateLayout | None = None, check_onnx: boo
         onnx_path = path.parent / manifest.onnx_file
         if not onnx_path.is_file():
             raise ConfigError(path, "onnx_file", f"no such file {str(onnx_path)!r}")
-        if file_sha256(onnx_path) != manifest.onnx_sha256:
+        if not matches_sha256(onnx_path, manifest.onnx_sha256):
             raise ConfigError(path, "onnx_sha256", f"does not match {onnx_path.name} (file changed or corrupt)")
     return manifest

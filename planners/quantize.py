@@ -19,7 +19,8 @@ import logging
 from pathlib import Path
 
 from insactor.errors import ConfigError, UserError
-from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, QuantizationRecord, file_sha256, load_manifest, save_manifest
+from insactor.hashing import file_sha256
+from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, QuantizationRecord, load_manifest, save_manifest
 
 ACTIVATIONS = "uint8, dynamic, one scale per tensor"
 FLOAT_NODES = ("/out/MatMul",)

@@ -29,6 +29,7 @@ import torch.distributed as tdist
 from torch import nn
 
 from insactor.errors import UserError
+from insactor.hashing import file_sha256
 from insactor.planners import corpus as corpus_mod
 from insactor.planners.config import TrainConfig
 from insactor.planners.ddim import DDIMScheduler
@@ -37,7 +38,7 @@ from insactor.planners.denoiser import Denoiser, export_onnx, weights_from_onnx,
 from insactor.planners.distillation import Distillation
 from insactor.planners.foot_contact_loss import FootContactLoss, reference_contacts
 from insactor.planners.known_frames import training_masks
-from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, PlannerManifest, TrainingRecord, file_sha256, load_manifest, save_manifest
+from insactor.planners.manifest import MANIFEST_NAME, ONNX_NAME, PlannerManifest, TrainingRecord, load_manifest, save_manifest
 from insactor.planners.motion import humanoid_layout
 from insactor.planners.text_encoder import ENCODER_ID, EMBED_DIM, TextEncoder
 

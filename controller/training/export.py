@@ -12,9 +12,10 @@ from pathlib import Path
 import torch
 
 from insactor.controller.skill_features import CURRENT_DIM, TARGET_DIM
-from insactor.controller.skill_model import MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest, sha256_of
+from insactor.controller.skill_model import MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest
 from insactor.controller.training.nets import ExportedPolicy, MixedPrecision
 from insactor.controller.training.train_skills import SkillTrainer
+from insactor.hashing import file_sha256
 
 
 def training_data_hash(trainer: SkillTrainer) -> str:
@@ -45,7 +46,7 @@ def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> P
         body_names=list(trainer.index.body_names), state_dim=7 + 13 * len(trainer.index.body_names),
         control_hz=robot.control_hz, physics_substeps=robot.physics_substeps, current_dim=CURRENT_DIM,
         target_dim=TARGET_DIM, latent_dim=c.latent_dim if c.variant == "full" else 0, variant=c.variant,
-        kl_weight=c.kl_weight if c.variant == "full" else 0.0, onnx_sha256=sha256_of(onnx_path),
+        kl_weight=c.kl_weight if c.variant == "full" else 0.0, onnx_sha256=file_sha256(onnx_path),
         training_data_hash=training_data_hash(trainer),
         training_command=command or " ".join(shlex.quote(a) for a in sys.argv),
         training_time_s=round(trainer.elapsed_s(), 1), clips=list(c.clips),

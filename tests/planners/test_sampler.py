@@ -151,7 +151,7 @@ def test_corrupt_onnx_file_is_refused(tiny_model, tmp_path):
     import json
     import shutil
 
-    from insactor.planners.manifest import file_sha256
+    from insactor.hashing import file_sha256
 
     for f in tiny_model.parent.iterdir():
         shutil.copy(f, tmp_path / f.name)
