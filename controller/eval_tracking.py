@@ -55,7 +55,7 @@ def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetPa
         targets = model.limit(model.act(cur[None], tgt[None])[0], targets)
         world.step(targets)
         if fell_at_s is None and fell_off_reference(world, ref, frame):
-            fell_at_s = (k + 1) * world.robot.control_dt_s
+            fell_at_s = world.robot.seconds_of(k + 1)
         local = body_pos_heading(world)
         local_errors.append(np.linalg.norm((local - local[0]) - (parts.body_pos[frame] - parts.body_pos[frame][0]), axis=-1).mean())
         mean_errors.append(np.linalg.norm(world.data.xpos[world.index.body_ids] - ref.world_body_pos[frame], axis=-1).mean())

@@ -100,7 +100,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
     telemetry = open_telemetry(log_path)
     node = build_node(robot, SimBackend(world), NodeOptions(instruction=TEXTS[0], seconds=seconds), config,
                       BoundSkill(SkillModel(committed_skill_folder("full"), robot)), telemetry, inputs=queue.SimpleQueue(), log=lambda m: None)
-    hook = feeder(node, int(round(every_s * robot.control_hz)))
+    hook = feeder(node, robot.ticks_in(every_s))
     node.on_tick = hook if on_start is None else on_start(node, hook)
     parts = add_timers(node) if profile else None
     notes = prepare_realtime(cpu) if realtime else []
@@ -117,8 +117,8 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
         telemetry.close()
     out = {
         "planner_mode": mode, "realtime": realtime, "inner_hz": inner_hz, "spin_ms": spin_ms if realtime else None, "notes": notes, "ticks": stats.ticks,
-        "sim_s": round(stats.ticks * robot.control_dt_s, 3), "wall_s": round(wall_s, 3),
-        "realtime_factor": round(stats.ticks * robot.control_dt_s / wall_s, 2),
+        "sim_s": round(robot.seconds_of(stats.ticks), 3), "wall_s": round(wall_s, 3),
+        "realtime_factor": round(robot.seconds_of(stats.ticks) / wall_s, 2),
         "final_root_xy": node.final_xy.tolist(), "instructions": hook.count[0] + 1, "falls": stats.falls, "replans": stats.replans, "plans_installed": stats.plans_installed,
         "plans_rejected": stats.plans_rejected, "plans_superseded": stats.plans_superseded,
         "plan_latency_ms": percentile_summary(stats.plan_latency_ms, digits=1),
@@ -130,7 +130,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
         if inner_hz:
             out.update({"inner_late_us": histogram_summary(stats.inner_late), "inner_missed": stats.inner_missed})
     else:
-        sim_s = stats.ticks * robot.control_dt_s
+        sim_s = robot.seconds_of(stats.ticks)
         loop_s = wall_s - stats.plan_wait_s
         out.update({"plan_wait_s": round(stats.plan_wait_s, 3), "loop_only_realtime_factor": round(sim_s / loop_s, 2),
                     "loop_cpu_s": round(loop_cpu_s, 3), "planner_cpu_s": planner_cpu_s,
@@ -138,7 +138,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
                                             "with_planner": round(sim_s / (loop_cpu_s + planner_cpu_s), 2) if planner_cpu_s else None}})
     if parts is not None:
         parts["plan_wait"] = stats.plan_wait_s
-        out["ms_per_sim_s"] = {k: round(v / (stats.ticks * robot.control_dt_s) * 1e3, 2) for k, v in parts.items()}
+        out["ms_per_sim_s"] = {k: round(v / robot.seconds_of(stats.ticks) * 1e3, 2) for k, v in parts.items()}
     out["_node"] = node
     return out
 

@@ -209,7 +209,7 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
     world = World(robot, PerturbConfig() if spec.perturb else None, seed=spec.seed)
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
     waypoints = (spec.goal_xy,) if spec.use_waypoint and spec.goal_xy is not None else ()
-    options = NodeOptions(instruction=spec.text, waypoints_xy=waypoints, seconds=spec.ticks / robot.control_hz, seed=spec.seed)
+    options = NodeOptions(instruction=spec.text, waypoints_xy=waypoints, seconds=robot.seconds_of(spec.ticks), seed=spec.seed)
     config = NodeConfig(planner_mode="thread", seed=spec.seed, goal_replan_s=spec.goal_replan_s, arrive_m=spec.arrive_m,
                         planned_posture_window_s=spec.planned_posture_window_s)
     started = time.perf_counter()

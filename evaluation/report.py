@@ -67,7 +67,7 @@ def filmstrip(ticks: int) -> list[tuple[str, list[np.ndarray], list[float]]]:
     for k, text in enumerate(FILM_TEXTS):
         r = run_episode(EpisodeSpec("film", k, 0, 0, text, "", ticks, film_ticks=at), res)
         fell = f", fell at {r.fell_at_s:.1f} s" if r.fell else ", did not fall"
-        strips.append((f'"{text}"{fell}', r.frames, [(t + 1) * res.robot.control_dt_s for t in at]))
+        strips.append((f'"{text}"{fell}', r.frames, [res.robot.seconds_of(t + 1) for t in at]))
     return strips
 
 

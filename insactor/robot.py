@@ -88,6 +88,14 @@ class RobotConfig:
         """Length of one control tick in seconds."""
         return 1.0 / self.control_hz
 
+    def ticks_in(self, seconds: float) -> int:
+        """The whole number of control ticks nearest to `seconds`."""
+        return int(round(seconds * self.control_hz))
+
+    def seconds_of(self, ticks: int) -> float:
+        """How long `ticks` control ticks last, in seconds."""
+        return ticks * self.control_dt_s
+
     @property
     def max_target_step_rad(self) -> tuple[float, ...]:
         """Per joint, the largest change of its target per control tick (max_velocity_rad_s x the

@@ -433,7 +433,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             wall_s = time.perf_counter() - started
             estimated_xy = backend.estimator.data.qpos[:2]
             result = summary_json(node, stats, skill.name, sim.world.root_xy() if sim is not None else estimated_xy,
-                                  stats.ticks * robot.control_dt_s, wall_s, options, config,
+                                  robot.seconds_of(stats.ticks), wall_s, options, config,
                                   sim.world.thrower.throws if sim is not None and sim.world.thrower else 0,
                                   str(options.render_path) if sim is not None and sim.video is not None else None)
             result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "gantry": bool(sim is not None and args.gantry),

@@ -72,7 +72,7 @@ def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOpti
         stop_requested: Callable[[], bool] | None = None) -> RunSummary:
     """Run `source` on `world` for `options.seconds`, or until `stop_requested()` (checked every
     tick) is true; the world must already be reset to its start."""
-    ticks = int(round(options.seconds * robot.control_hz))
+    ticks = robot.ticks_in(options.seconds)
     video = open_video(world, options, robot, log)
     viewer = open_viewer(world) if options.viewer else None
     clock = DeadlineClock(robot.control_dt_s) if options.realtime or viewer else None

@@ -24,6 +24,12 @@ def test_builtin_humanoid_has_28_hinges_at_30_hz_with_16_substeps():
     assert robot.physics_substeps == 16
 
 
+def test_seconds_become_the_nearest_whole_control_tick_and_back():
+    robot = load_robot()
+    assert (robot.ticks_in(6.5), robot.ticks_in(0.04), robot.ticks_in(0.02)) == (195, 1, 1)
+    assert robot.seconds_of(45) == 1.5
+
+
 def test_builtin_gains_are_the_papers_strengths_with_kd_a_tenth():
     robot = load_robot()
     strengths = {"chest": 200, "neck": 50, "shoulder": 100, "elbow": 70, "hip": 200, "knee": 150, "ankle": 90}
