@@ -27,7 +27,7 @@ import numpy as np
 from insactor.percentiles import percentile_summary
 from insactor.planners.corpus import deepmimic_clips
 from insactor.planners.kinematics import kinematic_stats, velocity_path_xy
-from insactor.planners.sampler import Planner, PlanRequest
+from insactor.planners.sampler import Planner, PlanRequest, SamplerConfig
 
 WALK_CLIPS = ("humanoid3d_walk", "walker_0walk_forward", "walker_turn_left0", "walker_turn_left1", "walker_turn_right0", "walker_turn_right1")
 SQUARE_HALF_M = 3.0
@@ -56,17 +56,17 @@ def largest_root_step_m(states: np.ndarray) -> float:
 
 
 MODES = {
-    "plans": (True, True, False, True, True, True),
-    "plans_not_lifted": (True, True, False, True, True, False),
-    "plans_root_from_velocity": (True, True, False, True, False, True),
-    "plans_root_from_velocity_not_lifted": (True, True, False, True, False, False),
-    "plans_without_walking_to_goal": (True, True, False, False, False, False),
-    "plans_steered_heading": (True, True, True, False, False, False),
-    "plans_network_root": (True, False, False, False, False, False),
-    "plans_hard_inpainting": (False, False, False, False, False, False),
+    "plans": SamplerConfig(),
+    "plans_not_lifted": SamplerConfig(lift_feet_onto_floor=False),
+    "plans_root_from_velocity": SamplerConfig(root_from_feet=False),
+    "plans_root_from_velocity_not_lifted": SamplerConfig(root_from_feet=False, lift_feet_onto_floor=False),
+    "plans_without_walking_to_goal": SamplerConfig(walk_to_goal=False, root_from_feet=False, lift_feet_onto_floor=False),
+    "plans_steered_heading": SamplerConfig(steer_goal_heading=True, walk_to_goal=False, root_from_feet=False, lift_feet_onto_floor=False),
+    "plans_network_root": SamplerConfig(root_from_velocity=False, walk_to_goal=False, root_from_feet=False, lift_feet_onto_floor=False),
+    "plans_hard_inpainting": SamplerConfig(smooth_inpainting=False, root_from_velocity=False, walk_to_goal=False, root_from_feet=False,
+                                           lift_feet_onto_floor=False),
 }
-"""Sampler settings compared: (smooth_inpainting, root_from_velocity, steer_goal_heading, walk_to_goal, root_from_feet,
-lift_feet_onto_floor)."""
+"""Sampler settings compared."""
 
 
 def plan_goals(planner: Planner, goals: np.ndarray, text: str, steps: int | None, guidance: float | None) -> list:
@@ -89,9 +89,8 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     goals = rng.uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.goals, 2))
     by_mode = {}
-    for mode, (smooth, velocity_root, steered, walking, feet_root, lifted) in MODES.items():
-        planner.smooth_inpainting, planner.root_from_velocity, planner.steer_goal_heading = smooth, velocity_root, steered
-        planner.walk_to_goal, planner.root_from_feet, planner.lift_feet_onto_floor = walking, feet_root, lifted
+    for mode, sampler in MODES.items():
+        planner.sampler = sampler
         plans = plan_goals(planner, goals, args.text, args.steps, args.guidance)
         by_mode[mode] = {
             **summary([kinematic_stats(p.states, layout, fps) for p in plans]),

@@ -19,7 +19,7 @@ from insactor.controller.reference import ReferenceMotion, reference_from_states
 from insactor.datasets.deepmimic import clip_states, import_clip
 from insactor.planners.corpus import WALKER_CLIPS, CorpusConfig, load_captions
 from insactor.planners.errands import draw_errand
-from insactor.planners.sampler import Planner, PlanRequest
+from insactor.planners.sampler import Planner, PlanRequest, SamplerConfig
 from insactor.robot import RobotConfig
 from insactor.sim.model import model_index
 from insactor.sim.standing import standing_state
@@ -63,7 +63,7 @@ def training_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], 
                    planner_path: Path | None = None, root_from_feet: bool = True) -> list[ReferenceMotion]:
     """`count` plans of training captions from the standing pose; every other one to a waypoint;
     their root path rebuilt from the standing feet, or with `root_from_feet=False` from the root's velocity."""
-    planner = Planner(planner_path, root_from_feet=root_from_feet)
+    planner = Planner(planner_path, sampler=SamplerConfig(root_from_feet=root_from_feet))
     start = standing_state(robot, model)[None]
     rng = np.random.default_rng(seed)
     refs = []

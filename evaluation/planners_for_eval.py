@@ -82,5 +82,5 @@ class RetrievalPlanner:
         return Plan(
             states=np.concatenate([history, window]), fps=self.fps, history_frames=len(history), segment_starts=(0,),
             waypoints_xy=(), waypoint_errors_m=(), text=entry.caption, read_as=entry.caption, unknown_words=(),
-            latency_ms=(time.perf_counter() - t0) * 1e3, ddim_steps=0, guidance=0.0,
+            latency_ms=(time.perf_counter() - t0) * 1e3, ddim_steps=0, guidance=0.0, sampler=None,
         )

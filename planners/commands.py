@@ -11,6 +11,7 @@ import argparse
 import json
 import shlex
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,7 @@ def run_plan(args: argparse.Namespace) -> int:
                     "history_frames": plan.history_frames,
                     "ddim_steps": plan.ddim_steps,
                     "guidance": plan.guidance,
+                    "sampler": asdict(plan.sampler),
                     "seed": args.seed,
                 }
             )

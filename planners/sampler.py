@@ -6,19 +6,19 @@ vector), and inpainting (Diffuser's "Dirac delta" conditioning, as the paper and
 every step the known entries of x_t are overwritten with the targets noised to that step, and the
 predicted x0 is made equal to the targets on the known entries. By default that last step is
 smooth (`planners.inpainting`: the correction is spread over the neighbouring frames, so the plan
-does not jump where a pinned stretch ends); `smooth_inpainting=False` overwrites the entries only,
-as Diffuser does. In a goal plan every predicted x0 also gets the one constant velocity added to
-its bodies that makes the root's own velocity path end on the goal (`root_path.walk_to_goal`; off
-with `walk_to_goal=False`), so the network draws legs that walk there. After sampling, the root x,
-y past the known frames is rebuilt so that a foot standing on the floor stays in place, the way
-left to a goal made up where no foot is down (`root_path.root_from_feet`; `root_from_feet=False`
-rebuilds it from the plan's own root velocity, the way left spread evenly), and in a plan without a
-goal the heading from its own yaw rate (`planners.root_path`; off with `root_from_velocity=False`,
-the heading alone with `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the
-heading of goal plans, steered to the goal), so root and legs agree. Before that, frames whose foot
-goes through the floor are raised out of it, the lift eased in and out over
-LIFT_EASE_HALF_WIDTH_FRAMES frames on either side (`motion.lift_onto_floor`; off with
-`lift_feet_onto_floor=False`). Known entries, for a model trained with known inputs
+does not jump where a pinned stretch ends); `SamplerConfig(smooth_inpainting=False)` overwrites
+the entries only, as Diffuser does. In a goal plan every predicted x0 also gets the one constant
+velocity added to its bodies that makes the root's own velocity path end on the goal
+(`root_path.walk_to_goal`; off with `walk_to_goal=False`), so the network draws legs that walk
+there. After sampling, the root x, y past the known frames is rebuilt so that a foot standing on the
+floor stays in place, the way left to a goal made up where no foot is down
+(`root_path.root_from_feet`; `root_from_feet=False` rebuilds it from the plan's own root velocity,
+the way left spread evenly), and in a plan without a goal the heading from its own yaw rate
+(`planners.root_path`; off with `root_from_velocity=False`, the heading alone with
+`heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the heading of goal plans,
+steered to the goal), so root and legs agree. Before that, frames whose foot goes through the floor
+are raised out of it, the lift eased in and out over LIFT_EASE_HALF_WIDTH_FRAMES frames on either
+side (`motion.lift_onto_floor`; off with `lift_feet_onto_floor=False`). Known entries, for a model trained with known inputs
 (`planners.known_frames`; the model is also given the known values and their mask, and x_t
 carries the clean values there):
 
@@ -69,6 +69,26 @@ fps): a lift frame by frame steps the body up and down between neighbours."""
 
 
 @dataclass(frozen=True)
+class SamplerConfig:
+    """Which of the sampler's steps a `Planner` takes (the module docstring and docs/planner.md say what each does)."""
+
+    smooth_inpainting: bool = True
+    """Spread the correction toward the known entries over neighbouring frames; False overwrites the entries only."""
+    walk_to_goal: bool = True
+    """In a goal plan, shift every predicted x0's bodies by the one velocity that ends the root's path on the goal."""
+    lift_feet_onto_floor: bool = True
+    """Raise frames whose foot goes through the floor out of it."""
+    root_from_velocity: bool = True
+    """Rebuild the root x, y (and heading) past the known frames; False keeps the network's own root."""
+    root_from_feet: bool = True
+    """Rebuild the root so standing feet stay in place; False integrates the root's own velocity."""
+    heading_from_yaw_rate: bool = True
+    """Rebuild the heading of plans without a goal from their yaw rate."""
+    steer_goal_heading: bool = False
+    """Rebuild goal plans' heading too, steered to the goal."""
+
+
+@dataclass(frozen=True)
 class PlanRequest:
     """What to plan: the instruction, waypoints (world x, y in m), executed history (H, dim) world states."""
 
@@ -84,7 +104,8 @@ class PlanRequest:
 class Plan:
     """A plan in the world frame: `states` (N, dim) at `fps`; the first `history_frames` repeat the history.
     `text` is the cleaned instruction, `read_as` the text the model was conditioned on (`text` with
-    inflections of training words read as those words; "" from a planner deaf to the text)."""
+    inflections of training words read as those words; "" from a planner deaf to the text);
+    `sampler` the steps it was sampled with (None for a plan that was not sampled, such as a retrieved clip)."""
 
     states: np.ndarray
     fps: float
@@ -98,6 +119,7 @@ class Plan:
     latency_ms: float
     ddim_steps: int
     guidance: float
+    sampler: SamplerConfig | None
 
     @property
     def final_root_xy(self) -> tuple[float, float]:
@@ -114,11 +136,8 @@ def default_model_path() -> Path:
 class Planner:
     """A loaded, validated planner model; `plan` is safe to call repeatedly (not from several threads at once)."""
 
-    def __init__(
-        self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1, smooth_inpainting: bool = True,
-        root_from_velocity: bool = True, heading_from_yaw_rate: bool = True, steer_goal_heading: bool = False,
-        walk_to_goal: bool = True, root_from_feet: bool = True, lift_feet_onto_floor: bool = True,
-    ):
+    def __init__(self, manifest_path: Path | None = None, layout: StateLayout | None = None, threads: int = 1,
+                 sampler: SamplerConfig = SamplerConfig()):
         path = Path(manifest_path) if manifest_path is not None else default_model_path()
         if path.is_dir():
             path = path / "planner.json"
@@ -139,13 +158,7 @@ class Planner:
         self.encoder = TextEncoder()
         self.encoder.load()
         self.vocabulary = frozenset(self.manifest.vocabulary)
-        self.smooth_inpainting = smooth_inpainting
-        self.root_from_velocity = root_from_velocity
-        self.heading_from_yaw_rate = heading_from_yaw_rate
-        self.steer_goal_heading = steer_goal_heading
-        self.walk_to_goal = walk_to_goal
-        self.root_from_feet = root_from_feet
-        self.lift_feet_onto_floor = lift_feet_onto_floor
+        self.sampler = sampler
 
     def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Guided x0 prediction for one normalised plan (L, dim); `known` and `mask` (float32, L x dim)
@@ -169,7 +182,7 @@ class Planner:
         mask = known.astype(np.float32)
         clean_known = self.manifest.known_inputs
         known_values = np.where(known, target, 0.0).astype(np.float32)
-        smooth = SmoothInpainting(known, (ROOT_XY.start, ROOT_XY.start + 1), FADE_FRAMES) if self.smooth_inpainting else None
+        smooth = SmoothInpainting(known, (ROOT_XY.start, ROOT_XY.start + 1), FADE_FRAMES) if self.sampler.smooth_inpainting else None
         self.scheduler.set_timesteps(steps)
         for t, t_next in zip(self.scheduler.timesteps, self.scheduler.next_timesteps):
             if clean_known:
@@ -214,16 +227,16 @@ class Planner:
             target[goal_frames, ROOT_XY] = (c * d[0] - s * d[1], s * d[0] + c * d[1])
             known[goal_frames, ROOT_XY] = True
         normed = np.where(known, (target - self.mean) / self.std, 0.0)
-        walk_from = max(h - 1, 0) if goal_xy is not None and self.walk_to_goal else None
+        walk_from = max(h - 1, 0) if goal_xy is not None and self.sampler.walk_to_goal else None
         x = self.sample(text, known, normed, rng, steps, guidance, walk_from) * self.std + self.mean
         x[known] = target[known]
-        if self.lift_feet_onto_floor:
+        if self.sampler.lift_feet_onto_floor:
             x = motion.lift_onto_floor(x, self.layout, start=h, smooth_half_width=LIFT_EASE_HALF_WIDTH_FRAMES)
-        if self.root_from_velocity:
+        if self.sampler.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
-            if self.heading_from_yaw_rate and (goal is None or self.steer_goal_heading):
+            if self.sampler.heading_from_yaw_rate and (goal is None or self.sampler.steer_goal_heading):
                 x = heading_from_yaw_rate(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
-            rebuild = root_from_feet if self.root_from_feet else root_from_velocity
+            rebuild = root_from_feet if self.sampler.root_from_feet else root_from_velocity
             x = rebuild(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
         canon = motion.normalise_quats(x, self.layout)
         return motion.move_on_floor(canon, self.layout, yaw, xy), h
@@ -270,6 +283,7 @@ class Planner:
             latency_ms=(time.perf_counter() - t0) * 1e3,
             ddim_steps=steps,
             guidance=guidance,
+            sampler=self.sampler,
         )
 
     def _check_history(self, history: np.ndarray | None) -> np.ndarray | None:

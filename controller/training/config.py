@@ -20,7 +20,7 @@ class SkillTrainConfig:
     plans: int = 0
     plan_root: str = "feet"
     """How the training plans' root path is rebuilt: "feet" (the sampler's default) or "velocity"
-    (`Planner(root_from_feet=False)`)."""
+    (`SamplerConfig(root_from_feet=False)`)."""
     errands: int = 0
     variant: str = "full"
     kl_weight: float = 0.01

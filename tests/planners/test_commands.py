@@ -15,6 +15,13 @@ def test_plan_json_is_the_last_line_with_the_required_keys(tiny_model, capsys, t
     assert out["frames"] == 32 and out["final_root_xy"] == [1.5, -0.5] and out["waypoint_error_m"] == 0.0
 
 
+def test_plan_json_records_the_sampler_steps_taken(tiny_model, capsys):
+    main(["plan", "walk", "--model", str(tiny_model), "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["sampler"] == {
+        "smooth_inpainting": True, "walk_to_goal": True, "lift_feet_onto_floor": True, "root_from_velocity": True,
+        "root_from_feet": True, "heading_from_yaw_rate": True, "steer_goal_heading": False}
+
+
 def test_plan_file_holds_the_states(tiny_model, tmp_path, capsys):
     main(["plan", "run", "--model", str(tiny_model), "--out", str(tmp_path / "p.npz")])
     with np.load(tmp_path / "p.npz") as data:

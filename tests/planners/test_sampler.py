@@ -6,7 +6,7 @@ import pytest
 from insactor.errors import ConfigError, UserError
 from insactor.planners.kinematics import velocity_path_xy
 from insactor.planners.root_path import root_from_feet
-from insactor.planners.sampler import Planner, PlanRequest
+from insactor.planners.sampler import Planner, PlanRequest, SamplerConfig
 from insactor.planners.synthetic import posed_clip
 
 N = 32
@@ -42,8 +42,8 @@ def test_goal_position_is_pinned_in_the_last_frame(planner):
 
 def test_smooth_inpainting_never_steps_further_than_hard_inpainting(planner):
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=4)
-    hard = Planner(planner.manifest_path, smooth_inpainting=False, root_from_velocity=False).plan(request).states
-    smooth = Planner(planner.manifest_path, root_from_velocity=False).plan(request).states
+    hard = Planner(planner.manifest_path, sampler=SamplerConfig(smooth_inpainting=False, root_from_velocity=False)).plan(request).states
+    smooth = Planner(planner.manifest_path, sampler=SamplerConfig(root_from_velocity=False)).plan(request).states
     largest_step = lambda s: np.linalg.norm(np.diff(s[:, :2], axis=0), axis=1).max()
     assert largest_step(smooth) <= largest_step(hard)
 
@@ -56,7 +56,7 @@ def test_the_root_follows_the_plans_own_velocity_and_the_goal_offset_is_spread_e
 
 
 def test_a_waypoint_plans_body_walks_to_the_goal_so_its_root_needs_no_drift(planner):
-    velocity_rooted = Planner(planner.manifest_path, root_from_feet=False)
+    velocity_rooted = Planner(planner.manifest_path, sampler=SamplerConfig(root_from_feet=False))
     plan = velocity_rooted.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2))
     path = velocity_path_xy(plan.states, planner.layout, plan.fps)
     assert np.abs(path[-1] - [2.0, 1.0]).max() < 1e-3
@@ -65,15 +65,21 @@ def test_a_waypoint_plans_body_walks_to_the_goal_so_its_root_needs_no_drift(plan
 
 def test_a_plans_root_path_is_the_one_rebuilt_from_its_standing_feet(planner):
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    velocity_rooted = Planner(planner.manifest_path, root_from_feet=False).plan(request).states
+    velocity_rooted = Planner(planner.manifest_path, sampler=SamplerConfig(root_from_feet=False)).plan(request).states
     expected = root_from_feet(velocity_rooted, planner.layout, planner.manifest.fps, 0, np.array([2.0, 1.0]))
     assert np.allclose(planner.plan(request).states, expected, atol=1e-9)
 
 
 def test_without_walking_to_the_goal_the_root_drifts_from_its_velocity_path(planner):
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    plan = Planner(planner.manifest_path, walk_to_goal=False, root_from_feet=False).plan(request)
+    plan = Planner(planner.manifest_path, sampler=SamplerConfig(walk_to_goal=False, root_from_feet=False)).plan(request)
     assert np.abs(plan.states[:, :2] - velocity_path_xy(plan.states, planner.layout, plan.fps)).max() > 0.01
+
+
+def test_a_plan_records_the_sampler_config_it_was_sampled_with(planner):
+    config = SamplerConfig(root_from_feet=False, steer_goal_heading=True)
+    assert Planner(planner.manifest_path, sampler=config).plan(PlanRequest("a person walks forward")).sampler == config
+    assert planner.plan(PlanRequest("a person walks forward")).sampler == SamplerConfig()
 
 
 def test_a_waypoint_plan_uses_the_models_waypoint_guidance(planner):
@@ -167,6 +173,6 @@ def test_a_plan_keeps_every_foot_out_of_the_floor_unless_asked_not_to(planner):
     from insactor.planners.kinematics import foot_corners
 
     request = PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=2)
-    unlifted = Planner(planner.manifest_path, lift_feet_onto_floor=False).plan(request).states
+    unlifted = Planner(planner.manifest_path, sampler=SamplerConfig(lift_feet_onto_floor=False)).plan(request).states
     assert foot_corners(unlifted, planner.layout)[..., 2].min() < -0.01
     assert foot_corners(planner.plan(request).states, planner.layout)[..., 2].min() > -1e-9
