@@ -1,8 +1,8 @@
 """Run-time planning on onnxruntime: instruction (+ waypoints, + executed history) -> a plan of states.
 
-DDIM (eta = 0) over a few of the training steps with an x0-predicting denoiser, classifier-free
-guidance (x0 = x0_uncond + g (x0_cond - x0_uncond), the unconditional input is a zero text
-vector), and inpainting (Diffuser's "Dirac delta" conditioning, as the paper and its code): at
+DDIM (eta = 0, `planners.ddim`) over a few of the training steps with an x0-predicting denoiser,
+classifier-free guidance (x0 = x0_uncond + g (x0_cond - x0_uncond), the unconditional input is a
+zero text vector), and inpainting (Diffuser's "Dirac delta" conditioning, as the paper and its code): at
 every step the known entries of x_t are overwritten with the targets noised to that step, and the
 predicted x0 is made equal to the targets on the known entries. By default that last step is
 smooth (`planners.inpainting`: the correction is spread over the neighbouring frames, so the plan
@@ -18,9 +18,9 @@ the way left spread evenly), and in a plan without a goal the heading from its o
 `heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the heading of goal plans,
 steered to the goal), so root and legs agree. Before that, frames whose foot goes through the floor
 are raised out of it, the lift eased in and out over LIFT_EASE_HALF_WIDTH_FRAMES frames on either
-side (`motion.lift_onto_floor`; off with `lift_feet_onto_floor=False`). Known entries, for a model trained with known inputs
-(`planners.known_frames`; the model is also given the known values and their mask, and x_t
-carries the clean values there):
+side (`motion.lift_onto_floor`; off with `lift_feet_onto_floor=False`). Known entries, for a
+model trained with known inputs (`planners.known_frames`; the model is also given the known values
+and their mask, and x_t carries the clean values there):
 
 - start: root x, y at the origin in frame 0 (no history);
 - goal: root x, y at the waypoint in the last frame;
