@@ -12,7 +12,7 @@ Parts (`--parts`, default all but `profile`):
 - `inner`: the same with an inner loop at `--inner-hz` (skill and inner-tick lateness);
 - `modes`: the `inner` run with the planner in a process and in a thread.
 Plan latency is as the node sees it (request sent to result polled). Paced runs pin the loop to
-`--cpu` and ask for SCHED_FIFO. Every run recovers from falls (`recover_falls`: back on its feet,
+`--cpu` and ask for SCHED_FIFO. Every run recovers from falls (`FallRecovery.RESET`: back on its feet,
 replan), so the whole run is controlled motion. Run it as `taskset -c 1 python
 benchmarks/node_performance.py --cpu 1`.
 """

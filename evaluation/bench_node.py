@@ -2,7 +2,7 @@
 headless (speed vs real time, wall and CPU time, optionally profiled by part) or paced (skill-tick
 and inner-tick lateness). The measurement of benchmarks/node_performance.py (whose docstring
 describes its parts), benchmarks/node_soak.py and `insactor bench`. Every run recovers from falls
-(`recover_falls`), so the whole run is controlled motion."""
+(`FallRecovery.RESET`), so the whole run is controlled motion."""
 
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
 from insactor.node.backends import SimBackend
-from insactor.node.config import NodeConfig
+from insactor.node.config import FallRecovery, NodeConfig
 from insactor.node.messages import Instruction
 from insactor.node.policy import BoundSkill
 from insactor.node.realtime import prepare_realtime, restore_normal_scheduling
@@ -94,7 +94,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
     robot = load_robot()
     world = World(robot)
     world.reset_standing()
-    config = NodeConfig(planner_mode=mode, inner_hz=inner_hz, realtime=realtime, overrun_storm=(10**9, 30), recover_falls=True,
+    config = NodeConfig(planner_mode=mode, inner_hz=inner_hz, realtime=realtime, overrun_storm=(10**9, 30), recover=FallRecovery.RESET,
                         spin_ms=spin_ms)
     telemetry = open_telemetry(log_path)
     node = build_node(robot, SimBackend(world), NodeOptions(instruction=TEXTS[0], seconds=seconds), config,

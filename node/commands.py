@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from insactor.errors import UserError
-from insactor.node.config import PLANNER_MODES, NodeConfig
+from insactor.node.config import PLANNER_MODES, FallRecovery, NodeConfig
 from insactor.node.session import NodeOptions, build_node, open_telemetry, summary_json
 from insactor.sim.pacing import SPIN_S
 
@@ -80,8 +80,10 @@ def add_node_options(p: argparse.ArgumentParser, simulated: bool = True) -> None
     from insactor.argtypes import cpu, nonnegative_float, output_file, positive_float, waypoint
 
     if simulated:
-        p.add_argument("--recover", action="store_true",
-                       help="after a fall, put the character back on its feet where it lies and replan (default: damp and end the run)")
+        p.add_argument("--recover", nargs="?", const="get-up", choices=[r.value for r in FallRecovery],
+                       help="after a fall: get-up (the default of the flag) plans a get-up from where the character lies, "
+                            "executes it and goes on with the instruction; reset puts it back on its feet where it lies "
+                            "(an evaluation option). Without the flag a fall damps and ends the run")
     p.add_argument("--waypoint", type=waypoint, action="append", default=[], metavar="X,Y",
                    help="world x,y in m to walk to; repeat for several in a row (write --waypoint=-1,3 when x is negative)")
     p.add_argument("--interactive", action="store_true", help="read new instructions ('wp X,Y' adds a waypoint, 'quit') from the terminal")
@@ -115,7 +117,7 @@ def check_request(options: NodeOptions) -> None:
 def node_config(args: argparse.Namespace, robot) -> NodeConfig:
     """NodeConfig from parsed arguments (the inner rate is checked against the robot's rates)."""
     config = NodeConfig(planner_mode=args.planner_mode, inner_hz=args.inner_hz, seed=args.seed,
-                        realtime=bool(args.realtime or args.viewer), recover_falls=getattr(args, "recover", False),
+                        realtime=bool(args.realtime or args.viewer), recover=FallRecovery(args.recover) if getattr(args, "recover", None) else None,
                         spin_ms=args.spin_ms)
     config.inner_ratio(robot.control_hz, robot.physics_substeps)
     config.check_spin(robot.control_hz)
@@ -148,8 +150,11 @@ def _interactive(options: NodeOptions):
 
 
 def _report(result: dict, as_json: bool) -> None:
-    if result["recover"]:
+    if result["recover"] == "reset":
         status = f"{result['falls']} falls, each put back on its feet" + (f" (first at {result['fell_at_s']:.2f} s)" if result["fell"] else "")
+    elif result["recover"] == "get-up" and result["fell"]:
+        status = (f"{result['falls']} falls (first at {result['fell_at_s']:.2f} s), {result['getups']} got up"
+                  + (", then it did not get up, run ended" if result["getup_failures"] else ""))
     else:
         status = f"fell at {result['fell_at_s']:.2f} s, run ended" if result["fell"] else "did not fall"
     wp = "" if result["waypoint_error_m"] is None else f", {result['waypoint_error_m']:.2f} m from the last waypoint"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 
 from insactor.errors import UserError
@@ -21,6 +22,13 @@ class PlanLimits:
     max_root_height_m: float = 2.5
     max_body_distance_m: float = 2.0
     max_root_travel_m: float = 25.0
+
+
+class FallRecovery(enum.Enum):
+    """What the node does after a fall instead of damping and ending the run."""
+
+    GET_UP = "get-up"
+    RESET = "reset"
 
 
 @dataclass(frozen=True)
@@ -47,8 +55,11 @@ class NodeConfig:
     - `overrun_storm`: (overruns, window ticks): that many late skill ticks within the window -> safe state.
     - `plan_timeout_s`: a headless run waits at most this long (wall) for a due plan, then counts
       the planner as crashed.
-    - `recover_falls` (sim only): after a fall, put the character back on its feet where it lies
-      and replan, instead of damping and ending the run.
+    - `recover`: after a fall, instead of damping and ending the run, get up (`FallRecovery.GET_UP`:
+      plan a get-up from the fallen state with `getup_texts` (lying face up, face down), execute it
+      and go on with the instruction once the robot has stood `getup_settle_s`; not up within
+      `getup_timeout_s`: the safe state and the end of the run) or, in simulation only, put the
+      character back on its feet where it lies (`FallRecovery.RESET`, an evaluation option).
     - `spin_ms`: paced runs busy-wait this last part of every wait for a deadline instead of
       sleeping; raise it where the kernel wakes a sleeper late (a VM: docs/node.md, "Spin").
     """
@@ -69,7 +80,10 @@ class NodeConfig:
     ddim_steps: int | None = None
     seed: int = 0
     realtime: bool = False
-    recover_falls: bool = False
+    recover: FallRecovery | None = None
+    getup_texts: tuple[str, str] = ("a person gets up from lying on the back", "a person gets up from lying face down")
+    getup_timeout_s: float = 5.0
+    getup_settle_s: float = 0.5
     spin_ms: float = SPIN_S * 1e3
     limits: PlanLimits = field(default_factory=PlanLimits)
 

@@ -21,7 +21,7 @@ import numpy as np
 from insactor.errors import UserError
 from insactor.hal.interface import HalFault
 from insactor.node.backends import Measured
-from insactor.node.config import NodeConfig
+from insactor.node.config import FallRecovery, NodeConfig
 from insactor.node.features import PlanTargets, heading
 from insactor.node.messages import Instruction, PlanJob, PlanResult
 from insactor.node.plan_buffer import PlanBuffer, bad_frames, frame_problems
@@ -51,6 +51,9 @@ class NodeStats:
     arrived_at_s: float | None = None
     falls: int = 0
     fell_at_s: float | None = None
+    getups: int = 0
+    getup_failures: int = 0
+    getup_s: list[float] = field(default_factory=list)
     plan_wait_s: float = 0.0
     loop_late: LatencyHistogram = field(default_factory=LatencyHistogram)
     inner_late: LatencyHistogram = field(default_factory=LatencyHistogram)
@@ -96,6 +99,9 @@ class Node:
         self.inflight_generation = 0
         self.inflight_sent_s = 0.0
         self.inflight_from_hold = False
+        self._getting_up_since: int | None = None
+        self._upright_ticks = 0
+        self._resume_text: str | None = None
         self.wanted: str | None = "start"
         self.safe_reason: str | None = None
         self.mode = HOLD
@@ -158,7 +164,7 @@ class Node:
 
     def run(self, seconds: float) -> NodeStats:
         """Run `seconds` of node time (ticks at the skill rate); ends early on a fall (unless
-        `recover_falls`), a hardware fault or a stop."""
+        `config.recover`; then on a failed get-up), a hardware fault or a stop."""
         ticks = int(round(seconds * self.robot.control_hz))
         clock = self._clock(self.dt_s / self.ratio)
         try:
@@ -247,11 +253,13 @@ class Node:
         self._hist_qpos[slot] = measured.qpos
         self._hist_qvel[slot] = measured.qvel
         t_s = (tick + 1) * self.dt_s
-        if measured.fall.fallen and not self._posture_planned(measured, frame):
+        if self._getting_up_since is not None:
+            self._watch_getup(tick, t_s, measured)
+        elif measured.fall.fallen and not self._posture_planned(measured, frame):
             self._fell(tick, t_s, measured)
         if self.waypoints and np.hypot(*(measured.qpos[:2] - self.waypoints[0])) < self.config.waypoint_reach_m:
             self._reached()
-        if (len(self.waypoints) == 1 and not self.arrived and self.config.arrive_m is not None
+        if (len(self.waypoints) == 1 and not self.arrived and self._getting_up_since is None and self.config.arrive_m is not None
                 and np.hypot(*(measured.qpos[:2] - self.waypoints[0])) < self.config.arrive_m):
             self._arrive(t_s)
         self._read_inputs(t_s)
@@ -277,24 +285,58 @@ class Node:
         return low_ok and tilt_ok
 
     def _fell(self, tick: int, t_s: float, measured: Measured) -> None:
-        """A fall: counted and reported; then the safe state and the end of the run, or (with
-        `recover_falls`, unless already in the safe state) the plans dropped and, at the start of
-        the next tick, the character back on its feet where it lies and a new plan from there."""
+        """A fall: counted and reported; then (unless already in the safe state) the get-up or the
+        reset of `config.recover`, or without one the safe state and the end of the run. A reset
+        drops the plans and, at the start of the next tick, puts the character back on its feet where
+        it lies, with a new plan from there."""
         self.stats.falls += 1
         if self.stats.fell_at_s is None:
             self.stats.fell_at_s = round(t_s, 6)
         fall = measured.fall
         what = f"fell at {t_s:.2f} s (pelvis {fall.pelvis_height_m:.2f} m, torso tilt {fall.torso_tilt_rad:.2f} rad)"
         self._fault(t_s, "fall", what)
-        if not self.config.recover_falls or self.safe_reason is not None:
-            self._go_safe(what)
-            self.ended_by_fall = True
-            return
-        self._stand_up_at = (measured.qpos[:2].copy(), heading(measured.qpos))
-        self._history_start_tick = tick + 1
+        if self.config.recover is None or self.safe_reason is not None:
+            self._end_by_fall(what)
+        elif self.config.recover is FallRecovery.GET_UP:
+            self._start_getup(tick, measured)
+        else:
+            self._stand_up_at = (measured.qpos[:2].copy(), heading(measured.qpos))
+            self._history_start_tick = tick + 1
+            self.buffer = PlanBuffer()
+            self.generation += 1
+            self.wanted = "reset"
+
+    def _end_by_fall(self, what: str) -> None:
+        self._go_safe(what)
+        self.ended_by_fall = True
+
+    def _start_getup(self, tick: int, measured: Measured) -> None:
+        """Plan a get-up from the fallen state (the executed history, the fall included), lying face
+        up or face down by where the root's forward axis points, with no waypoint."""
+        w, x, y, z = measured.qpos[3:7]
+        face_up = 2.0 * (x * z - w * y) > 0.0  # the world z of the root's forward (x) axis
+        self._getting_up_since, self._upright_ticks = tick, 0
+        self._resume_text = self.text
+        self.text = self.config.getup_texts[0 if face_up else 1]
         self.buffer = PlanBuffer()
         self.generation += 1
-        self.wanted = "recover"
+        self.wanted = "get-up"
+
+    def _watch_getup(self, tick: int, t_s: float, measured: Measured) -> None:
+        """While getting up: done once the fall test has passed for getup_settle_s (then the node
+        plans the instruction again from where the robot stands); the safe state and the end of the
+        run when that has not happened within getup_timeout_s of the fall."""
+        self._upright_ticks = 0 if measured.fall.fallen else self._upright_ticks + 1
+        if self._upright_ticks >= round(self.config.getup_settle_s * self.robot.control_hz):
+            self.stats.getups += 1
+            self.stats.getup_s.append(round((tick - self._getting_up_since + 1) * self.dt_s, 6))
+            self._getting_up_since, self.text, self._resume_text = None, self._resume_text, None
+            self.generation += 1
+            self.wanted = "instruction"
+        elif (tick - self._getting_up_since + 1) * self.dt_s >= self.config.getup_timeout_s:
+            self.stats.getup_failures += 1
+            self._getting_up_since = None
+            self._end_by_fall(f"did not get up within {self.config.getup_timeout_s:g} s of the fall at {self.stats.fell_at_s:.2f} s")
 
     def _stand_up(self) -> None:
         """The recovery after a fall, at a tick boundary (so no inner tick writes old targets to the
@@ -311,7 +353,9 @@ class Node:
                 msg = self.inputs.get_nowait()
             except queue.Empty:
                 return
-            if msg.text is not None:
+            if msg.text is not None and self._getting_up_since is not None:
+                self._resume_text = msg.text
+            elif msg.text is not None:
                 self.text = msg.text
             if msg.add_waypoints:
                 self.waypoints.extend(msg.waypoints_xy)
@@ -321,6 +365,9 @@ class Node:
                 self.last_waypoint = self.waypoints[-1]
             self.last_waypoint_reached = False
             self.arrived = False
+            if self._getting_up_since is not None:
+                self._instruction_log(self._resume_text, self.waypoints, t_s)
+                continue  # planned once the robot is up
             self.generation += 1
             self.wanted = "instruction" if msg.text is not None else "waypoint"
             self._instruction_log(self.text, self.waypoints, t_s)
@@ -409,14 +456,16 @@ class Node:
             return
         if self.wanted is None and self.buffer.pending is None and self.buffer.frames_left(tick) <= self.lead_frames:
             self.wanted = "horizon"
-        if (self.wanted is None and self.buffer.pending is None and self.waypoints and self.goal_replan_ticks is not None
+        if (self.wanted is None and self.buffer.pending is None and self.waypoints and self._getting_up_since is None
+                and self.goal_replan_ticks is not None
                 and tick - self.last_request_tick >= self.goal_replan_ticks):
             self.wanted = "goal"
         if self.wanted is None:
             return
         n = min(tick + 1 - self._history_start_tick, self.config.history_frames)
         order = np.arange(tick - n + 1, tick + 1) % self.config.history_frames
-        job = PlanJob(plan_id=self.next_plan_id, text=self.text, waypoints_xy=tuple(self.waypoints),
+        waypoints = () if self._getting_up_since is not None else tuple(self.waypoints)
+        job = PlanJob(plan_id=self.next_plan_id, text=self.text, waypoints_xy=waypoints,
                       history_qpos=self._hist_qpos[order], history_qvel=self._hist_qvel[order], request_tick=tick,
                       seed=self.config.seed + self.next_plan_id, reason=self.wanted, ddim_steps=self.config.ddim_steps)
         self.next_plan_id += 1

@@ -11,6 +11,7 @@ import pytest
 
 from insactor.cli import main
 from insactor.node.interactive import parse_line
+from insactor.node.config import FallRecovery
 from insactor.node.messages import Instruction
 
 SIM_FIELDS = {
@@ -151,7 +152,7 @@ def test_deploy_emulated_a_robot_too_weak_to_stand_falls_and_the_run_ends_damped
             "--soft-start-s", "0.2", "--seconds", "5", "--json"]
     assert main(argv) == 0
     out = _json(capsys)
-    assert (out["fell"], out["falls"], out["recover"], out["safety_state"]) == (True, 1, False, "closed")
+    assert (out["fell"], out["falls"], out["recover"], out["safety_state"]) == (True, 1, None, "closed")
     assert out["safe_state"].startswith(f"fell at {out['fell_at_s']:.2f} s")
     assert out["ticks"] == round(out["fell_at_s"] * 30) < 150
 
@@ -161,8 +162,9 @@ def test_recover_is_a_sim_option_that_turns_fall_recovery_on(robot):
     from insactor.node.commands import node_config
 
     parser = build_parser()
-    assert node_config(parser.parse_args(["sim", "walk", "--recover"]), robot).recover_falls
-    assert not node_config(parser.parse_args(["sim", "walk"]), robot).recover_falls
+    assert node_config(parser.parse_args(["sim", "walk", "--recover"]), robot).recover is FallRecovery.GET_UP
+    assert node_config(parser.parse_args(["sim", "walk", "--recover", "reset"]), robot).recover is FallRecovery.RESET
+    assert node_config(parser.parse_args(["sim", "walk"]), robot).recover is None
     with pytest.raises(SystemExit):
         parser.parse_args(["deploy", "walk", "--robot", "configs/robots/humanoid_dynamixel.toml", "--recover"])
 

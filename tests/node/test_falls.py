@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from insactor.datasets.deepmimic import clip_states, load_clips
+from insactor.node.config import FallRecovery
 from insactor.node.messages import PlannedPosture
 from insactor.node.plan_parts import planned_posture
 from insactor.node.session import standing_qpos
@@ -45,9 +46,9 @@ def test_a_fall_ends_the_run_at_the_fall_with_no_plan_after_it(make_node):
     assert max(r["t_s"] for r in log.of("plan", event="requested")) < stats.fell_at_s
 
 
-def test_with_recovery_a_fallen_character_stands_again_where_it_lay(make_node, robot):
+def test_with_the_reset_recovery_a_fallen_character_stands_again_where_it_lay(make_node, robot):
     log = Recording()
-    node, _ = make_node(telemetry=log, recover_falls=True, **FAST)
+    node, _ = make_node(telemetry=log, recover=FallRecovery.RESET, **FAST)
     _limp(node)
     node.run(2.0)
     ticks = log.of("tick")
@@ -62,8 +63,8 @@ def test_with_recovery_a_fallen_character_stands_again_where_it_lay(make_node, r
     assert not stood["fallen"]
 
 
-def test_with_recovery_falls_are_counted_and_the_run_goes_on(make_node):
-    node, world = make_node(recover_falls=True, **FAST)
+def test_with_the_reset_recovery_falls_are_counted_and_the_run_goes_on(make_node):
+    node, world = make_node(recover=FallRecovery.RESET, **FAST)
     _limp(node)
     stats = node.run(3.0)
     assert stats.falls >= 2
@@ -71,16 +72,62 @@ def test_with_recovery_falls_are_counted_and_the_run_goes_on(make_node):
     assert world.data.time == pytest.approx(3.0)
 
 
-def test_with_recovery_the_next_plan_starts_from_the_standing_pose_alone(make_node, service, robot):
+def test_with_the_reset_recovery_the_next_plan_starts_from_the_standing_pose_alone(make_node, service, robot):
     recorder = RecordingService(service)
-    node, _ = make_node(svc=recorder, recover_falls=True, **FAST)
+    node, _ = make_node(svc=recorder, recover=FallRecovery.RESET, **FAST)
     _limp(node)
     node.run(2.0)
-    job = next(job for job, _ in recorder.pairs if job.reason == "recover")
+    job = next(job for job, _ in recorder.pairs if job.reason == "reset")
     assert len(job.history_qpos) == 1
     np.testing.assert_array_equal(job.history_qpos[0, 2:3], standing_qpos(robot)[2:3])
     np.testing.assert_array_equal(job.history_qpos[0, 7:], standing_qpos(robot)[7:])
     np.testing.assert_array_equal(job.history_qvel[0], 0.0)
+
+
+def _reported_fallen(node, ticks):
+    """The backend's readings with the fall test reported failed (the pelvis at 0.2 m) during `ticks`."""
+    read = node.backend.read
+
+    def read_with_fall():
+        measured = read()
+        down = dataclasses.replace(measured.fall, fallen=True, pelvis_height_m=0.2)
+        return dataclasses.replace(measured, fall=down) if node.tick in ticks else measured
+
+    node.backend.read = read_with_fall
+
+
+def test_with_get_up_a_fall_asks_for_a_get_up_from_the_fallen_history_without_waypoints(make_node, service):
+    recorder = RecordingService(service)
+    node, _ = make_node(svc=recorder, waypoints=[(3.0, 0.0)], recover=FallRecovery.GET_UP, **FAST)
+    _limp(node)
+    node.run(3.0)
+    job = next(job for job, _ in recorder.pairs if job.reason == "get-up")
+    assert job.text in node.config.getup_texts and job.waypoints_xy == ()
+    # the history runs from the start, standing, to the fallen state: nothing of it was dropped
+    assert len(job.history_qpos) == job.request_tick + 1
+    assert job.history_qpos[0, 2] == pytest.approx(standing_qpos(node.robot)[2])
+
+
+def test_a_robot_that_does_not_get_up_within_the_timeout_ends_the_run_in_the_safe_state(make_node):
+    node, _ = make_node(recover=FallRecovery.GET_UP, **FAST)
+    _limp(node)
+    stats = node.run(10.0)
+    assert (stats.falls, stats.getups, stats.getup_failures, node.ended_by_fall) == (1, 0, 1, True)
+    assert node.safe_reason == f"did not get up within 5 s of the fall at {stats.fell_at_s:.2f} s"
+    assert stats.ticks == round(stats.fell_at_s * 30) - 1 + 150  # the fall's tick, then 5 s
+
+
+def test_once_up_for_the_settle_time_the_node_plans_its_instruction_again(make_node):
+    log = Recording()
+    node, _ = make_node(telemetry=log, recover=FallRecovery.GET_UP, **FAST)
+    _reported_fallen(node, range(20, 25))
+    stats = node.run(3.0)
+    assert (stats.falls, stats.getups, stats.getup_failures, stats.getup_s) == (1, 1, 0, [round(20 / 30, 6)])
+    requests = [(r["reason"], r["text"], round(r["t_s"] * 30)) for r in log.of("plan", event="requested")]
+    getup = next(r for r in requests if r[0] == "get-up")
+    assert getup[1] in node.config.getup_texts and getup[2] == 21
+    assert ("instruction", "a person walks forward", 40) in requests
+    assert (stats.ticks, node.safe_reason) == (90, None)
 
 
 class PostureService:

@@ -10,7 +10,7 @@ import pytest
 
 from insactor.errors import UserError
 from insactor.node.backends import SimBackend
-from insactor.node.config import NodeConfig
+from insactor.node.config import FallRecovery, NodeConfig
 from insactor.node.loop import HOLD, Node
 from insactor.node.messages import Instruction
 from insactor.node.planner_worker import PlannerSpec, ProcessPlanner
@@ -110,7 +110,7 @@ def test_a_killed_planner_process_is_restarted_and_planning_goes_on(robot, skill
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
     planner = ProcessPlanner()
     planner.start()
-    config = NodeConfig(planner_mode="process", ddim_steps=2, replan_lead_s=6.0, recover_falls=True)
+    config = NodeConfig(planner_mode="process", ddim_steps=2, replan_lead_s=6.0, recover=FallRecovery.RESET)
     node = Node(robot, SimBackend(world), skill, planner, config, Instruction("a person walks forward"),
                 standing_targets(robot), NullTelemetry(), log=lambda m: None)
     killed = []
