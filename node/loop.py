@@ -82,9 +82,9 @@ class Node:
         self.dt_s = robot.control_dt_s
         self.ratio = config.inner_ratio(robot.control_hz, robot.physics_substeps)
         self.substeps_per_inner = robot.physics_substeps // self.ratio
-        self.budget_ticks = int(round(config.plan_budget_s * robot.control_hz))
-        self.lead_frames = int(round(config.replan_lead_s * robot.control_hz))
-        self.goal_replan_ticks = None if config.goal_replan_s is None else int(round(config.goal_replan_s * robot.control_hz))
+        self.budget_ticks = robot.ticks_in(config.plan_budget_s)
+        self.lead_frames = robot.ticks_in(config.replan_lead_s)
+        self.goal_replan_ticks = None if config.goal_replan_s is None else robot.ticks_in(config.goal_replan_s)
         self.last_request_tick = 0
         self.buffer = PlanBuffer()
         self.stats = NodeStats()
@@ -165,7 +165,7 @@ class Node:
     def run(self, seconds: float) -> NodeStats:
         """Run `seconds` of node time (ticks at the skill rate); ends early on a fall (unless
         `config.recover`; then on a failed get-up), a hardware fault or a stop."""
-        ticks = int(round(seconds * self.robot.control_hz))
+        ticks = self.robot.ticks_in(seconds)
         clock = self._clock(self.dt_s / self.ratio)
         try:
             for self.tick in range(ticks):
@@ -277,7 +277,7 @@ class Node:
         plan = self.buffer.active
         if frame is None or plan is None or plan.posture is None or self.config.planned_posture_window_s is None:
             return False
-        w = int(round(self.config.planned_posture_window_s * self.robot.control_hz))
+        w = self.robot.ticks_in(self.config.planned_posture_window_s)
         near = slice(max(frame - w, 0), frame + w + 1)
         fall, test = measured.fall, self.robot.fall
         low_ok = fall.pelvis_height_m >= test.min_pelvis_height_m or bool(plan.posture.low[near].any())
@@ -327,7 +327,7 @@ class Node:
         plans the instruction again from where the robot stands); the safe state and the end of the
         run when that has not happened within getup_timeout_s of the fall."""
         self._upright_ticks = 0 if measured.fall.fallen else self._upright_ticks + 1
-        if self._upright_ticks >= round(self.config.getup_settle_s * self.robot.control_hz):
+        if self._upright_ticks >= self.robot.ticks_in(self.config.getup_settle_s):
             self.stats.getups += 1
             self.stats.getup_s.append(round((tick - self._getting_up_since + 1) * self.dt_s, 6))
             self._getting_up_since, self.text, self._resume_text = None, self._resume_text, None
