@@ -16,7 +16,7 @@ import numpy as np
 
 from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
-from insactor.node.backends import SimBackend
+from insactor.node.backends import simulated
 from insactor.node.config import FallRecovery, NodeConfig
 from insactor.node.messages import Instruction
 from insactor.node.policy import BoundSkill
@@ -78,6 +78,7 @@ def add_timers(node) -> dict[str, float]:
     parts: dict[str, float] = collections.defaultdict(float)
     node.backend.advance = timed(parts, "physics", node.backend.advance)
     node.backend.read = timed(parts, "read_and_current_features", node.backend.read)
+    node.backend.write = timed(parts, "safety_and_write", node.backend.write)
     node._target = timed(parts, "target_features", node._target)
     node.skill.act = timed(parts, "skill_model", node.skill.act)
     node._housekeeping = timed(parts, "housekeeping", node._housekeeping)
@@ -97,7 +98,7 @@ def run_node(mode: str, seconds: float, every_s: float, inner_hz: float | None, 
     config = NodeConfig(planner_mode=mode, inner_hz=inner_hz, realtime=realtime, overrun_storm=(10**9, 30), recover=FallRecovery.RESET,
                         spin_ms=spin_ms)
     telemetry = open_telemetry(log_path)
-    node = build_node(robot, SimBackend(world), NodeOptions(instruction=TEXTS[0], seconds=seconds), config,
+    node = build_node(robot, simulated(world), NodeOptions(instruction=TEXTS[0], seconds=seconds), config,
                       BoundSkill(SkillModel(committed_skill_folder("full"), robot)), telemetry, inputs=queue.SimpleQueue(), log=lambda m: None)
     hook = feeder(node, robot.ticks_in(every_s))
     node.on_tick = hook if on_start is None else on_start(node, hook)

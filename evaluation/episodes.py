@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from insactor.controller.skill_features import body_pos_heading
-from insactor.node.backends import SimBackend
+from insactor.node.backends import simulated
 from insactor.node.config import NodeConfig
 from insactor.node.planner_worker import PlanService, ThreadPlanner
 from insactor.node.session import NodeOptions, build_node
@@ -189,9 +189,7 @@ def lie_still(world: World, recorder: EpisodeRecorder, ticks: int) -> None:
     """After a run that the node ended early (a fall puts it in the safe state), the episode goes on
     in physics with the targets left as they were (damped), so every episode lasts its ticks."""
     for _ in range(ticks):
-        if world.thrower is not None:
-            world.thrower.maybe_throw(world.data)
-        mujoco.mj_step(world.model, world.data, nstep=world.robot.physics_substeps)
+        world.advance(world.robot.physics_substeps)
         recorder.record_unplanned()
 
 
@@ -214,7 +212,8 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
     started = time.perf_counter()
     planner = resources.planner(spec.planner)
     skill = resources.skill(spec.skills, spec.full_skills_folder if spec.skills == "full" else None)
-    node = build_node(robot, SimBackend(world), options, config, skill, NullTelemetry(),
+    backend = simulated(world)
+    node = build_node(robot, backend, options, config, skill, NullTelemetry(),
                       planner=planner, log=lambda _m: None)
     recorder = EpisodeRecorder(node, world, spec.film_ticks)
     node.on_tick = recorder
@@ -222,6 +221,7 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
         stats = node.run(options.seconds)
         lie_still(world, recorder, spec.ticks - len(recorder.states))
     finally:
+        backend.close()
         planner.close()
         recorder.close()
     final = (float(world.data.qpos[0]), float(world.data.qpos[1]))

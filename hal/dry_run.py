@@ -3,68 +3,48 @@ SafetyLayer -> DynamixelHal -> dynamixel-sdk -> pty bytes -> emulated servos -> 
 (or, for a CAN robot config, CanHal -> python-can virtual bus -> emulated MIT motors).
 
 `python -m insactor.hal.dry_run --clip humanoid3d_walk --seconds 5 --json` prints the same JSON
-summary as `insactor sim --json`. Per tick: write (goals out), read (its replies come after the
-emulator has applied the write, so the tick is deterministic), then the physics substeps of one
-control tick.
+summary as `insactor sim --json`. Each tick runs as in hal/hal_path_world.py: the barrier read after
+the write comes back after the emulator has applied it, so the tick is deterministic.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
-
-import numpy as np
 
 from insactor.argtypes import duration_s
 from insactor.datasets.deepmimic import import_clip
 from insactor.errors import UserError
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.hal.hal_path_world import HalPathWorld
 from insactor.hal.interface import HalFault
 from insactor.hal.rig import emulated_rig
-from insactor.hal.safety import SafetyConfig, SafetyLayer
+from insactor.hal.safety import SafetyLayer
 from insactor.robot import RobotConfig, builtin_robot_path, load_robot
 from insactor.sim.clip_baseline import ClipTrackingBaseline
 from insactor.sim.runner import RunOptions, RunSummary, make_world, run
-from insactor.sim.world import World
 
-DRY_RUN_SAFETY = SafetyConfig(soft_start_s=0.1)
-
-
-class HalPathWorld:
-    """A World whose step goes through the safety layer and the emulated Dynamixel bytes."""
-
-    def __init__(self, world: World, safety: SafetyLayer, plant: MujocoPlant):
-        self.world = world
-        self.safety = safety
-        self.plant = plant
-
-    def step(self, targets_rad: np.ndarray) -> None:
-        """One control tick through the hardware path, then the physics substeps."""
-        self.safety.write(targets_rad)
-        self.safety.read()
-        if self.world.thrower is not None:
-            self.world.thrower.maybe_throw(self.world.data)
-        self.plant.step(self.world.substeps)
-
-    def __getattr__(self, name: str):
-        return getattr(self.world, name)
+DRY_RUN_SOFT_START_S = 0.1
+"""The robot starts on the clip's first pose, so a short ramp is enough."""
 
 
-def dry_run(robot: RobotConfig, clip_name: str, options: RunOptions, safety_config: SafetyConfig = DRY_RUN_SAFETY) -> RunSummary:
-    """Run the clip baseline through the emulated bus bytes; the summary of `insactor sim`."""
+def dry_run(robot: RobotConfig, clip_name: str, options: RunOptions) -> RunSummary:
+    """Run the clip baseline through the emulated bus bytes, under the robot config's safety layer
+    (soft start DRY_RUN_SOFT_START_S) on the simulation's clock; the summary of `insactor sim`."""
     clip = import_clip(clip_name, robot)
     world = make_world(robot, options)
     world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
-    plant = MujocoPlant(robot, world.model, world.data)
-    rig = emulated_rig(robot, plant)
-    safety = SafetyLayer(rig.hal, safety_config)
+    plant = MujocoPlant(world)
+    rig = emulated_rig(robot, plant, simulation_clock=True)
+    safety = SafetyLayer(rig.hal, dataclasses.replace(robot.safety, soft_start_s=DRY_RUN_SOFT_START_S), clock=plant.time_s)
     try:
         rig.start()
         safety.connect()
         safety.arm()
         source = ClipTrackingBaseline(clip, world.index.qpos_adr)
-        return run(robot, HalPathWorld(world, safety, plant), source, options, log=lambda m: print(m, file=sys.stderr))
+        return run(robot, HalPathWorld(world, safety, plant.step), source, options, log=lambda m: print(m, file=sys.stderr))
     finally:
         safety.shutdown("dry run finished")
         rig.stop()

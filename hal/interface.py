@@ -159,7 +159,10 @@ ARM_TOLERANCE_RAD = 0.05
 
 
 class Hal(ABC):
-    """Base of every backend: the lifecycle, the limit check before the bytes, the fault path."""
+    """Base of every backend: the lifecycle, the limit check before the bytes, the fault path.
+    `name`: the backend's kind in reports (mujoco, dynamixel, can)."""
+
+    name: str
 
     def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, imu_stale_after_s: float | None = None):
         """`imu_stale_after_s`: an IMU reading older than this is flagged stale (default one control period)."""
@@ -209,6 +212,11 @@ class Hal(ABC):
         if self.state is HalState.DISCONNECTED:
             raise HalStateError("read before connect")
         return self._guard(self._read)
+
+    def settle(self) -> None:
+        """Wait until the last write has reached the actuators: a read, whose replies come after the
+        servos applied it (the barrier before an emulated plant steps)."""
+        self.read()
 
     def read_imu(self) -> ImuReading | None:
         """The IMU reading with its age and stale flag, or None when the robot has no IMU source."""

@@ -1,38 +1,37 @@
-"""The simulation backend: the HAL interface on an MjModel/MjData that it is handed.
+"""The simulation backend: the HAL interface on a MuJoCo world (sim/world.py) that it is handed.
 
-The backend never steps the physics by itself: the sim runner owns time and calls mj_step (or
-`step()`, which runs `robot.physics_substeps` substeps, one control tick) between read and write.
-Targets go to data.ctrl of the position actuators; state comes from qpos/qvel; the IMU from the
-imu_quat/imu_gyro/imu_accel sensors. Damping and torque off rewrite the actuators' gains in the
-model (kp 0 / kp and kv 0); arm restores the config's gains.
+The backend never steps the physics by itself: whoever owns time (the node's backend, a test)
+advances the world between write and read. Targets go to data.ctrl of the position actuators;
+state comes from qpos/qvel; the IMU from the imu_quat/imu_gyro/imu_accel sensors. Damping and
+torque off rewrite the actuators' gains in the model (kp 0 / kp and kv 0); arm restores the
+config's gains.
 """
 
 from __future__ import annotations
 
-import mujoco
+import dataclasses
+
 import numpy as np
 
-from insactor.hal.interface import Hal, ImuReading, JointState
-from insactor.hal.mujoco_io import MujocoJoints
-from insactor.robot import RobotConfig
+from insactor.hal.interface import Hal, JointState
+from insactor.hal.mujoco_io import MujocoImu
+from insactor.hal.safety import SafetyLayer
+from insactor.hal.stop_signals import StopSignals
+from insactor.sim.world import World
 
 
 class MujocoHal(Hal):
-    """HAL backend on a MuJoCo model and data owned by the caller."""
+    """HAL backend on a MuJoCo world owned by the caller."""
 
-    def __init__(self, robot: RobotConfig, model: mujoco.MjModel, data: mujoco.MjData):
-        self.joints = MujocoJoints(robot, model, data)
-        super().__init__(robot, imu=self.joints)
+    name = "mujoco"
 
-    def step(self, substeps: int | None = None) -> None:
-        """Advance the physics by `substeps` (default: one control tick) of mj_step."""
-        n = self.robot.physics_substeps if substeps is None else substeps
-        for _ in range(n):
-            mujoco.mj_step(self.joints.model, self.joints.data)
+    def __init__(self, world: World):
+        self.world = world
+        self.joints = world.joints
+        super().__init__(world.robot, imu=MujocoImu(world))
 
-    def read_imu(self) -> ImuReading:
-        """The simulated IMU (sensor data as of the last mj_step or mj_forward)."""
-        return self.joints.read_imu()
+    def settle(self) -> None:
+        """Nothing to wait for: a write is in data.ctrl before the next substep."""
 
     def _connect(self) -> None:
         self.joints.set_gains(0.0, 0.0)
@@ -54,4 +53,15 @@ class MujocoHal(Hal):
         self.joints.set_gains(0.0, 0.0)
 
     def _close(self) -> None:
-        """Nothing to release: the model and data belong to the caller."""
+        """Nothing to release: the world belongs to the caller."""
+
+
+def armed_in_simulation(world: World, stop: StopSignals | None = None) -> SafetyLayer:
+    """The safety layer of the robot config over the MuJoCo HAL on `world`, on the simulation's
+    clock, connected and armed on the pose the world is in; without a soft start, since a simulated
+    run starts still in a known pose (`insactor sim`, its clip runs, evaluation)."""
+    config = dataclasses.replace(world.robot.safety, soft_start_s=0.0)
+    safety = SafetyLayer(MujocoHal(world), config, clock=lambda: float(world.data.time), stop=stop)
+    safety.connect()
+    safety.arm()
+    return safety

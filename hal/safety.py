@@ -2,8 +2,8 @@
 
 Per target vector (in this order): non-finite entries -> the last command; clip to the joint
 limits; soft start (interpolate from the pose measured at arming to the target over
-`soft_start_s`, timed from the first target); rate limit (|change| <= max_velocity_rad_s x control
-period per write); clip again. The HAL then clips once more before the bytes. Torque stays off until
+`soft_start_s`, timed from the first target; none when it is 0); rate limit (|change| <=
+max_velocity_rad_s x control period per write); clip again. The HAL then clips once more before the bytes. Torque stays off until
 `arm()`. Watchdog: no fresh target for `watchdog_hold_s` -> re-send the last command (hold), for
 `watchdog_damp_s` -> damp. IMU tilt beyond `max_tilt_rad` -> damp. Joint data older than
 `max_joint_age_s` (a servo's value held without fresh replies) or an IMU reading older than
@@ -11,11 +11,13 @@ period per write); clip again. The HAL then clips once more before the bytes. To
 (SIGINT, SIGTERM or SIGHUP while `stop` is entered: hal.stop_signals) -> damp at the next read, then
 torque off and close; arming is refused once a stop was requested. A HalFault leaves the HAL damped
 in FAULT; the layer records its message (bus, id, cause) and re-raises. The shutdown reaches every
-bus it still can and names, in its reason, those it could not.
+bus it still can and names, in its reason, those it could not. The figures come from the robot
+config's `[safety]` table; what the layer did is counted in `stats` (SafetyStats).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import time
@@ -26,6 +28,7 @@ import numpy as np
 
 from insactor.hal.interface import Hal, HalFault, HalState, ImuReading, JointState
 from insactor.hal.stop_signals import StopRequested, StopSignals
+from insactor.robot import SafetyConfig
 
 
 class SafetyState(enum.Enum):
@@ -43,17 +46,25 @@ class SafetyState(enum.Enum):
 _PASSING = (SafetyState.SOFT_START, SafetyState.RUNNING, SafetyState.HOLDING)
 
 
-@dataclass(frozen=True)
-class SafetyConfig:
-    """Soft-start time, watchdog hold/damp times (s), the IMU tilt limit (rad) and the data ages (s)
-    past which stale joint or IMU data is a fault."""
+@dataclass
+class SafetyStats:
+    """What the layer did over a run: writes passed, joint targets replaced (non-finite), clipped to
+    their range and cut by the rate limit (each also as the writes it happened in), watchdog holds,
+    damps (entries into damping, the final shutdown's included) and faults."""
 
-    soft_start_s: float = 2.0
-    watchdog_hold_s: float = 0.1
-    watchdog_damp_s: float = 0.5
-    max_tilt_rad: float = 1.0
-    max_joint_age_s: float = 0.1
-    max_imu_age_s: float = 0.1
+    writes: int = 0
+    targets_nonfinite: int = 0
+    targets_clipped: int = 0
+    writes_clipped: int = 0
+    targets_rate_limited: int = 0
+    writes_rate_limited: int = 0
+    watchdog_holds: int = 0
+    damps: int = 0
+    faults: int = 0
+
+    def as_json(self) -> dict:
+        """The counters as a JSON object."""
+        return dataclasses.asdict(self)
 
 
 def tilt_rad(quat_wxyz: np.ndarray) -> float:
@@ -67,11 +78,13 @@ def tilt_rad(quat_wxyz: np.ndarray) -> float:
 class SafetyLayer:
     """Wraps a HAL: the controller calls read() then write(targets) once per control period."""
 
-    def __init__(self, hal: Hal, config: SafetyConfig = SafetyConfig(), clock: Callable[[], float] = time.monotonic,
+    def __init__(self, hal: Hal, config: SafetyConfig | None = None, clock: Callable[[], float] = time.monotonic,
                  stop: StopSignals | None = None):
-        """`stop`: the run's stop request (a fresh one by default; enter it to catch the signals)."""
+        """`config`: the robot config's `[safety]` by default; `stop`: the run's stop request (a
+        fresh one by default; enter it to catch the signals)."""
         self.hal = hal
-        self.config = config
+        self.config = config if config is not None else hal.robot.safety
+        self.stats = SafetyStats()
         self.clock = clock
         self.stop = stop if stop is not None else StopSignals()
         self.state = SafetyState.DISARMED
@@ -110,7 +123,7 @@ class SafetyLayer:
             self.shutdown(f"stop requested by {self.stop.received}")
         elif too_old is not None:
             self.damp(too_old)
-            self.state = SafetyState.FAULT
+            self._enter_fault(too_old)
         elif self.state in _PASSING and imu is not None and tilt_rad(imu.quat_wxyz) > self.config.max_tilt_rad:
             self.damp(f"tilt {tilt_rad(imu.quat_wxyz):.2f} rad > limit {self.config.max_tilt_rad:.2f} rad")
         elif self.state in _PASSING:
@@ -120,9 +133,9 @@ class SafetyLayer:
         return state, imu
 
     def sync(self) -> None:
-        """A HAL read whose replies come after the servos applied the last write: the barrier before
-        an emulated plant steps. A fault in it enters FAULT, as in read()."""
-        self._guard(self.hal.read)
+        """The HAL's barrier before a simulated plant steps (`Hal.settle`). A fault in it enters
+        FAULT, as in read()."""
+        self._guard(self.hal.settle)
 
     def write(self, targets_rad: np.ndarray) -> np.ndarray | None:
         """Send the safe version of the controller's targets; None while nothing may pass."""
@@ -142,7 +155,10 @@ class SafetyLayer:
         t = np.array(targets_rad, dtype=np.float64).reshape(-1)
         if t.shape != last.shape:
             raise ValueError(f"expected {last.shape[0]} targets, got shape {np.shape(targets_rad)}")
-        t = np.clip(np.where(np.isfinite(t), t, last), self.lower_rad, self.upper_rad)
+        finite = np.isfinite(t)
+        t = np.where(finite, t, last)
+        outside = (t < self.lower_rad) | (t > self.upper_rad)
+        t = np.clip(t, self.lower_rad, self.upper_rad)
         if self._soft_start_t0_s is None:
             self._soft_start_t0_s = now_s
         if not self._soft_start_done(now_s):
@@ -150,15 +166,27 @@ class SafetyLayer:
             t = self._start_pose_rad + min(max(alpha, 0.0), 1.0) * (t - self._start_pose_rad)
         elif self.state is SafetyState.SOFT_START:
             self.state = SafetyState.RUNNING
+        fast = np.abs(t - last) > self.max_step_rad
         command = np.clip(np.clip(t, last - self.max_step_rad, last + self.max_step_rad), self.lower_rad, self.upper_rad)
         self.last_command_rad = command
+        self._count(int(finite.size - np.count_nonzero(finite)), int(np.count_nonzero(outside)), int(np.count_nonzero(fast)))
         return command
+
+    def _count(self, nonfinite: int, clipped: int, rate_limited: int) -> None:
+        stats = self.stats
+        stats.writes += 1
+        stats.targets_nonfinite += nonfinite
+        stats.targets_clipped += clipped
+        stats.writes_clipped += clipped > 0
+        stats.targets_rate_limited += rate_limited
+        stats.writes_rate_limited += rate_limited > 0
 
     def damp(self, reason: str) -> None:
         """Go to damping (kp 0, kd > 0) and stay there until arm(); `reason` is kept for reports."""
         if self.hal.state in (HalState.ARMED, HalState.RUNNING, HalState.DAMPING, HalState.FAULT):
             self._guard(self.hal.damp)
         if self.state is not SafetyState.FAULT:
+            self.stats.damps += self.state is not SafetyState.DAMPING
             self.state = SafetyState.DAMPING
             self.reason = reason
 
@@ -176,6 +204,11 @@ class SafetyLayer:
             lost = "; ".join(f"bus {name!r} ({cause})" for name, cause in self.hal.unreachable.items())
             self.reason += f"; torque off not confirmed on {lost}"
         self.state = SafetyState.CLOSED
+
+    def summary(self) -> dict:
+        """A run's JSON keys for the path its targets took: `hal` (the backend's name) and `safety`
+        (the counters, the final state and its reason)."""
+        return {"hal": self.hal.name, "safety": {**self.stats.as_json(), "state": self.state.value, "reason": self.reason}}
 
     def _stale_data(self, state: JointState, imu: ImuReading | None) -> str | None:
         """Why the reading is too old to act on (oldest joint first, then the IMU), or None."""
@@ -196,13 +229,18 @@ class SafetyLayer:
         if age_s > self.config.watchdog_damp_s:
             self.damp(f"watchdog: no fresh target for {age_s:.3f} s > {self.config.watchdog_damp_s:.3f} s")
         elif age_s > self.config.watchdog_hold_s:
+            self.stats.watchdog_holds += 1
             self.state = SafetyState.HOLDING
             self._guard(lambda: self.hal.write(self.last_command_rad))
+
+    def _enter_fault(self, reason: str) -> None:
+        self.stats.faults += self.state is not SafetyState.FAULT
+        self.state = SafetyState.FAULT
+        self.reason = reason
 
     def _guard(self, action):
         try:
             return action()
         except HalFault as exc:
-            self.state = SafetyState.FAULT
-            self.reason = str(exc.fault)
+            self._enter_fault(str(exc.fault))
             raise

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from insactor.argtypes import positive_float, positive_int
 from insactor.errors import UserError
-from insactor.hal.stop_signals import StopSignals
+from insactor.hal.stop_signals import StopRequested, StopSignals
 from insactor.node import commands as node_commands
 
 DEFAULT_CLIP = "humanoid3d_walk"
@@ -44,6 +44,8 @@ def _run_sim(args: argparse.Namespace) -> int:
     import dataclasses
 
     from insactor.datasets.deepmimic import import_clip
+    from insactor.hal.hal_path_world import HalPathWorld
+    from insactor.hal.mujoco_backend import armed_in_simulation
     from insactor.robot import load_robot
     from insactor.sim.clip_baseline import ClipTrackingBaseline
     from insactor.sim.runner import RunOptions, make_world, run
@@ -69,6 +71,13 @@ def _run_sim(args: argparse.Namespace) -> int:
         clip = import_clip(args.clip or DEFAULT_CLIP, robot)
         world = make_world(robot, options)
         world.reset_to_qpos(clip.qpos[0], clip.qvel[0])
+        try:
+            safe_world = HalPathWorld(world, armed_in_simulation(world, stop), world.advance)
+        except StopRequested:
+            print(f"stopped by {stop.received} before the run started", flush=True)
+            if args.json:
+                print(json.dumps({"stopped_by": stop.received}), flush=True)
+            return 0
         if args.controller == "skills":
             from insactor.controller.commands import committed_skill_folder
             from insactor.controller.reference import reference_from_clip
@@ -82,9 +91,12 @@ def _run_sim(args: argparse.Namespace) -> int:
         else:
             source = ClipTrackingBaseline(clip, world.index.qpos_adr)
             print(f"controller: {source.name} (a named baseline: open-loop PD tracking of the clip, no feedback)", flush=True)
-        summary = run(robot, world, source, options, log=lambda m: print(m, file=sys.stderr, flush=True),
-                      stop_requested=lambda: stop.requested)
-    result = {**summary.as_json(), "stopped_by": stop.received}
+        try:
+            summary = run(robot, safe_world, source, options, log=lambda m: print(m, file=sys.stderr, flush=True),
+                          stop_requested=lambda: stop.requested)
+        finally:
+            safe_world.safety.shutdown("run finished")
+    result = {**summary.as_json(), **safe_world.safety.summary(), "stopped_by": stop.received}
     status = f"fell at {summary.fell_at_s:.2f} s" if summary.fell else "did not fall"
     if stop.requested:
         status += f", stopped by {stop.received}"

@@ -8,6 +8,7 @@ file, the field and the value.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -58,9 +59,23 @@ class FallConfig:
 
 
 @dataclass(frozen=True)
+class SafetyConfig:
+    """The safety layer's figures for a robot (hal/safety.py): soft-start time (s; 0: none), watchdog
+    hold and damp times (s), the IMU tilt limit (rad; pi or more: none, for a robot meant to roll or
+    get up from the floor) and the data ages (s) past which stale joint or IMU data is a fault."""
+
+    soft_start_s: float = 2.0
+    watchdog_hold_s: float = 0.1
+    watchdog_damp_s: float = 0.5
+    max_tilt_rad: float = 1.0
+    max_joint_age_s: float = 0.1
+    max_imu_age_s: float = 0.1
+
+
+@dataclass(frozen=True)
 class RobotConfig:
-    """A whole robot: MJCF path, rates, joints in canonical order, buses, fall thresholds and the
-    real robot's IMU settings (the raw `[imu]` table, read by `hal.imu`; empty: none)."""
+    """A whole robot: MJCF path, rates, joints in canonical order, buses, fall thresholds, the safety
+    layer's figures and the real robot's IMU settings (the raw `[imu]` table, read by `hal.imu`; empty: none)."""
 
     name: str
     path: Path
@@ -74,6 +89,7 @@ class RobotConfig:
     joints: tuple[JointConfig, ...]
     buses: Mapping[str, BusConfig]
     fall: FallConfig
+    safety: SafetyConfig = SafetyConfig()
     imu: Mapping[str, Any] = field(default_factory=dict)
     software_in_the_loop: bool = False
     """A software-in-the-loop example: its limits need not be what its servos can do, and it never
@@ -236,7 +252,7 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
 def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     """Validate a raw TOML mapping as a robot config read from `path`."""
     top = _Reader(path, raw, "")
-    top.unknown_keys({"robot", "fall", "buses", "joints", "imu"})
+    top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu"})
     robot = _Reader(path, top.get("robot", ..., dict), "robot.")
     robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "foot_bodies", "control_hz", "physics_substeps",
                         "software_in_the_loop"})
@@ -256,6 +272,8 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         min_pelvis_height_m=fall_raw.number("min_pelvis_height_m", FallConfig.min_pelvis_height_m, positive=True),
         max_torso_tilt_rad=fall_raw.number("max_torso_tilt_rad", FallConfig.max_torso_tilt_rad, positive=True),
     )
+
+    safety = _parse_safety(_Reader(path, top.get("safety", {}, dict), "safety."))
 
     buses: dict[str, BusConfig] = {}
     for bus_name, bus_raw in top.get("buses", {}, dict).items():
@@ -295,6 +313,24 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         joints=joints,
         buses=buses,
         fall=fall,
+        safety=safety,
         imu=dict(top.get("imu", {}, dict)),
         software_in_the_loop=robot.get("software_in_the_loop", False, bool),
     )
+
+
+def _parse_safety(r: _Reader) -> SafetyConfig:
+    """The `[safety]` table: every field optional (SafetyConfig's defaults)."""
+    d = SafetyConfig()
+    r.unknown_keys({f.name for f in dataclasses.fields(SafetyConfig)})
+    config = SafetyConfig(
+        soft_start_s=r.number("soft_start_s", d.soft_start_s, minimum=0.0),
+        watchdog_hold_s=r.number("watchdog_hold_s", d.watchdog_hold_s, positive=True),
+        watchdog_damp_s=r.number("watchdog_damp_s", d.watchdog_damp_s, positive=True),
+        max_tilt_rad=r.number("max_tilt_rad", d.max_tilt_rad, positive=True),
+        max_joint_age_s=r.number("max_joint_age_s", d.max_joint_age_s, positive=True),
+        max_imu_age_s=r.number("max_imu_age_s", d.max_imu_age_s, positive=True),
+    )
+    if config.watchdog_damp_s <= config.watchdog_hold_s:
+        raise r.fail("watchdog_damp_s", f"must be > watchdog_hold_s ({config.watchdog_hold_s:g}), got {config.watchdog_damp_s:g}")
+    return config

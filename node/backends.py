@@ -1,24 +1,27 @@
-"""Where the loop's targets go and where its measurements come from.
+"""Where the loop's targets go and where its measurements come from: one backend for every robot.
 
-`SimBackend`: the MuJoCo world itself (true state; the safe state is damping, kp 0).
-`HalBackend`: the safety layer over a HAL (Dynamixel, CAN or MuJoCo) plus the state estimator;
-with `--emulate` it also steps the MuJoCo plant behind the emulated buses (write, read, then the
-physics, as the dry run does, so a tick is deterministic).
+`HalBackend` is the safety layer over a HAL (MuJoCo, Dynamixel or CAN) plus a state source that
+turns the HAL's joints and IMU into the node's measured state: `WorldState` in the simulator (the
+physics' true state; `insactor sim`), `EstimatedState` on servo buses (the state estimator;
+`insactor deploy`). With a simulated plant behind the HAL (the MuJoCo backend, or the emulated
+buses of `deploy --emulate`) it also steps the physics: write, the HAL's barrier, then the
+substeps, so a tick is deterministic.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Protocol
 
 import mujoco
 import numpy as np
 
-from insactor.hal.mujoco_io import MujocoJoints
-from insactor.node.features import current_features
+from insactor.hal.interface import ImuReading, JointState
+from insactor.hal.mujoco_backend import armed_in_simulation
 from insactor.hal.safety import SafetyLayer, SafetyState
-from insactor.robot import RobotConfig
+from insactor.hal.stop_signals import StopSignals
 from insactor.node.estimator import StateEstimator
+from insactor.node.features import current_features
 from insactor.sim.layout import RobotLayout
 from insactor.sim.rotations import yaw_quat
 from insactor.sim.standing import standing_qpos
@@ -35,25 +38,36 @@ class Measured:
     fall: FallStatus
 
 
-class SimBackend:
-    """The MuJoCo world as the node's robot."""
+class StateSource(Protocol):
+    """Turns one HAL reading into the node's measured state."""
 
-    estimated = False
-    closed = False
+    layout: RobotLayout
+
+    def measure(self, joints: JointState, imu: ImuReading | None) -> Measured:
+        """The measured state for this reading."""
+
+
+class WorldState:
+    """The simulated robot's true state: the joints the MuJoCo HAL read are the world's, and the
+    root comes from the physics."""
 
     def __init__(self, world: World):
         self.world = world
         self.layout: RobotLayout = world.layout
-        self.joints = MujocoJoints(world.robot, world.model, world.data)
-        self._lo = np.array([j.range_rad[0] for j in world.robot.joints])
-        self._hi = np.array([j.range_rad[1] for j in world.robot.joints])
-        self.passing = True
-        self.reason = ""
         self._standing: np.ndarray | None = None
 
+    def measure(self, joints: JointState, imu: ImuReading | None) -> Measured:
+        """The true state. Body poses are recomputed first (mj_step leaves them a substep old) by
+        `mj_kinematics` alone: the node reads nothing else of the forward pass (no sensors, forces or
+        contacts), and the next `mj_step` recomputes all of it from qpos and qvel, so a run steps
+        through the same states as with a full `mj_forward` here (tests/node/test_backends.py)."""
+        world = self.world
+        mujoco.mj_kinematics(world.model, world.data)
+        qpos, qvel = world.data.qpos[: self.layout.nq].copy(), world.data.qvel[: self.layout.nv].copy()
+        return Measured(qpos, qvel, current_features(qpos, qvel, world.data.xpos[world.index.body_ids]), world.fall_status())
+
     def stand_at(self, xy: np.ndarray, yaw_rad: float) -> None:
-        """Put the character back on its feet: the standing pose at root `xy`, turned by `yaw_rad`,
-        at rest (a fall with recovery on)."""
+        """Put the character back on its feet: the standing pose at root `xy`, turned by `yaw_rad`, at rest."""
         if self._standing is None:
             self._standing = standing_qpos(self.world.robot)
         qpos = self._standing.copy()
@@ -62,55 +76,39 @@ class SimBackend:
         self.world.data.qpos[: self.layout.nq] = qpos
         self.world.data.qvel[: self.layout.nv] = 0.0
 
-    def read(self) -> Measured:
-        """The true state. Body poses are recomputed first (mj_step leaves them a substep old) by
-        `mj_kinematics` alone: the node reads nothing else of the forward pass (no sensors, forces or
-        contacts), and the next `mj_step` recomputes all of it from qpos and qvel, so a run steps
-        through the same states as with a full `mj_forward` here (tests/node/test_backends.py)."""
-        mujoco.mj_kinematics(self.world.model, self.world.data)
-        qpos, qvel = self.world.data.qpos[: self.layout.nq].copy(), self.world.data.qvel[: self.layout.nv].copy()
-        xpos = self.world.data.xpos[self.world.index.body_ids]
-        return Measured(qpos, qvel, current_features(qpos, qvel, xpos), self.world.fall_status())
 
-    def write(self, targets_rad: np.ndarray) -> None:
-        """PD targets, clipped to the joint limits, while not in the safe state."""
-        if self.passing:
-            self.joints.set_targets(np.clip(targets_rad, self._lo, self._hi))
+class EstimatedState:
+    """The state estimator fed by the HAL's joints and IMU. `true_root` (an emulated plant's root
+    qpos (7) and qvel (6)) replaces the estimated root: a diagnostic that measures what the
+    estimator costs, the joints still coming from the buses."""
 
-    def advance(self, substeps: int) -> None:
-        """Physics time: box throws are checked once per skill tick (substeps = a whole tick or its first part)."""
-        if self.world.thrower is not None:
-            self.world.thrower.maybe_throw(self.world.data)
-        mujoco.mj_step(self.world.model, self.world.data, nstep=substeps)
+    def __init__(self, estimator: StateEstimator, true_root: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None):
+        self.estimator = estimator
+        self.layout: RobotLayout = estimator.index.layout
+        self.true_root = true_root
 
-    def safe(self, reason: str) -> None:
-        """The safe state: damping (kp 0, the config's kd)."""
-        self.joints.set_gains(0.0, self.joints.kd)
-        self.passing = False
-        self.reason = reason
-
-    def close(self) -> None:
-        """Nothing to release."""
+    def measure(self, joints: JointState, imu: ImuReading | None) -> Measured:
+        """The estimate for this reading."""
+        est = self.estimator.update(joints, imu)
+        if self.true_root is not None:
+            est = self.estimator.override_root(*self.true_root())
+        features = current_features(est.qpos, est.qvel, self.estimator.data.xpos[self.estimator.index.body_ids])
+        return Measured(est.qpos, est.qvel, features, self.estimator.fall_status())
 
 
 class HalBackend:
-    """The safety layer over a HAL, with the state estimator; `plant_step` advances an emulated plant.
-    `true_root` (an emulated plant's root qpos (7) and qvel (6)) replaces the estimated root: a
-    diagnostic that measures what the estimator costs, the joints still coming from the buses."""
+    """The safety layer over a HAL with a state source; `plant_step(substeps)` advances a simulated
+    plant behind the HAL (None on hardware, where time passes by itself)."""
 
-    estimated = True
-
-    def __init__(self, safety: SafetyLayer, estimator: StateEstimator, plant_step: Callable[[int], None] | None = None,
-                 true_root: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None):
+    def __init__(self, safety: SafetyLayer, state: StateSource, plant_step: Callable[[int], None] | None = None):
         self.safety = safety
-        self.estimator = estimator
-        self.layout: RobotLayout = estimator.index.layout
+        self.state = state
+        self.layout: RobotLayout = state.layout
         self.plant_step = plant_step
-        self.true_root = true_root
 
     @property
     def passing(self) -> bool:
-        """Whether targets reach the servos (soft start, running or holding)."""
+        """Whether targets reach the actuators (soft start, running or holding)."""
         return self.safety.state in (SafetyState.SOFT_START, SafetyState.RUNNING, SafetyState.HOLDING)
 
     @property
@@ -124,33 +122,44 @@ class HalBackend:
         return self.safety.state is SafetyState.CLOSED
 
     def read(self) -> Measured:
-        """Joints and IMU through the safety layer (stop request, tilt and watchdog applied), estimated."""
+        """Joints and IMU through the safety layer (stop request, tilt and watchdog applied), measured."""
         joints, imu = self.safety.read()
-        est = self.estimator.update(joints, imu)
-        if self.true_root is not None:
-            est = self.estimator.override_root(*self.true_root())
-        features = current_features(est.qpos, est.qvel, self.estimator.data.xpos[self.estimator.index.body_ids])
-        return Measured(est.qpos, est.qvel, features, self.estimator.fall_status())
+        return self.state.measure(joints, imu)
 
     def write(self, targets_rad: np.ndarray) -> None:
         """Targets through the safety layer (which passes nothing unless armed)."""
         self.safety.write(targets_rad)
 
     def advance(self, substeps: int) -> None:
-        """Physics of the emulated plant (hardware: time passes by itself). A raw HAL read first is
-        the barrier that makes a tick deterministic: its replies come after the emulated servos
-        applied the write."""
+        """Physics of the simulated plant (hardware: time passes by itself), after the HAL's barrier."""
         if self.plant_step is not None:
             if self.passing:
                 self.safety.sync()
             self.plant_step(substeps)
+
+    def stand_at(self, xy: np.ndarray, yaw_rad: float) -> None:
+        """The simulator's reset after a fall (`--recover reset`): torque off, the world's robot put
+        standing at `xy` turned by `yaw_rad`, armed again on that pose (the state source is a
+        WorldState). Nothing once a stop was requested: the next read shuts down."""
+        if self.safety.stop.requested:
+            return
+        self.safety.hal.torque_off()
+        self.state.stand_at(xy, yaw_rad)
+        self.safety.arm()
 
     def safe(self, reason: str) -> None:
         """Damp through the safety layer."""
         self.safety.damp(reason)
 
     def close(self) -> None:
-        """Damp, torque off and close the buses; the reason is the stop request when there was one."""
+        """Damp, torque off and close the HAL; the reason is the stop request when there was one."""
         if self.safety.state is not SafetyState.CLOSED:
             stop = self.safety.stop
             self.safety.shutdown(f"stop requested by {stop.received}" if stop.requested else "node finished")
+
+
+
+def simulated(world: World, stop: StopSignals | None = None) -> HalBackend:
+    """The sim node's backend: the MuJoCo HAL on `world` under the robot config's safety layer,
+    armed as the world stands (hal.mujoco_backend.armed_in_simulation), with the true state."""
+    return HalBackend(armed_in_simulation(world, stop), WorldState(world), world.advance)

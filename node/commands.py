@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import enum
 import json
 import os
@@ -170,7 +171,7 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
     """`insactor sim "INSTRUCTION" ...`: the whole node on MuJoCo; a stop signal ends the run at the
     next tick with its summary."""
     from insactor.hal.stop_signals import StopRequested, StopSignals
-    from insactor.node.backends import SimBackend
+    from insactor.node.backends import simulated
     from insactor.sim.runner import RunOptions, make_world, open_video, open_viewer
 
     options = node_options(args)
@@ -184,7 +185,7 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     telemetry = open_telemetry(options.log_path)
     stop = StopSignals()
-    video, viewer, node, result = None, None, None, None
+    video, viewer, backend, node, result = None, None, None, None, None
     with stop:
         try:
             with stop.interruptible():
@@ -192,7 +193,8 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
                 viewer = open_viewer(world) if options.viewer else None
                 typed = _interactive(options)
                 on_tick = frame_hook(world, video, viewer, typed, stop)
-                node = build_node(robot, SimBackend(world), options, config, skill, telemetry, log=log, on_tick=on_tick,
+                backend = simulated(world, stop=stop)
+                node = build_node(robot, backend, options, config, skill, telemetry, log=log, on_tick=on_tick,
                                   inputs=typed.queue if typed else None)
             print(f"controller: {skill.name}, planner: {config.planner_mode}", file=sys.stderr, flush=True)
             _realtime_notes(args, config)
@@ -202,11 +204,14 @@ def run_sim_node(args: argparse.Namespace, robot) -> int:
             result = summary_json(node, stats, skill.name, world.root_xy(), float(world.data.time), wall_s, options, config,
                                   world.thrower.throws if world.thrower else 0,
                                   str(options.render_path) if video is not None else None)
-            result["stopped_by"] = stop.received
+            backend.close()
+            result.update({**backend.safety.summary(), "stopped_by": stop.received})
             telemetry.write("summary", {"t_s": result["sim_seconds"], **result})
         except StopRequested:
             pass
         finally:
+            if backend is not None:
+                backend.close()
             if node is not None:
                 node.planner.close()
             if video is not None:
@@ -252,7 +257,8 @@ def add_deploy(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", type=Path, required=True, help="hardware robot config (e.g. configs/robots/humanoid_dynamixel.toml)")
     p.add_argument("--emulate", action="store_true", help="the robot's buses emulated byte for byte, driven by MuJoCo")
     p.add_argument("--arm", action="store_true", help="arm without asking (otherwise a prompt asks)")
-    p.add_argument("--soft-start-s", type=positive_float, default=2.0, help="ramp from the measured pose into the first plan pose (default: %(default)s)")
+    p.add_argument("--soft-start-s", type=positive_float,
+                   help="ramp from the measured pose into the first plan pose (default: the robot config's safety.soft_start_s)")
     p.add_argument("--no-gantry", dest="gantry", action="store_false",
                    help="with --emulate: soft start standing on the floor instead of hanging in a gantry (the emulated "
                         "robot's root is held during the soft start by default and let go when the run starts)")
@@ -350,15 +356,9 @@ class _Plant:
                                       render_path=options.render_path, viewer=options.viewer)
         self.world = make_world(robot, self.run_options)
         self.world.reset_standing()
-        self.plant = MujocoPlant(robot, self.world.model, self.world.data)
+        self.plant = MujocoPlant(self.world)
         self.video = open_video(self.world, self.run_options, robot, log)
         self.viewer = open_viewer(self.world) if options.viewer else None
-
-    def step(self, substeps: int) -> None:
-        """One control tick of physics (the box thrown first when it is due)."""
-        if self.world.thrower is not None:
-            self.world.thrower.maybe_throw(self.world.data)
-        self.plant.step(substeps)
 
     def true_root(self) -> tuple[np.ndarray, np.ndarray]:
         """The simulated robot's root pose (7) and velocity (6)."""
@@ -378,13 +378,14 @@ def _deploy(args: argparse.Namespace, robot) -> int:
     torque off on every bus it reaches first, then the planner, the emulators and the log."""
     from insactor.hal.interface import HalFault
     from insactor.hal.rig import emulated_rig, hardware_rig
-    from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState
+    from insactor.hal.safety import SafetyLayer, SafetyState
     from insactor.hal.stop_signals import StopRequested, StopSignals
-    from insactor.node.backends import HalBackend
+    from insactor.node.backends import EstimatedState, HalBackend
     from insactor.node.estimator import StateEstimator
 
     options = node_options(args)
     config = node_config(args, robot)
+    safety_config = robot.safety if args.soft_start_s is None else dataclasses.replace(robot.safety, soft_start_s=args.soft_start_s)
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     if not args.emulate:
         for attr, flag in _SIMULATOR_OPTIONS:
@@ -405,9 +406,9 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                 untune = _tune_interpreter_for_emulators(args.cpu) if sim is not None else None
                 rig = emulated_rig(robot, sim.plant, simulation_clock=not config.realtime) if sim is not None else hardware_rig(robot)
                 clock = time.monotonic if config.realtime else (lambda: float(sim.world.data.time))
-                safety = SafetyLayer(rig.hal, SafetyConfig(soft_start_s=args.soft_start_s), clock=clock, stop=stop)
+                safety = SafetyLayer(rig.hal, safety_config, clock=clock, stop=stop)
                 true_root = sim.true_root if sim is not None and args.true_root_state else None
-                backend = HalBackend(safety, StateEstimator(robot), sim.step if sim is not None else None, true_root)
+                backend = HalBackend(safety, EstimatedState(StateEstimator(robot), true_root), sim.plant.step if sim is not None else None)
                 rig.start()
                 safety.connect()
                 phase = DeployPhase.FIRST_PLAN if args.arm else DeployPhase.ASKING_TO_ARM
@@ -422,10 +423,10 @@ def _deploy(args: argparse.Namespace, robot) -> int:
             log(f"first plan: {first.targets.frames} frames from the measured pose; controller: {skill.name}, planner: {config.planner_mode}")
             phase = DeployPhase.SOFT_START
             safety.arm()
-            log(f"armed: soft start over {args.soft_start_s:g} s into the first plan pose")
+            log(f"armed: soft start over {safety_config.soft_start_s:g} s into the first plan pose")
             if sim is not None and args.gantry:
                 sim.plant.hold_root()
-            soft_ticks = node.soft_start(args.soft_start_s, first.targets.parts.hinges[0])
+            soft_ticks = node.soft_start(safety_config.soft_start_s, first.targets.parts.hinges[0])
             if sim is not None:
                 sim.plant.release_root()
             started = time.perf_counter()
@@ -437,7 +438,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                     _realtime_notes(args, config)
                 stats = node.run(options.seconds)
             wall_s = time.perf_counter() - started
-            estimated_xy = backend.estimator.data.qpos[:2]
+            estimated_xy = backend.state.estimator.data.qpos[:2]
             result = summary_json(node, stats, skill.name, sim.world.root_xy() if sim is not None else estimated_xy,
                                   robot.seconds_of(stats.ticks), wall_s, options, config,
                                   sim.world.thrower.throws if sim is not None and sim.world.thrower else 0,
@@ -465,8 +466,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                 untune()
             ended = {"stopped_by": stop.received, "stopped_in": phase.value if stop.requested else None,
                      "hardware_fault": fault, "faulted_in": phase.value if fault is not None else None, "log_error": telemetry.error,
-                     "safety_state": backend.safety.state.value if backend is not None else None,
-                     "safety_reason": backend.safety.reason if backend is not None else None}
+                     **(backend.safety.summary() if backend is not None else {"hal": None, "safety": None})}
             summary = {**(result or {}), **ended}
             telemetry.write("summary", {"t_s": summary.get("sim_seconds", 0.0), **summary})
             telemetry.close()

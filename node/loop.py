@@ -186,7 +186,7 @@ class Node:
         if self._stand_up_at is not None:
             self._stand_up()
         measured = self.backend.read()
-        if not self.backend.passing and self.safe_reason is None and self.backend.estimated:
+        if not self.backend.passing and self.safe_reason is None:
             self._go_safe(f"safety layer: {self.backend.reason}", already=True)
         frame, policy_us = None, None
         if self.safe_reason is None:

@@ -1,4 +1,8 @@
-"""A MuJoCo world holding one robot: model, data, index, optional thrown box, stepping and fall checks."""
+"""A MuJoCo world holding one robot: model, data, index, optional thrown box, stepping and fall checks.
+
+The one place that applies PD targets to MuJoCo and steps it: the sim node's MuJoCo HAL backend,
+the bus emulators' plant, evaluation and skill-training collection all advance a World.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ import mujoco
 import numpy as np
 
 from insactor.robot import RobotConfig
+from insactor.sim.joints import MujocoJoints
 from insactor.sim.layout import RobotLayout
 from insactor.sim.model import ModelIndex, build_model, build_spec, model_index
 from insactor.sim.perturb import BoxThrower, PerturbConfig, add_box
@@ -25,7 +30,9 @@ class FallStatus:
 
 
 class World:
-    """The simulated robot at its control rate: one `step` applies PD targets for one control tick."""
+    """The simulated robot at its control rate: one `step` applies PD targets for one control tick;
+    `advance` runs physics substeps on the targets set through `joints`. `hold_root()` hangs the
+    robot in a gantry (the root's pose held, its velocity zero, the joints free) until `release_root()`."""
 
     def __init__(self, robot: RobotConfig, perturb: PerturbConfig | None = None, seed: int = 0):
         spec = build_spec(robot)
@@ -39,8 +46,8 @@ class World:
         self.rng = np.random.default_rng(seed)
         self.thrower = BoxThrower(self.model, self.index.root_body, perturb, self.rng) if perturb else None
         self.substeps = robot.physics_substeps
-        self._lo = np.array([j.range_rad[0] for j in robot.joints])
-        self._hi = np.array([j.range_rad[1] for j in robot.joints])
+        self.joints = MujocoJoints(robot, self.model, self.data, self.index)
+        self._held_root: np.ndarray | None = None
         mujoco.mj_forward(self.model, self.data)
 
     def reset_to_qpos(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
@@ -67,11 +74,32 @@ class World:
         """Run one control tick: PD position targets (config joint order, clipped to limits), substeps.
 
         Kinematics and sensors are recomputed at the end, so body poses match the new joint state."""
-        self.data.ctrl[self.index.actuator_ids] = np.clip(targets_rad, self._lo, self._hi)
+        self.joints.set_targets(targets_rad)
+        self.advance(self.substeps)
+        mujoco.mj_forward(self.model, self.data)
+
+    def advance(self, substeps: int) -> None:
+        """`substeps` of mj_step on the targets and gains set now; the box is thrown first when it is
+        due. In a gantry the root is put back after each substep and the forward pass redone."""
         if self.thrower is not None:
             self.thrower.maybe_throw(self.data)
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        if self._held_root is None:
+            mujoco.mj_step(self.model, self.data, nstep=substeps)
+            return
+        root_qpos, root_qvel = self.layout.root_qpos, self.layout.root_qvel
+        for _ in range(substeps):
+            mujoco.mj_step(self.model, self.data)
+            self.data.qpos[root_qpos] = self._held_root
+            self.data.qvel[root_qvel] = 0.0
         mujoco.mj_forward(self.model, self.data)
+
+    def hold_root(self) -> None:
+        """Hold the root where it is now (a gantry) until `release_root()`."""
+        self._held_root = self.data.qpos[self.layout.root_qpos].copy()
+
+    def release_root(self) -> None:
+        """Let the root go (the robot stands on its own from the next substep)."""
+        self._held_root = None
 
     def robot_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
         """The robot's own part of qpos (nq) and qvel (nv), root first: views into the data."""

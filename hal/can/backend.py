@@ -87,6 +87,8 @@ class _Bus:
 class CanHal(Hal):
     """HAL backend for a robot whose joints all sit on MIT-mode CAN motors."""
 
+    name = "can"
+
     def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, channels: dict[str, str] | None = None,
                  interface: str | None = None, imu_stale_after_s: float | None = None):
         """`channels` overrides channels by bus name and `interface` every bus's interface (tests: "virtual")."""

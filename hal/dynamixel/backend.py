@@ -96,6 +96,8 @@ class _Bus:
 class DynamixelHal(Hal):
     """HAL backend for a robot whose joints all sit on Dynamixel buses."""
 
+    name = "dynamixel"
+
     def __init__(self, robot: RobotConfig, imu: ImuSource | None = None, ports: dict[str, str] | None = None,
                  imu_stale_after_s: float | None = None):
         """`ports` overrides bus ports by bus name (e.g. the pty of an emulator)."""

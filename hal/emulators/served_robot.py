@@ -12,6 +12,7 @@ from insactor.hal.emulators.plant import MujocoPlant
 from insactor.hal.hardware_configs import to_toml
 from insactor.hal.rig import emulated_imu
 from insactor.robot import RobotConfig
+from insactor.sim.world import World
 
 
 class ServedRobot:
@@ -19,7 +20,7 @@ class ServedRobot:
 
     def __init__(self, robot: RobotConfig):
         self.robot = robot
-        self.plant = MujocoPlant(robot)
+        self.plant = MujocoPlant(World(robot))
         self.chains: dict[str, DynamixelChain] = robot_chains(robot, self.plant)
         self.imu = emulated_imu(robot, self.plant)
         self._stop = threading.Event()

@@ -49,8 +49,8 @@ class WitMotionEmulator:
 
     def __init__(self, plant: MujocoPlant, mount_quat_wxyz: np.ndarray = np.array([1.0, 0.0, 0.0, 0.0]), period_s: float = 0.005):
         self.source = plant
-        self.clock: Callable[[], float] = lambda: float(plant.joints.data.time)
-        self.gravity_m_s2 = float(-plant.joints.model.opt.gravity[2])
+        self.clock: Callable[[], float] = plant.time_s
+        self.gravity_m_s2 = float(-plant.world.model.opt.gravity[2])
         self.period_s = period_s
         self.mount = np.asarray(mount_quat_wxyz, dtype=float)
         self._master, self._slave = os.openpty()

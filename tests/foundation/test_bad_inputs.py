@@ -43,6 +43,8 @@ ROBOTS = {
     "can_master_is_a_motor": CAN.replace("master_id = 16", "master_id = 1", 1),
     "can_kd_beyond_model": CAN.replace("kd = 20.0", "kd = 2000.0", 1),
     "unknown_servo_model": DYNAMIXEL.replace('model = "XM540-W270"', 'model = "XM999"', 1),
+    "safety_unknown_key": DYNAMIXEL.replace("[safety]\n", "[safety]\ntilt = 1.0\n", 1),
+    "safety_tilt_zero": DYNAMIXEL.replace("max_tilt_rad = 3.1416", "max_tilt_rad = 0.0", 1),
 }
 """Robot configs, each with one fault (the key names it)."""
 
@@ -115,6 +117,8 @@ CASES = [
     ("sim-robot-folder", ["sim", "--robot", "{dir}"], "a folder, not a robot config"),
     ("sim-robot-bad-toml", ["sim", "--robot", "{robot:bad_toml}"], "bad_toml.toml"),
     ("sim-robot-unknown-key", ["sim", "--robot", "{robot:unknown_key}"], "fall.max_tilt"),
+    ("deploy-robot-safety-unknown-key", ["deploy", WALK, "--robot", "{robot:safety_unknown_key}", "--emulate", "--arm"], "safety.tilt"),
+    ("deploy-robot-safety-tilt-zero", ["deploy", WALK, "--robot", "{robot:safety_tilt_zero}", "--emulate", "--arm"], "safety.max_tilt_rad"),
     ("sim-robot-joint-missing", ["sim", "--robot", "{robot:no_joint}"], "no_joint.toml"),
     ("sim-render-under-a-file", ["sim", "--render", "{file}/run.mp4"], "--render"),
     ("sim-log-under-a-file", ["sim", WALK, "--log", "{file}/run.mcap"], "--log"),

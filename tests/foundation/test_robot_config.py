@@ -99,3 +99,24 @@ def test_foot_bodies_that_are_not_a_list_of_names_are_rejected(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_robot(path)
     assert str(err.value) == f"{path}: robot.foot_bodies: expected a list of body names, got ['left_foot', 3]"
+
+
+def test_the_safety_table_sets_the_safety_layer_and_leaves_the_rest_at_the_defaults(tmp_path):
+    path = _write_variant(tmp_path, "max_tilt_rad = 3.1416", "max_tilt_rad = 0.8\nsoft_start_s = 0.0")
+    safety = load_robot(path).safety
+    assert (safety.max_tilt_rad, safety.soft_start_s, safety.watchdog_hold_s, safety.watchdog_damp_s) == (0.8, 0.0, 0.1, 0.5)
+
+
+def test_the_humanoid_has_no_tilt_limit_since_it_rolls_and_gets_up_from_the_floor():
+    assert load_robot().safety.max_tilt_rad > 3.14159265
+
+
+@pytest.mark.parametrize("fields, message", [
+    ("watchdog_hold_s = 0.5\nwatchdog_damp_s = 0.2", "safety.watchdog_damp_s: must be > watchdog_hold_s (0.5), got 0.2"),
+    ("soft_start_s = -1.0", "safety.soft_start_s: must be >= 0.0, got -1.0"),
+], ids=["damps-before-it-holds", "negative-soft-start"])
+def test_a_safety_table_that_breaks_a_rule_is_rejected_naming_the_field(tmp_path, fields, message):
+    path = _write_variant(tmp_path, "max_tilt_rad = 3.1416", f"max_tilt_rad = 3.1416\n{fields}")
+    with pytest.raises(ConfigError) as err:
+        load_robot(path)
+    assert str(err.value) == f"{path}: {message}"

@@ -5,7 +5,6 @@ sizes that follow its own joints and bodies."""
 import dataclasses
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -13,12 +12,11 @@ from insactor.controller.skill_features import FeatureSizes, body_pos_heading, c
 from insactor.errors import ConfigError
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState
-from insactor.node.backends import SimBackend
+from insactor.node.backends import simulated
 from insactor.node.estimator import StateEstimator
 from insactor.node.features import PlanTargets
 from insactor.node.plan_parts import plan_parts
 from insactor.robot import load_robot
-from insactor.sim.model import build_model
 from insactor.sim.runner import RunOptions, run
 from insactor.sim.world import World
 
@@ -94,7 +92,7 @@ def test_the_skill_features_follow_its_hinge_and_body_counts(world):
     target = plan.features(0, q[:2], 0.0)
     assert target.shape == (sizes.target,)
     np.testing.assert_allclose(target[-6:], world.joint_positions(), atol=1e-9)
-    measured = SimBackend(world).read()
+    measured = simulated(world).read()
     assert (measured.qpos.shape, measured.qvel.shape, measured.features.shape) == ((13,), (12,), (sizes.current,))
 
 
@@ -110,10 +108,9 @@ def test_the_sim_loop_runs_it_into_a_squat_that_lowers_the_pelvis_in_place(biped
 
 
 def test_the_mujoco_hal_and_the_safety_layer_clip_a_target_beyond_the_knee_limit(biped):
-    model = build_model(biped)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    hal = MujocoHal(biped, model, data)
+    world = World(biped)
+    data = world.data
+    hal = MujocoHal(world)
     clock = [0.0]
     safety = SafetyLayer(hal, SafetyConfig(soft_start_s=0.1), clock=lambda: clock[0])
     safety.connect()
@@ -126,7 +123,7 @@ def test_the_mujoco_hal_and_the_safety_layer_clip_a_target_beyond_the_knee_limit
     for _ in range(20):
         state, imu = safety.read()
         commands.append(safety.write(targets))
-        hal.step()
+        world.advance(biped.physics_substeps)
         clock[0] += biped.control_dt_s
     assert state.positions_rad.shape == (6,) and imu.quat_wxyz.shape == (4,)
     assert safety.state is SafetyState.RUNNING
@@ -138,7 +135,7 @@ def test_the_mujoco_hal_and_the_safety_layer_clip_a_target_beyond_the_knee_limit
 
 
 def test_the_state_estimator_stands_it_on_its_feet_from_the_hal_readings(biped, world):
-    hal = MujocoHal(biped, world.model, world.data)
+    hal = MujocoHal(world)
     hal.connect()
     estimate = StateEstimator(biped).update(hal.read(), hal.read_imu())
     assert (estimate.qpos.shape, estimate.qvel.shape) == ((13,), (12,))

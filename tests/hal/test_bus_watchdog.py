@@ -15,6 +15,7 @@ from insactor.hal.dynamixel.port import LowLatencyPortHandler
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.dynamixel_chain import DynamixelChain, EmulatedServo, robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.sim.world import World
 from insactor.hal.interface import HalFault
 
 WATCHDOG_MS = 300
@@ -50,7 +51,7 @@ def test_disarming_clears_the_watchdog(dxl_hal, chains, disarm):
 
 
 def test_emulated_servo_holds_its_present_position_after_the_host_stops_talking(watched_robot):
-    plant = MujocoPlant(watched_robot)
+    plant = MujocoPlant(World(watched_robot))
     plant.joints.model.opt.gravity[:] = 0.0
     chains = robot_chains(watched_robot, plant)
     for c in chains.values():

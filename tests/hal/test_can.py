@@ -10,6 +10,7 @@ from insactor.hal.can.mit import (MitCommand, MitReply, decode_command, decode_r
 from insactor.hal.can.profiles import PROFILES
 from insactor.hal.emulators.can_motors import robot_motor_buses
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.sim.world import World
 from insactor.hal.interface import HalState
 
 KATZ = PROFILES["katz-motorcontrol"]
@@ -110,7 +111,7 @@ def floating_plant_hal(can_robot, can_channels):
     """An armed CanHal on motors driving a weightless humanoid in mid-air (the replies to arming's
     hold command already read, so the next read answers the next write), the plant, and the index
     and mid-range target of its left elbow."""
-    plant = MujocoPlant(can_robot)
+    plant = MujocoPlant(World(can_robot))
     plant.joints.model.opt.gravity[:] = 0.0
     plant.joints.data.qpos[2] = 10.0
     buses = robot_motor_buses(can_robot, plant, can_channels)
@@ -176,7 +177,7 @@ def test_after_damp_a_read_asks_with_the_damping_command(damped_chest_motor, eve
 
 
 def test_zero_motors_makes_the_present_angle_the_motor_zero(can_robot, can_channels):
-    plant = MujocoPlant(can_robot)
+    plant = MujocoPlant(World(can_robot))
     k = can_robot.joint_names.index("left_knee")
     plant.joints.data.qpos[plant.joints.index.qpos_adr[k]] = 0.3
     buses = robot_motor_buses(can_robot, plant, can_channels)

@@ -9,6 +9,7 @@ from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.dynamixel.config import BusArrays, dynamixel_buses
 from insactor.hal.emulators.dynamixel_chain import robot_chains
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.sim.world import World
 from insactor.hal.interface import ArmRefused, HalFault, HalState
 
 
@@ -96,7 +97,7 @@ def test_close_turns_torque_off(dxl_hal, chains):
 
 
 def test_mujoco_driven_chain_moves_the_simulated_joint_to_the_goal(dxl_robot):
-    plant = MujocoPlant(dxl_robot)
+    plant = MujocoPlant(World(dxl_robot))
     plant.joints.model.opt.gravity[:] = 0.0
     plant.joints.data.qpos[2] = 10.0
     chains = robot_chains(dxl_robot, plant)

@@ -7,16 +7,14 @@ import pytest
 from insactor.hal.interface import HalState, HalStateError
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.robot import load_robot
-from insactor.sim.model import build_model
+from insactor.sim.world import World
 
 
 @pytest.fixture
 def sim():
     robot = load_robot()
-    model = build_model(robot)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    return robot, model, data, MujocoHal(robot, model, data)
+    world = World(robot)
+    return robot, world.model, world.data, MujocoHal(world)
 
 
 def test_write_before_arm_is_refused(sim):
@@ -76,9 +74,9 @@ def test_imu_reads_the_imu_sensors(sim):
     assert np.array_equal(imu.accel_m_s2, data.sensordata[adr["imu_accel"]])
 
 
-def test_step_advances_one_control_tick(sim):
+def test_a_control_tick_of_substeps_on_its_world_advances_the_clock_by_the_control_period(sim):
     robot, model, data, hal = sim
-    hal.step()
+    hal.world.advance(robot.physics_substeps)
     assert data.time == pytest.approx(robot.control_dt_s)
 
 

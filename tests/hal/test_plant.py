@@ -3,11 +3,12 @@
 import numpy as np
 
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.sim.world import World
 from insactor.robot import load_robot
 
 
 def _lifted_plant():
-    plant = MujocoPlant(load_robot())
+    plant = MujocoPlant(World(load_robot()))
     plant.joints.data.qpos[2] = 1.5
     return plant
 

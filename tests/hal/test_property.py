@@ -1,6 +1,5 @@
 """Property: arbitrary controller outputs (NaN, Inf, huge values) never leave the limits or rate limits."""
 
-import mujoco
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -10,10 +9,10 @@ from insactor.hal.interface import HalState
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer
 from insactor.robot import load_robot
-from insactor.sim.model import build_model
+from insactor.sim.world import World
 
 ROBOT = load_robot()
-MODEL = build_model(ROBOT)
+WORLD = World(ROBOT)
 N = len(ROBOT.joints)
 STEP_RAD = np.array([j.max_velocity_rad_s for j in ROBOT.joints]) * ROBOT.control_dt_s
 FLOAT_EPS_RAD = 1e-12
@@ -26,8 +25,7 @@ gaps_s = st.lists(st.floats(0.0, 0.5), min_size=12, max_size=12)
 @settings(max_examples=150, deadline=None)
 @given(outputs, gaps_s, st.floats(0.0, 3.0))
 def test_commands_stay_inside_limits_and_rate_limits(targets, gaps, soft_start_s):
-    data = mujoco.MjData(MODEL)
-    hal = MujocoHal(ROBOT, MODEL, data)
+    hal = MujocoHal(WORLD)
     now = [0.0]
     safety = SafetyLayer(hal, SafetyConfig(soft_start_s=soft_start_s, watchdog_hold_s=10.0, watchdog_damp_s=20.0), lambda: now[0])
     safety.connect()
@@ -39,7 +37,7 @@ def test_commands_stay_inside_limits_and_rate_limits(targets, gaps, soft_start_s
         assert np.all(np.isfinite(sent))
         assert np.all((hal.lower_rad <= sent) & (sent <= hal.upper_rad))
         assert np.all(np.abs(sent - previous) <= STEP_RAD + FLOAT_EPS_RAD)
-        assert np.array_equal(data.ctrl[hal.joints.index.actuator_ids], sent)
+        assert np.array_equal(WORLD.data.ctrl[hal.joints.index.actuator_ids], sent)
         previous = sent
 
 

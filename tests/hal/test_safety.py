@@ -13,7 +13,7 @@ from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState, tilt_rad
 from insactor.hal.stop_signals import StopRequested
 from insactor.robot import load_robot
-from insactor.sim.model import build_model
+from insactor.sim.world import World
 
 
 class Clock:
@@ -27,10 +27,9 @@ class Clock:
 @pytest.fixture
 def rig():
     robot = load_robot()
-    model = build_model(robot)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    hal = MujocoHal(robot, model, data)
+    world = World(robot)
+    data = world.data
+    hal = MujocoHal(world)
     clock = Clock()
     safety = SafetyLayer(hal, SafetyConfig(soft_start_s=1.0, watchdog_hold_s=0.1, watchdog_damp_s=0.5), clock)
     safety.connect()
@@ -142,14 +141,14 @@ def test_nothing_passes_while_damping(rig):
     assert safety.write(np.zeros(hal.n_joints)) is None
 
 
-def test_a_fault_in_the_sync_read_enters_fault_with_its_cause(rig, monkeypatch):
+def test_a_fault_in_the_hal_barrier_enters_fault_with_its_cause(rig, monkeypatch):
     robot, data, hal, safety, clock = rig
     armed(rig)
 
     def fail():
         raise HalFault(Fault("lower", 3, "no status packet (timeout) (3 cycles in a row)"))
 
-    monkeypatch.setattr(hal, "read", fail)
+    monkeypatch.setattr(hal, "settle", fail)
     with pytest.raises(HalFault):
         safety.sync()
     assert (safety.state, safety.reason) == (SafetyState.FAULT, "bus 'lower' id 3: no status packet (timeout) (3 cycles in a row)")
@@ -216,10 +215,7 @@ def test_the_same_safety_layer_sends_the_same_commands_on_every_backend(dxl_hal,
     rng = np.random.default_rng(0)
     targets = rng.uniform(-2.0, 2.0, size=(12, len(dxl_robot.joints)))
     sim_robot = dataclasses.replace(load_robot(), control_hz=dxl_robot.control_hz)
-    model = build_model(sim_robot)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    on_sim = safety_commands(MujocoHal(sim_robot, model, data), targets)
+    on_sim = safety_commands(MujocoHal(World(sim_robot)), targets)
     assert np.array_equal(safety_commands(dxl_hal, targets), on_sim)
     mit_position_code_rad = 25.0 / 65535
     assert np.abs(safety_commands(can_hal, targets) - on_sim).max() <= mit_position_code_rad

@@ -7,6 +7,7 @@ import time
 import pytest
 
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.sim.world import World
 from insactor.hal.interface import HalFault
 from insactor.hal.rig import emulated_rig
 
@@ -18,7 +19,7 @@ QUIET_S = 0.6
 def rig_and_plant(request, dxl_robot_default_read, can_robot, bus_settings):
     robot = (bus_settings(dxl_robot_default_read, {"bus_watchdog_ms": TIMEOUT_MS}) if request.param == "dynamixel"
              else bus_settings(can_robot, {"motor_timeout_ms": float(TIMEOUT_MS)}))
-    plant = MujocoPlant(robot)
+    plant = MujocoPlant(World(robot))
     plant.joints.model.opt.gravity[:] = 0.0
     rig = emulated_rig(robot, plant, simulation_clock=True)
     rig.start()

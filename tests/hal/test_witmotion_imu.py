@@ -10,6 +10,7 @@ import pytest
 
 from insactor.errors import ConfigError, UserError
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.sim.world import World
 from insactor.hal.emulators.witmotion_imu import WitMotionEmulator
 from insactor.hal.imu import robot_imu
 from insactor.hal.imu.witmotion import (
@@ -28,7 +29,7 @@ ACCEL_STEP_M_S2 = 16 * 9.80665 / 32768
 def plant():
     """The humanoid tipped 0.3 rad about x and spinning, so every IMU channel is non-trivial."""
     robot = load_robot()
-    plant = MujocoPlant(robot)
+    plant = MujocoPlant(World(robot))
     data = plant.joints.data
     data.qpos[2] = 1.2
     data.qpos[3:7] = axis_angle_to_quat(np.array([1.0, 0.0, 0.0]), np.array(0.3))

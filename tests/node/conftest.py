@@ -10,7 +10,7 @@ import pytest
 
 from insactor.controller.commands import committed_skill_folder
 from insactor.controller.skill_model import SkillModel
-from insactor.node.backends import SimBackend
+from insactor.node.backends import simulated
 from insactor.node.config import NodeConfig
 from insactor.node.loop import Node
 from insactor.node.messages import Instruction
@@ -82,7 +82,7 @@ def make_node(robot, skill, service):
         world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
         planner = ThreadPlanner(Spec(svc or service))
         planner.start()
-        node = Node(robot, SimBackend(world), skill_model or skill, planner, NodeConfig(planner_mode="thread", **config),
+        node = Node(robot, simulated(world), skill_model or skill, planner, NodeConfig(planner_mode="thread", **config),
                     Instruction(text, tuple(waypoints)), standing_targets(robot), telemetry or NullTelemetry(), inputs=inputs,
                     log=lambda m: None)
         made.append(node)

@@ -1,10 +1,10 @@
-"""The sim backend's read refreshes kinematics only; the run goes through the same states as with
-a full forward pass before each read."""
+"""The sim backend (the MuJoCo HAL under the safety layer, the true state): its read refreshes
+kinematics only, and a run goes through the same states as with a full forward pass before each read."""
 
 import mujoco
 import numpy as np
 
-from insactor.node.backends import SimBackend
+from insactor.node.backends import simulated
 from insactor.node.features import current_features
 from insactor.node.session import standing_qpos
 from insactor.sim.world import World
@@ -13,7 +13,7 @@ from insactor.sim.world import World
 def _run(robot, full_forward: bool) -> np.ndarray:
     world = World(robot)
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
-    backend = SimBackend(world)
+    backend = simulated(world)
     for k in range(60):
         if full_forward:
             mujoco.mj_forward(world.model, world.data)
@@ -30,7 +30,7 @@ def test_reading_kinematics_only_leaves_the_simulated_states_unchanged(robot):
 def test_a_read_sees_the_body_poses_of_the_current_joint_state(robot):
     world = World(robot)
     world.reset_to_qpos(standing_qpos(robot), np.zeros(34))
-    backend = SimBackend(world)
+    backend = simulated(world)
     backend.write(np.full(28, 0.3))
     backend.advance(robot.physics_substeps)
     measured = backend.read()

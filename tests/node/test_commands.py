@@ -17,7 +17,7 @@ from insactor.node.messages import Instruction
 SIM_FIELDS = {
     "controller", "fell", "fell_at_s", "final_root_xy", "sim_seconds", "wall_seconds", "realtime_factor", "control_hz",
     "physics_substeps", "ticks", "missed_deadlines", "seed", "perturb", "boxes_thrown", "render", "waypoint_error_m",
-    "replans", "plan_latency_ms", "policy_latency_us", "loop_late_us",
+    "replans", "plan_latency_ms", "policy_latency_us", "loop_late_us", "hal", "safety",
 }
 
 
@@ -60,7 +60,7 @@ def test_deploy_emulated_soft_starts_runs_and_ends_damped_and_closed(robot, bus,
     assert main(argv) == 0
     out = _json(capsys)
     assert SIM_FIELDS <= set(out)
-    assert (out["buses"], out["soft_start_ticks"], out["ticks"], out["safety_state"], out["gantry"]) == ([bus], 7, 15, "closed", True)
+    assert (out["buses"], out["soft_start_ticks"], out["ticks"], out["safety"]["state"], out["gantry"]) == ([bus], 7, 15, "closed", True)
     assert out["root_state"] == "estimated"
 
 
@@ -69,7 +69,7 @@ def test_deploy_emulated_can_run_on_the_true_root_state_and_says_so(capsys):
             "--soft-start-s", "0.2", "--seconds", "0.5", "--true-root-state", "--json"]
     assert main(argv) == 0
     out = _json(capsys)
-    assert (out["root_state"], out["ticks"], out["safety_state"]) == ("true (diagnostic)", 15, "closed")
+    assert (out["root_state"], out["ticks"], out["safety"]["state"]) == ("true (diagnostic)", 15, "closed")
 
 
 def test_deploy_does_not_arm_without_arm_when_no_one_can_be_asked(capsys, monkeypatch):
@@ -93,7 +93,7 @@ def test_ctrl_c_during_deploy_damps_closes_and_reports():
     result = json.loads(out.strip().splitlines()[-1])
     assert proc.returncode == 0
     assert result["safe_state"] == "safety layer: stop requested by SIGINT"
-    assert result["safety_state"] == "closed"
+    assert result["safety"]["state"] == "closed"
     assert result["ticks"] < 900
 
 
@@ -133,8 +133,8 @@ def test_deploy_emulated_a_servo_that_goes_silent_mid_run_ends_with_exit_1_and_t
             "--soft-start-s", "0.2", "--seconds", "3", "--json"]
     assert main(argv) == 1
     out = _json(capsys)
-    assert (out["faulted_in"], out["safety_state"]) == ("running", "closed")
-    assert "id 3: no status packet" in out["hardware_fault"] and out["safety_reason"] == out["hardware_fault"]
+    assert (out["faulted_in"], out["safety"]["state"]) == ("running", "closed")
+    assert "id 3: no status packet" in out["hardware_fault"] and out["safety"]["reason"] == out["hardware_fault"]
     assert out["ticks"] < 90
     assert {s.value("torque_enable") for c in made[0].emulators if isinstance(c, DynamixelChain) for s in c.servos.values()} == {0}
 
@@ -152,7 +152,7 @@ def test_deploy_emulated_a_robot_too_weak_to_stand_falls_and_the_run_ends_damped
             "--soft-start-s", "0.2", "--seconds", "5", "--json"]
     assert main(argv) == 0
     out = _json(capsys)
-    assert (out["fell"], out["falls"], out["recover"], out["safety_state"]) == (True, 1, None, "closed")
+    assert (out["fell"], out["falls"], out["recover"], out["safety"]["state"]) == (True, 1, None, "closed")
     assert out["safe_state"].startswith(f"fell at {out['fell_at_s']:.2f} s")
     assert out["ticks"] == round(out["fell_at_s"] * 30) < 150
 
@@ -233,6 +233,6 @@ def test_deploy_runs_on_the_ports_of_insactor_emulate_as_on_a_real_robot(tmp_pat
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=20) == 0
     out = _json(capsys)
-    assert (out["imu"], out["buses"], out["safety_state"]) == ("witmotion", ["dynamixel"], "closed")
+    assert (out["imu"], out["buses"], out["safety"]["state"]) == ("witmotion", ["dynamixel"], "closed")
     assert out["ticks"] == (round(out["fell_at_s"] * 30) if out["fell"] else 30)
     assert out["realtime_factor"] == pytest.approx(1.0, abs=0.1)

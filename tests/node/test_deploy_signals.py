@@ -76,7 +76,7 @@ def test_a_stop_signal_in_each_phase_ends_torque_off_with_its_summary(served, tm
     code, out, err = deploy_and_signal(config, log, after_line, [signum])
     result = json.loads(out.strip().splitlines()[-1])
     assert code == 0, err
-    assert (result["stopped_by"], result["stopped_in"], result["safety_state"]) == (NAMES[signum], phase, "closed")
+    assert (result["stopped_by"], result["stopped_in"], result["safety"]["state"]) == (NAMES[signum], phase, "closed")
     assert emulator.plant.powered.is_set() == powered
     assert torque_enables(emulator) == {0}
     topic, summary = last_log_record(log)
@@ -107,7 +107,7 @@ def test_a_second_signal_during_the_shutdown_does_not_skip_the_torque_off(served
     code, out, err = deploy_and_signal(config, log, "soft start:", [signal.SIGINT, second])
     result = json.loads(out.strip().splitlines()[-1])
     assert code == 0, err
-    assert (result["stopped_by"], result["safety_state"]) == ("SIGINT", "closed")
+    assert (result["stopped_by"], result["safety"]["state"]) == ("SIGINT", "closed")
     assert torque_enables(emulator) == {0}
     assert last_log_record(log)[0] == "/insactor/summary"
 
@@ -134,7 +134,7 @@ def test_a_planner_that_hangs_in_its_shutdown_finds_torque_already_off_and_a_sig
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert emulator.plant.powered.is_set() and seen_while_hanging == [{0}]
     assert torque_enables(emulator) == {0}
-    assert (result["safety_state"], last_log_record(tmp_path / "run.mcap")[0]) == ("closed", "/insactor/summary")
+    assert (result["safety"]["state"], last_log_record(tmp_path / "run.mcap")[0]) == ("closed", "/insactor/summary")
 
 
 def test_a_bus_lost_before_arming_ends_torque_off_on_the_other_with_the_fault_in_the_summary(served, tmp_path):
@@ -149,8 +149,8 @@ def test_a_bus_lost_before_arming_ends_torque_off_on_the_other_with_the_fault_in
     out, err = proc.communicate(timeout=60)
     result = json.loads(out.strip().splitlines()[-1])
     assert proc.returncode == 1, err
-    assert (result["faulted_in"], result["safety_state"]) == ("waiting for the first plan", "closed")
-    assert "bus 'lower'" in result["hardware_fault"] and "torque off not confirmed on bus 'lower'" in result["safety_reason"]
+    assert (result["faulted_in"], result["safety"]["state"]) == ("waiting for the first plan", "closed")
+    assert "bus 'lower'" in result["hardware_fault"] and "torque off not confirmed on bus 'lower'" in result["safety"]["reason"]
     assert {s.value("torque_enable") for s in emulator.chains["upper"].servos.values()} == {0}
     assert last_log_record(tmp_path / "run.mcap")[0] == "/insactor/summary"
     assert "Traceback" not in err

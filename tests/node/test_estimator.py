@@ -20,7 +20,7 @@ def _walk_rig(robot, frame: int):
     world = World(robot)
     clip = import_clip("humanoid3d_walk", robot)
     world.reset_to_qpos(clip.qpos[frame], clip.qvel[frame])
-    hal = MujocoHal(robot, world.model, world.data)
+    hal = MujocoHal(world)
     hal.connect()
     hal.arm()
     return world, clip, hal

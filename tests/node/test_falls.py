@@ -19,26 +19,26 @@ from .conftest import Recording
 from .test_node import FAST, RecordingService
 
 
-def _limp(node):
-    node.backend.joints.set_gains(0.0, 0.0)
+def _limp(world):
+    world.joints.set_gains(0.0, 0.0)
 
 
 def test_a_fall_damps_the_robot_and_the_safe_state_says_why(make_node):
     log = Recording()
     node, world = make_node(telemetry=log, **FAST)
-    _limp(node)
+    _limp(world)
     stats = node.run(3.0)
     assert node.safe_reason.startswith(f"fell at {stats.fell_at_s:.2f} s (pelvis ")
     assert [f["kind"] for f in log.of("fault")][-2:] == ["fall", "safe_state"]
-    actuators = node.backend.joints.index.actuator_ids
+    actuators = world.joints.index.actuator_ids
     np.testing.assert_array_equal(world.model.actuator_gainprm[actuators, 0], 0.0)
-    np.testing.assert_array_equal(-world.model.actuator_biasprm[actuators, 2], node.backend.joints.kd)
+    np.testing.assert_array_equal(-world.model.actuator_biasprm[actuators, 2], world.joints.kd)
 
 
 def test_a_fall_ends_the_run_at_the_fall_with_no_plan_after_it(make_node):
     log = Recording()
     node, world = make_node(telemetry=log, **FAST)
-    _limp(node)
+    _limp(world)
     stats = node.run(3.0)
     assert stats.falls == 1 and node.ended_by_fall
     assert stats.ticks == round(stats.fell_at_s * 30) < 90
@@ -48,8 +48,8 @@ def test_a_fall_ends_the_run_at_the_fall_with_no_plan_after_it(make_node):
 
 def test_with_the_reset_recovery_a_fallen_character_stands_again_where_it_lay(make_node, robot):
     log = Recording()
-    node, _ = make_node(telemetry=log, recover=FallRecovery.RESET, **FAST)
-    _limp(node)
+    node, world = make_node(telemetry=log, recover=FallRecovery.RESET, **FAST)
+    _limp(world)
     node.run(2.0)
     ticks = log.of("tick")
     fall_tick = next(k for k, t in enumerate(ticks) if t["fallen"])
@@ -65,7 +65,7 @@ def test_with_the_reset_recovery_a_fallen_character_stands_again_where_it_lay(ma
 
 def test_with_the_reset_recovery_falls_are_counted_and_the_run_goes_on(make_node):
     node, world = make_node(recover=FallRecovery.RESET, **FAST)
-    _limp(node)
+    node.on_tick = lambda: _limp(world) is None  # limp again after each reset's re-arming
     stats = node.run(3.0)
     assert stats.falls >= 2
     assert (stats.ticks, node.safe_reason, node.ended_by_fall) == (90, None, False)
@@ -74,8 +74,8 @@ def test_with_the_reset_recovery_falls_are_counted_and_the_run_goes_on(make_node
 
 def test_with_the_reset_recovery_the_next_plan_starts_from_the_standing_pose_alone(make_node, service, robot):
     recorder = RecordingService(service)
-    node, _ = make_node(svc=recorder, recover=FallRecovery.RESET, **FAST)
-    _limp(node)
+    node, world = make_node(svc=recorder, recover=FallRecovery.RESET, **FAST)
+    _limp(world)
     node.run(2.0)
     job = next(job for job, _ in recorder.pairs if job.reason == "reset")
     assert len(job.history_qpos) == 1
@@ -98,8 +98,8 @@ def _reported_fallen(node, ticks):
 
 def test_with_get_up_a_fall_asks_for_a_get_up_from_the_fallen_history_without_waypoints(make_node, service):
     recorder = RecordingService(service)
-    node, _ = make_node(svc=recorder, waypoints=[(3.0, 0.0)], recover=FallRecovery.GET_UP, **FAST)
-    _limp(node)
+    node, world = make_node(svc=recorder, waypoints=[(3.0, 0.0)], recover=FallRecovery.GET_UP, **FAST)
+    _limp(world)
     node.run(3.0)
     job = next(job for job, _ in recorder.pairs if job.reason == "get-up")
     assert job.text in node.config.getup_texts and job.waypoints_xy == ()
@@ -109,8 +109,8 @@ def test_with_get_up_a_fall_asks_for_a_get_up_from_the_fallen_history_without_wa
 
 
 def test_a_robot_that_does_not_get_up_within_the_timeout_ends_the_run_in_the_safe_state(make_node):
-    node, _ = make_node(recover=FallRecovery.GET_UP, **FAST)
-    _limp(node)
+    node, world = make_node(recover=FallRecovery.GET_UP, **FAST)
+    _limp(world)
     stats = node.run(10.0)
     assert (stats.falls, stats.getups, stats.getup_failures, node.ended_by_fall) == (1, 0, 1, True)
     assert node.safe_reason == f"did not get up within 5 s of the fall at {stats.fell_at_s:.2f} s"
@@ -145,7 +145,7 @@ class PostureService:
 
 def test_a_fallen_pose_that_the_plan_calls_for_is_not_a_fall(make_node, service):
     node, world = make_node(svc=PostureService(service, low=True, tilted=True), **FAST)
-    _limp(node)
+    _limp(world)
     stats = node.run(3.0)
     assert world.fall_status().fallen
     assert (stats.falls, stats.ticks, node.safe_reason) == (0, 90, None)
@@ -153,7 +153,7 @@ def test_a_fallen_pose_that_the_plan_calls_for_is_not_a_fall(make_node, service)
 
 def test_a_fallen_pose_breaking_a_part_of_the_test_the_plan_keeps_is_a_fall(make_node, service):
     node, world = make_node(svc=PostureService(service, low=False, tilted=True), **FAST)
-    _limp(node)
+    _limp(world)
     stats = node.run(3.0)
     assert stats.falls == 1 and node.ended_by_fall
     assert stats.ticks < 90

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from insactor.errors import UserError
-from insactor.node.backends import SimBackend
+from insactor.node.backends import simulated
 from insactor.node.config import FallRecovery, NodeConfig
 from insactor.node.loop import HOLD, Node
 from insactor.node.messages import Instruction
@@ -82,7 +82,7 @@ def test_a_planner_that_keeps_crashing_is_restarted_three_times_then_the_node_go
     faults = [f["kind"] for f in log.of("fault")]
     assert faults[:4] == ["planner_crash"] * 3 + ["safe_state"]
     assert faults[4:] in ([], ["fall"])
-    assert np.all(world.model.actuator_gainprm[node.backend.joints.index.actuator_ids, 0] == 0.0)
+    assert np.all(world.model.actuator_gainprm[world.joints.index.actuator_ids, 0] == 0.0)
     assert stats.ticks == (30 if stats.falls == 0 else round(stats.fell_at_s * 30))  # the damped body's fall ends the run
 
 
@@ -111,7 +111,7 @@ def test_a_killed_planner_process_is_restarted_and_planning_goes_on(robot, skill
     planner = ProcessPlanner()
     planner.start()
     config = NodeConfig(planner_mode="process", ddim_steps=2, replan_lead_s=6.0, recover=FallRecovery.RESET)
-    node = Node(robot, SimBackend(world), skill, planner, config, Instruction("a person walks forward"),
+    node = Node(robot, simulated(world), skill, planner, config, Instruction("a person walks forward"),
                 standing_targets(robot), NullTelemetry(), log=lambda m: None)
     killed = []
 
