@@ -34,6 +34,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
+from insactor.errors import ConfigError
 from insactor.robot import RobotConfig
 
 
@@ -269,6 +270,12 @@ class Hal(ABC):
         fallback = self.last_targets_rad if self.last_targets_rad is not None else np.zeros(self.n_joints)
         t = np.where(np.isfinite(t), t, fallback)
         return np.clip(t, self.lower_rad, self.upper_rad)
+
+    def _require_every_joint_on(self, joint_indices: set[int]) -> None:
+        """ConfigError naming the first joint of the robot that none of this backend's buses carries."""
+        for i, j in enumerate(self.robot.joints):
+            if i not in joint_indices:
+                raise ConfigError(self.robot.path, f"joints[{i}].bus", f"joint {j.name!r} is not on a {self.name} bus (got {j.bus!r})")
 
     def _on_every_bus(self, buses: list, action: Callable[[object], None]) -> None:
         """`action(bus)` on each of `buses`, going on to the next when one fails: each failed bus is

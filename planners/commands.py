@@ -1,8 +1,8 @@
 """Command-line front ends of the planner: `insactor plan`, `insactor train planner`, `insactor eval
 plans` and `insactor quantize planner`.
 
-`register(subparsers)` adds both to the `insactor` parser; `python -m insactor.planners.commands`
-runs them standalone. With --json the last line of stdout is one JSON object.
+`register(subparsers)` adds them to the `insactor` parser (`torchrun ... -m insactor.cli train planner`
+runs the training on several processes). With --json the last line of stdout is one JSON object.
 """
 
 from __future__ import annotations
@@ -282,20 +282,3 @@ def register(subparsers: argparse._SubParsersAction) -> dict[str, argparse._SubP
         add(groups[name])
     return groups
 
-
-def main(argv: list[str] | None = None) -> int:
-    """Standalone entry point: `python -m insactor.planners.commands plan ...` or `... train planner ...`."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="insactor")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    args.command_line = shlex.join(["insactor", *argv])
-    try:
-        return args.func(args)
-    except UserError as exc:
-        print(f"insactor: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

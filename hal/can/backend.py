@@ -31,7 +31,6 @@ from dataclasses import dataclass
 import can
 import numpy as np
 
-from insactor.errors import ConfigError
 from insactor.hal.can.config import CanBus, MotorArrays, can_buses
 from insactor.hal.can.mit import ENTER_MOTOR_MODE, EXIT_MOTOR_MODE, SET_ZERO, reply_codes
 from insactor.hal.interface import BusReading, Fault, Hal, HalFault, HalState, ImuSource, JointState, joint_state
@@ -94,10 +93,7 @@ class CanHal(Hal):
         """`channels` overrides channels by bus name and `interface` every bus's interface (tests: "virtual")."""
         super().__init__(robot, imu, imu_stale_after_s)
         buses = can_buses(robot)
-        on_bus = {m.joint_index for b in buses for m in b.motors}
-        for i, j in enumerate(robot.joints):
-            if i not in on_bus:
-                raise ConfigError(robot.path, f"joints[{i}].bus", f"joint {j.name!r} is not on a can bus (got {j.bus!r})")
+        self._require_every_joint_on({m.joint_index for b in buses for m in b.motors})
         channels = channels or {}
         self.buses = [_Bus(b, interface or b.settings.interface, channels.get(b.settings.name, b.settings.channel)) for b in buses]
 

@@ -27,7 +27,6 @@ import numpy as np
 import serial
 from dynamixel_sdk import COMM_SUCCESS, PacketHandler
 
-from insactor.errors import ConfigError
 from insactor.hal.dynamixel.config import BusArrays, DxlBus, dynamixel_buses
 from insactor.hal.dynamixel.fast_sync_read import fast_sync_read_rx, fast_sync_read_tx
 from insactor.hal.dynamixel.port import LowLatencyPortHandler
@@ -103,10 +102,7 @@ class DynamixelHal(Hal):
         """`ports` overrides bus ports by bus name (e.g. the pty of an emulator)."""
         super().__init__(robot, imu, imu_stale_after_s)
         buses = dynamixel_buses(robot)
-        on_bus = {m.joint_index for b in buses for m in b.joints}
-        for i, j in enumerate(robot.joints):
-            if i not in on_bus:
-                raise ConfigError(robot.path, f"joints[{i}].bus", f"joint {j.name!r} is not on a dynamixel bus (got {j.bus!r})")
+        self._require_every_joint_on({m.joint_index for b in buses for m in b.joints})
         ports = ports or {}
         self.buses = [_Bus(b, ports.get(b.settings.name, b.settings.port)) for b in buses]
 

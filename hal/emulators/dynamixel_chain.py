@@ -21,13 +21,12 @@ Faults for tests are set per servo in `EmulatedServo.faults`.
 from __future__ import annotations
 
 import os
-from collections import Counter, deque
 import select
 import threading
 import time
-from typing import Callable
-import tty
+from collections import Counter, deque
 from dataclasses import dataclass
+from typing import Callable
 
 from insactor.hal.dynamixel.config import TickMap, dynamixel_buses
 from insactor.hal.dynamixel.control_table import (BUS_WATCHDOG_ERROR, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, BY_NAME,
@@ -35,6 +34,7 @@ from insactor.hal.dynamixel.control_table import (BUS_WATCHDOG_ERROR, BUS_WATCHD
                                                   VELOCITY_UNIT_RAD_S, register_at)
 from insactor.hal.emulators import dxl_wire as w
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.hal.emulators.pty_device import PtyDevice
 from insactor.robot import RobotConfig
 
 POLL_S = 0.05
@@ -192,7 +192,7 @@ class EmulatedServo:
             self.link.plant.command(m.joint_index, 0.0, 0.0, 0.0)
 
 
-class DynamixelChain:
+class DynamixelChain(PtyDevice):
     """Servos sharing one pseudo-terminal; `port` is the path to hand to dynamixel-sdk;
     `instructions` counts the instruction packets handled, by instruction byte."""
 
@@ -204,28 +204,10 @@ class DynamixelChain:
             servo.last_instruction_s = clock()
         self.crc_errors = 0
         self.instructions: Counter[int] = Counter()
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        self.port = os.ttyname(self._slave)
+        super().__init__("dynamixel-chain")
         self._buffer = bytearray()
         self._lock = threading.Lock()
-        self._stop = threading.Event()
         self._unplug_after_bytes: int | None = None
-        self._master_open = True
-        self._thread = threading.Thread(target=self._serve, name="dynamixel-chain", daemon=True)
-
-    def start(self) -> DynamixelChain:
-        """Start answering on the pty (in a daemon thread)."""
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """Stop answering and close the pty."""
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join()
-        self._close_master()
-        os.close(self._slave)
 
     def unplug(self, after_bytes: int | None = None) -> None:
         """Pull the adapter: the pty's master side closes, so the host's port fails with EIO. With
@@ -237,10 +219,6 @@ class DynamixelChain:
         else:
             self._unplug_after_bytes = after_bytes
 
-    def _close_master(self) -> None:
-        if self._master_open:
-            self._master_open = False
-            os.close(self._master)
 
     def __enter__(self) -> DynamixelChain:
         return self.start()

@@ -25,13 +25,13 @@ import struct
 import termios
 import threading
 import time
-import tty
 from typing import Callable
 
 import numpy as np
 
 from insactor.hal.imu.witmotion import encode_reading
 from insactor.hal.emulators.plant import MujocoPlant
+from insactor.hal.emulators.pty_device import PtyDevice
 from insactor.hal.interface import ImuReading
 from insactor.sim.rotations import quat_conj, quat_mul, rotate
 
@@ -43,7 +43,7 @@ def _readable_bytes(fd: int) -> int:
     return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
 
 
-class WitMotionEmulator:
+class WitMotionEmulator(PtyDevice):
     """A WitMotion IMU mounted `mount_quat_wxyz` (body to sensor) on the plant's IMU body, sampling
     every `period_s` of simulated time."""
 
@@ -53,10 +53,8 @@ class WitMotionEmulator:
         self.gravity_m_s2 = float(-plant.world.model.opt.gravity[2])
         self.period_s = period_s
         self.mount = np.asarray(mount_quat_wxyz, dtype=float)
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
+        super().__init__("witmotion-imu")
         os.set_blocking(self._master, False)
-        self.port = os.ttyname(self._slave)
         self.published = 0
         self.dropped = 0
         self._corrupt = False
@@ -64,8 +62,6 @@ class WitMotionEmulator:
         self._sample_clock_s: float | None = None
         self._sample_integral_m_s = np.zeros(3)
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._stream, name="witmotion-imu", daemon=True)
 
     def publish(self) -> None:
         """Write one packet set of the source's current reading."""
@@ -113,22 +109,10 @@ class WitMotionEmulator:
         """Flip a data byte of the next packet set (its checksum then fails)."""
         self._corrupt = True
 
-    def _stream(self) -> None:
+    def _serve(self) -> None:
+        """Stream a packet set every `period_s` of wall time when the plant has not published one."""
         while not self._stop.is_set():
             with self._lock:
                 if time.monotonic() - self._last_s >= self.period_s:
                     self._publish()
             self._stop.wait(self.period_s / 2)
-
-    def start(self) -> WitMotionEmulator:
-        """Start streaming (in a daemon thread)."""
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """Stop streaming and close the pty."""
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join()
-        os.close(self._master)
-        os.close(self._slave)

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from insactor.planners.commands import main
+from insactor.cli import main
 
 
 def test_plan_json_is_the_last_line_with_the_required_keys(tiny_model, capsys, tmp_path):

@@ -69,14 +69,14 @@ def test_a_distilled_student_is_exported_with_its_steps_and_its_teachers_normali
 
 
 def test_a_student_of_one_step_is_refused(tiny_model, capsys):
-    from insactor.planners.commands import main
+    from insactor.cli import main
 
     rc = main(["train", "planner", "--distill-from", str(tiny_model.parent / "planner.onnx"), "--student-steps", "1"])
     assert rc == 2 and "--student-steps must be >= 2 to distill, got 1" in capsys.readouterr().err
 
 
 def test_the_student_starts_from_its_teacher(tiny_model, tmp_path, capsys):
-    from insactor.planners.commands import main
+    from insactor.cli import main
     from insactor.planners.denoiser import weights_from_onnx
 
     teacher = tiny_model.parent / "planner.onnx"

@@ -8,7 +8,7 @@ import pytest
 from insactor.errors import ConfigError, UserError
 from insactor.hashing import file_sha256
 from insactor.onnx_session import open_session
-from insactor.planners.commands import main
+from insactor.cli import main
 from insactor.planners.manifest import load_manifest
 from insactor.planners.quantize import quantize_planner
 from insactor.planners.sampler import Planner, PlanRequest

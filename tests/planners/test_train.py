@@ -101,7 +101,7 @@ def test_two_process_torchrun_trains_and_exports(tmp_path):
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [
         sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1", "--master_port", str(free_port()),
-        "-m", "insactor.planners.commands", "train", "planner", "--data", "synthetic", "--steps", "12",
+        "-m", "insactor.cli", "train", "planner", "--data", "synthetic", "--steps", "12",
         "--plan-frames", str(TINY_FRAMES), "--width", "32", "--layers", "1", "--heads", "2", "--batch-size", "4",
         "--out", str(tmp_path / "model"), "--checkpoint-dir", str(tmp_path / "ckpt"),
     ]
