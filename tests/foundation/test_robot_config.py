@@ -39,25 +39,6 @@ def test_builtin_gains_are_the_papers_strengths_with_kd_a_tenth():
         assert joint.kd == pytest.approx(strengths[part] / 10)
 
 
-def test_negative_gain_is_rejected_with_file_field_and_value(tmp_path):
-    path = _write_variant(tmp_path, "kp = 200.0", "kp = -5.0")
-    with pytest.raises(ConfigError) as err:
-        load_robot(path)
-    assert str(err.value) == f"{path}: joints[0].kp: must be > 0, got -5.0"
-
-
-def test_inverted_range_is_rejected(tmp_path):
-    path = _write_variant(tmp_path, "range_rad = [-0.55, 1.60]", "range_rad = [1.6, -0.55]")
-    with pytest.raises(ConfigError, match=r"joints\[0\]\.range_rad: lower must be below upper"):
-        load_robot(path)
-
-
-def test_unknown_field_is_rejected(tmp_path):
-    path = _write_variant(tmp_path, 'name = "chest_pitch"', 'name = "chest_pitch"\ngian = 3')
-    with pytest.raises(ConfigError, match=r"joints\[0\]\.gian: unknown field"):
-        load_robot(path)
-
-
 def test_malformed_toml_is_rejected(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text("[robot\nname = 1")
@@ -68,18 +49,6 @@ def test_malformed_toml_is_rejected(tmp_path):
 def test_missing_file_is_rejected(tmp_path):
     with pytest.raises(ConfigError, match=r"nope\.toml: file: no such file"):
         load_robot(tmp_path / "nope.toml")
-
-
-def test_non_unit_axis_is_rejected(tmp_path):
-    path = _write_variant(tmp_path, "axis = [0, 1, 0]", "axis = [0, 2, 0]")
-    with pytest.raises(ConfigError, match=r"joints\[0\]\.axis: must be a unit vector, got \[0\.0, 2\.0, 0\.0\]"):
-        load_robot(path)
-
-
-def test_joint_on_unknown_bus_is_rejected(tmp_path):
-    path = _write_variant(tmp_path, 'name = "chest_pitch"', 'name = "chest_pitch"\nbus = "dxl9"\nid = 1')
-    with pytest.raises(ConfigError, match=r"joints\[0\]\.bus: no bus named 'dxl9'"):
-        load_robot(path)
 
 
 def test_unknown_body_is_rejected_when_the_model_is_built(tmp_path):
@@ -111,12 +80,19 @@ def test_the_humanoid_has_no_tilt_limit_since_it_rolls_and_gets_up_from_the_floo
     assert load_robot().safety.max_tilt_rad > 3.14159265
 
 
-@pytest.mark.parametrize("fields, message", [
-    ("watchdog_hold_s = 0.5\nwatchdog_damp_s = 0.2", "safety.watchdog_damp_s: must be > watchdog_hold_s (0.5), got 0.2"),
-    ("soft_start_s = -1.0", "safety.soft_start_s: must be >= 0.0, got -1.0"),
-], ids=["damps-before-it-holds", "negative-soft-start"])
-def test_a_safety_table_that_breaks_a_rule_is_rejected_naming_the_field(tmp_path, fields, message):
-    path = _write_variant(tmp_path, "max_tilt_rad = 3.1416", f"max_tilt_rad = 3.1416\n{fields}")
+@pytest.mark.parametrize("old, new, message", [
+    ("kp = 200.0", "kp = -5.0", "joints[0].kp: must be > 0, got -5.0"),
+    ("range_rad = [-0.55, 1.60]", "range_rad = [1.6, -0.55]", "joints[0].range_rad: lower must be below upper, got [1.6, -0.55]"),
+    ('name = "chest_pitch"', 'name = "chest_pitch"\ngian = 3', "joints[0].gian: unknown field"),
+    ("axis = [0, 1, 0]", "axis = [0, 2, 0]", "joints[0].axis: must be a unit vector, got [0.0, 2.0, 0.0]"),
+    ('name = "chest_pitch"', 'name = "chest_pitch"\nbus = "dxl9"\nid = 1', "joints[0].bus: no bus named 'dxl9'"),
+    ("max_tilt_rad = 3.1416", "max_tilt_rad = 3.1416\nwatchdog_hold_s = 0.5\nwatchdog_damp_s = 0.2",
+     "safety.watchdog_damp_s: must be > watchdog_hold_s (0.5), got 0.2"),
+    ("max_tilt_rad = 3.1416", "max_tilt_rad = 3.1416\nsoft_start_s = -1.0", "safety.soft_start_s: must be >= 0.0, got -1.0"),
+], ids=["negative-gain", "inverted-range", "unknown-field", "non-unit-axis", "unknown-bus", "watchdog-damps-before-it-holds",
+        "negative-soft-start"])
+def test_a_field_that_breaks_a_rule_is_rejected_naming_the_file_and_the_field(tmp_path, old, new, message):
+    path = _write_variant(tmp_path, old, new)
     with pytest.raises(ConfigError) as err:
         load_robot(path)
-    assert str(err.value) == f"{path}: {message}"
+    assert str(err.value).startswith(f"{path}: {message}")

@@ -50,10 +50,11 @@ def test_servo_not_answering_at_connect_faults_naming_it(dxl_hal, chains, dxl_ro
     assert str(info.value) == f"{where(dxl_robot)}: no answer to ping ([TxRxResult] There is no status packet!, 3 tries)"
 
 
-def test_one_missing_reply_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot):
+@pytest.mark.parametrize("fault", ["missing_replies", "bad_crc_replies"])
+def test_one_missing_or_corrupt_reply_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot, fault):
     held = running(dxl_hal)
     k, servo = knee(chains, dxl_robot)
-    servo.faults.missing_replies = 1
+    setattr(servo.faults, fault, 1)
     assert np.abs(dxl_hal.read().positions_rad[k] - held[k]) <= np.pi / 4096
 
 
@@ -62,13 +63,6 @@ def test_servo_not_answering_mid_run_faults_after_three_cycles(dxl_hal, chains, 
     _, servo = knee(chains, dxl_robot)
     servo.faults.silent = True
     assert fault_of(dxl_hal) == f"{where(dxl_robot)}: no status packet (timeout) (3 cycles in a row)"
-
-
-def test_one_crc_error_is_retried_within_the_cycle(dxl_hal, chains, dxl_robot):
-    held = running(dxl_hal)
-    k, servo = knee(chains, dxl_robot)
-    servo.faults.bad_crc_replies = 1
-    assert np.abs(dxl_hal.read().positions_rad[k] - held[k]) <= np.pi / 4096
 
 
 def test_persistent_crc_errors_fault_and_damp_the_others(dxl_hal, chains, dxl_robot):

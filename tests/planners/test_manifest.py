@@ -49,15 +49,15 @@ def test_other_robot_layout_is_refused(model_copy):
         load_manifest(model_copy, StateLayout(tuple(f"link{i}" for i in range(13))))
 
 
-def test_state_dim_that_does_not_fit_the_bodies_is_refused(model_copy):
-    edit(model_copy, state_dim=175)
-    with pytest.raises(ConfigError, match="state_dim: 175 does not fit 13 bodies"):
-        load_manifest(model_copy)
-
-
-def test_other_text_encoder_is_refused(model_copy):
-    edit(model_copy, text_encoder="clip-vit-b32")
-    with pytest.raises(ConfigError, match="text_encoder: model was trained with 'clip-vit-b32'"):
+@pytest.mark.parametrize("fields, message", [
+    ({"state_dim": 175}, "state_dim: 175 does not fit 13 bodies"),
+    ({"text_encoder": "clip-vit-b32"}, "text_encoder: model was trained with 'clip-vit-b32'"),
+    ({"known_inputs": "yes"}, "known_inputs: expected true or false, got 'yes'"),
+    ({"waypoint_guidance": 0}, "waypoint_guidance: expected a positive number or null, got 0"),
+], ids=["state-dim-off-the-bodies", "other-text-encoder", "known-inputs-not-boolean", "waypoint-guidance-zero"])
+def test_a_field_that_breaks_its_rule_is_refused_naming_it(model_copy, fields, message):
+    edit(model_copy, **fields)
+    with pytest.raises(ConfigError, match=message):
         load_manifest(model_copy)
 
 
@@ -81,18 +81,6 @@ def test_known_inputs_that_disagree_with_the_onnx_inputs_are_named(model_copy):
     edit(model_copy, known_inputs=False)
     with pytest.raises(ConfigError, match="known_inputs: manifest says false, the ONNX model's inputs are"):
         Planner(model_copy)
-
-
-def test_known_inputs_must_be_a_boolean(model_copy):
-    edit(model_copy, known_inputs="yes")
-    with pytest.raises(ConfigError, match="known_inputs: expected true or false, got 'yes'"):
-        load_manifest(model_copy)
-
-
-def test_waypoint_guidance_must_be_a_positive_number_or_null(model_copy):
-    edit(model_copy, waypoint_guidance=0)
-    with pytest.raises(ConfigError, match="waypoint_guidance: expected a positive number or null, got 0"):
-        load_manifest(model_copy)
 
 
 def test_a_manifest_without_waypoint_guidance_guides_goal_plans_like_the_others(model_copy):
