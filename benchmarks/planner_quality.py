@@ -9,9 +9,8 @@ same goals and seeds: the default (smooth inpainting, the body velocities shifte
 the body walks to the goal, frames whose foot goes through the floor raised out of it, then the
 root path rebuilt from the standing feet), the same not lifted, the same with the root path rebuilt
 from the root's velocity, lifted and not, and, with the
-root from the velocity and not lifted: without the walking, without it and with the heading
-rebuilt from the yaw rate and steered to the goal, smooth inpainting keeping the network's root,
-and hard inpainting (known entries overwritten only).
+root from the velocity and not lifted: without the walking, smooth inpainting keeping the
+network's root, and hard inpainting (known entries overwritten only).
 Prints one JSON object.
 Usage: python benchmarks/planner_quality.py [--model models/planner] [--goals 200] [--steps 10] [--guidance G]
 """
@@ -61,7 +60,6 @@ MODES = {
     "plans_root_from_velocity": SamplerConfig(root_from_feet=False),
     "plans_root_from_velocity_not_lifted": SamplerConfig(root_from_feet=False, lift_feet_onto_floor=False),
     "plans_without_walking_to_goal": SamplerConfig(walk_to_goal=False, root_from_feet=False, lift_feet_onto_floor=False),
-    "plans_steered_heading": SamplerConfig(steer_goal_heading=True, walk_to_goal=False, root_from_feet=False, lift_feet_onto_floor=False),
     "plans_network_root": SamplerConfig(root_from_velocity=False, walk_to_goal=False, root_from_feet=False, lift_feet_onto_floor=False),
     "plans_hard_inpainting": SamplerConfig(smooth_inpainting=False, root_from_velocity=False, walk_to_goal=False, root_from_feet=False,
                                            lift_feet_onto_floor=False),

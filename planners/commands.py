@@ -147,15 +147,10 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--foot-contact-weight", type=finite_float, default=d.foot_contact_weight,
                    help="weight of the squared error (m/s) of the world velocity of the feet that stand in the "
                         "reference, under the root path the sampler rebuilds from velocity (default: %(default)s)")
-    p.add_argument("--sampler-step-share", type=finite_float, default=d.sampler_step_share,
-                   help="share of each batch whose noise step is one of the run-time sampler's DDIM steps, the rest "
-                        "uniform over the schedule (default: %(default)s)")
     p.add_argument("--skip-connection", action="store_true",
                    help="output sqrt(alpha_bar) x_t plus a scaled correction instead of x0 directly")
-    p.add_argument("--no-known-inputs", action="store_true",
-                   help="the denoiser sees only x_t, not the known entries and their mask (a manifest with known_inputs false)")
     p.add_argument("--init-from", type=Path,
-                   help="start from the weights of this checkpoint or exported planner.onnx (a model of the same size; a checkpoint may be without known inputs)")
+                   help="start from the weights of this checkpoint or exported planner.onnx (a model of the same size)")
     p.add_argument("--distill-from", type=Path,
                    help="a teacher planner (checkpoint or exported planner.onnx, the same size): train a student that samples in "
                         "--student-steps DDIM steps what the teacher does in twice as many (progressive distillation; the "
@@ -177,8 +172,6 @@ def run_train_planner(args: argparse.Namespace) -> int:
         raise UserError(f"--velocity-weight must be >= 0, got {args.velocity_weight}")
     if args.foot_contact_weight < 0:
         raise UserError(f"--foot-contact-weight must be >= 0, got {args.foot_contact_weight}")
-    if not 0.0 <= args.sampler_step_share <= 1.0:
-        raise UserError(f"--sampler-step-share must be in 0..1, got {args.sampler_step_share}")
     if args.distill_from is not None and args.student_steps < 2:
         raise UserError(f"--student-steps must be >= 2 to distill, got {args.student_steps}")
     if args.distill_from is not None and args.foot_contact_weight > 0:
@@ -195,7 +188,6 @@ def run_train_planner(args: argparse.Namespace) -> int:
         lr=args.lr,
         velocity_weight=args.velocity_weight,
         foot_contact_weight=args.foot_contact_weight,
-        sampler_step_share=args.sampler_step_share,
         warmup_steps=min(500, max(args.steps // 10, 1)),
         checkpoint_every=args.checkpoint_every,
         max_minutes=args.max_minutes,
@@ -207,7 +199,7 @@ def run_train_planner(args: argparse.Namespace) -> int:
         distill_from=args.distill_from,
         student_ddim_steps=args.student_steps,
         model=DenoiserConfig(plan_frames=args.plan_frames, width=args.width, layers=args.layers, heads=args.heads,
-                             skip=args.skip_connection, known_inputs=not args.no_known_inputs),
+                             skip=args.skip_connection),
         corpus=CorpusConfig(plan_frames=args.plan_frames),
     )
     manifest = train(cfg, command=getattr(args, "command_line", None) or shlex.join(["insactor", *sys.argv[1:]]))

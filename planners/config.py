@@ -8,6 +8,9 @@ from pathlib import Path
 from insactor.planners.corpus import CorpusConfig
 from insactor.planners.schedule import Schedule
 
+DENOISER_INPUTS = ("x_t", "t", "text", "known", "mask")
+"""The exported denoiser's ONNX inputs, in order: noisy plan, step, text embedding, known values, their mask."""
+
 
 @dataclass(frozen=True)
 class DenoiserConfig:
@@ -23,7 +26,6 @@ class DenoiserConfig:
     text_dim: int = 256
     train_steps: int = 1000
     skip: bool = False
-    known_inputs: bool = True
 
     @property
     def tokens(self) -> int:
@@ -46,7 +48,6 @@ class TrainConfig:
     cond_drop: float = 0.1
     velocity_weight: float = 1.0
     foot_contact_weight: float = 0.0
-    sampler_step_share: float = 0.0
     ema_decay: float = 0.999
     checkpoint_every: int = 500
     max_minutes: float | None = None

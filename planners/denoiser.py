@@ -7,7 +7,7 @@ clean plan x0 (x0-prediction). Attention is written out with matmul/softmax so t
 ONNX exporter (dynamo=False) handles it. A zero text vector is the unconditional input
 (classifier-free guidance; training drops the text for `cond_drop` of the samples).
 
-With `known_inputs` (the default) each frame also carries the known entries (values where known,
+Each frame also carries the known entries (values where known,
 zero elsewhere) and their 0/1 mask, so the network is told what the plan must pass through
 (`planners.known_frames`) instead of only seeing it as noised entries of x_t; and the last frame's
 known root x, y (the goal) with its mask also goes into the condition token, which every frame
@@ -26,7 +26,7 @@ import math
 import torch
 from torch import nn
 
-from insactor.planners.config import DenoiserConfig
+from insactor.planners.config import DENOISER_INPUTS, DenoiserConfig
 from insactor.planners.schedule import Schedule
 
 
@@ -61,12 +61,11 @@ class Denoiser(nn.Module):
             raise ValueError(f"plan_frames {cfg.plan_frames} is not a multiple of patch_frames {cfg.patch_frames}")
         self.cfg = cfg
         patch = cfg.patch_frames * cfg.feature_dim
-        self.inp = nn.Linear(patch * (3 if cfg.known_inputs else 1), cfg.width)
+        self.inp = nn.Linear(patch * 3, cfg.width)
         self.pos = nn.Parameter(torch.randn(1, cfg.tokens + 1, cfg.width) * 0.02)
         self.time_mlp = nn.Sequential(nn.Linear(cfg.width, cfg.width), nn.SiLU(), nn.Linear(cfg.width, cfg.width))
         self.text = nn.Linear(cfg.text_dim, cfg.width)
-        if cfg.known_inputs:
-            self.goal = nn.Sequential(nn.Linear(4, cfg.width), nn.SiLU(), nn.Linear(cfg.width, cfg.width))
+        self.goal = nn.Sequential(nn.Linear(4, cfg.width), nn.SiLU(), nn.Linear(cfg.width, cfg.width))
         self.blocks = nn.ModuleList(_Block(cfg.width, cfg.heads) for _ in range(cfg.layers))
         self.norm = nn.LayerNorm(cfg.width)
         self.out = nn.Linear(cfg.width, patch)
@@ -79,16 +78,15 @@ class Denoiser(nn.Module):
         self.register_buffer("out_scale", out_scale, persistent=False)
 
     def forward(
-        self, x_t: torch.Tensor, t: torch.Tensor, text: torch.Tensor, known: torch.Tensor | None = None, mask: torch.Tensor | None = None
+        self, x_t: torch.Tensor, t: torch.Tensor, text: torch.Tensor, known: torch.Tensor, mask: torch.Tensor
     ) -> torch.Tensor:
         b = x_t.shape[0]
         cfg = self.cfg
-        frames = torch.cat([x_t, known * mask, mask], dim=-1) if cfg.known_inputs else x_t
+        frames = torch.cat([x_t, known * mask, mask], dim=-1)
         tokens = self.inp(frames.reshape(b, cfg.tokens, -1))
         angle = t.to(x_t.dtype)[:, None] * self.freqs[None, :]
         cond = self.time_mlp(torch.cat([torch.sin(angle), torch.cos(angle)], dim=-1)) + self.text(text)
-        if cfg.known_inputs:
-            cond = cond + self.goal(torch.cat([known[:, -1, :2] * mask[:, -1, :2], mask[:, -1, :2]], dim=-1))
+        cond = cond + self.goal(torch.cat([known[:, -1, :2] * mask[:, -1, :2], mask[:, -1, :2]], dim=-1))
         h = torch.cat([cond[:, None, :], tokens], dim=1) + self.pos
         for block in self.blocks:
             h = block(h)
@@ -96,26 +94,15 @@ class Denoiser(nn.Module):
         return self.skip[t][:, None, None] * x_t + self.out_scale[t][:, None, None] * correction
 
 
-def widen_input_layer(old_weight: torch.Tensor, cfg: DenoiserConfig) -> torch.Tensor:
-    """The input weights of a `known_inputs` model that starts as the plain model `old_weight`:
-    its x_t part copied, the known-value and mask parts zero."""
-    width, f = old_weight.shape[0], cfg.feature_dim
-    new = torch.zeros(width, cfg.patch_frames, 3 * f, dtype=old_weight.dtype)
-    new[:, :, :f] = old_weight.reshape(width, cfg.patch_frames, f)
-    return new.reshape(width, -1)
-
-
 def export_onnx(model: Denoiser, path: str) -> None:
     """Write the denoiser as ONNX (opset 17, legacy exporter), batch size dynamic; inputs x_t, t,
-    text (and known, mask with `known_inputs`), output x0."""
+    text, known and mask, output x0."""
     cfg = model.cfg
     model = model.eval()
     x = torch.zeros(2, cfg.plan_frames, cfg.feature_dim)
     t = torch.zeros(2, dtype=torch.int64)
     text = torch.zeros(2, cfg.text_dim)
-    args, names = (x, t, text), ["x_t", "t", "text"]
-    if cfg.known_inputs:
-        args, names = (x, t, text, torch.zeros_like(x), torch.zeros_like(x)), names + ["known", "mask"]
+    args, names = (x, t, text, torch.zeros_like(x), torch.zeros_like(x)), list(DENOISER_INPUTS)
     with torch.no_grad():
         torch.onnx.export(
             model,

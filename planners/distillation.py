@@ -38,15 +38,12 @@ class Distillation:
 
     @torch.no_grad()
     def target(self, x_t: torch.Tensor, t: torch.Tensor, t_next: torch.Tensor, text: torch.Tensor,
-               x0: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+               x0: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """The student's x0 target for x_t at step t: two teacher DDIM steps to t_next, inverted into
         one (entries where `mask` is 1 are the known values of `x0`, kept clean and returned as such)."""
         mid = torch.div(t + t_next, 2, rounding_mode="floor")
         x = x_t
         for start, end in ((t, mid), (mid, t_next)):
-            x0_hat = self.teacher(x, start, text, x0, mask) if mask is not None else self.teacher(x, start, text)
-            x = self.scheduler.step(x0_hat, start, x, end)
-            if mask is not None:
-                x = mask * x0 + (1 - mask) * x
-        reached = self.scheduler.x0_reaching(x_t, x, t, t_next)
-        return reached if mask is None else mask * x0 + (1 - mask) * reached
+            x0_hat = self.teacher(x, start, text, x0, mask)
+            x = mask * x0 + (1 - mask) * self.scheduler.step(x0_hat, start, x, end)
+        return mask * x0 + (1 - mask) * self.scheduler.x0_reaching(x_t, x, t, t_next)

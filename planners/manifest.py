@@ -2,8 +2,8 @@
 
 It records the state layout (dim, body names), the plan rate and length, the feature
 normalisation, the text encoder, the diffusion schedule, the default sampling settings, the
-corpus hash, the training command, the ONNX file's sha256, whether the denoiser takes the
-known entries as inputs (`known_inputs`; absent in older manifests, which means no), and for a
+corpus hash, the training command, the ONNX file's sha256, `known_inputs: true` (the denoiser
+takes the known entries and their mask as inputs: the only form the sampler runs), and for a
 model whose weights were quantized after training (`planners.quantize`) how that was done
 (`quantization`; absent or null: float32 weights as trained).
 `load_manifest` validates every field before the runtime touches the model; a corrupt or
@@ -73,7 +73,6 @@ class PlannerManifest:
     corpus_hash: str
     vocabulary: tuple[str, ...]
     training: TrainingRecord
-    known_inputs: bool = False
     waypoint_guidance: float | None = None
     quantization: QuantizationRecord | None = None
     format: str = MANIFEST_FORMAT
@@ -96,6 +95,7 @@ class PlannerManifest:
         """The manifest as pretty JSON."""
         raw = asdict(self)
         raw["body_names"] = list(self.body_names)
+        raw["known_inputs"] = True
         return json.dumps(raw, indent=1) + "\n"
 
 
@@ -125,11 +125,11 @@ def _floats(path: Path, raw: dict, key: str, n: int, positive: bool = False) -> 
     return tuple(float(v) for v in value)
 
 
-def _known_inputs(path: Path, raw: dict) -> bool:
-    value = raw.get("known_inputs", False)
-    if not isinstance(value, bool):
-        raise ConfigError(path, "known_inputs", f"expected true or false, got {value!r}")
-    return value
+def _require_known_inputs(path: Path, raw: dict) -> None:
+    value = raw.get("known_inputs")
+    if value is not True:
+        raise ConfigError(path, "known_inputs", f"expected true (the sampler gives the denoiser the known entries and their "
+                                                f"mask; retrain a model without them), got {value!r}")
 
 
 def _optional_positive(path: Path, raw: dict, key: str) -> float | None:
@@ -199,6 +199,7 @@ def load_manifest(path: Path, layout: StateLayout | None = None, check_onnx: boo
         training = TrainingRecord(str(tr["command"]), int(tr["steps"]), float(tr["seconds"]), int(tr["world_size"]), str(tr["finished_utc"]))
     except (KeyError, TypeError, ValueError) as exc:
         raise ConfigError(path, "training", f"incomplete record ({exc})") from None
+    _require_known_inputs(path, raw)
     manifest = PlannerManifest(
         onnx_file=_get(path, raw, "onnx_file", str),
         onnx_sha256=_get(path, raw, "onnx_sha256", str),
@@ -217,7 +218,6 @@ def load_manifest(path: Path, layout: StateLayout | None = None, check_onnx: boo
         corpus_hash=_get(path, raw, "corpus_hash", str),
         vocabulary=tuple(_get(path, raw, "vocabulary", list)),
         training=training,
-        known_inputs=_known_inputs(path, raw),
         waypoint_guidance=_optional_positive(path, raw, "waypoint_guidance"),
         quantization=_quantization(path, raw),
     )

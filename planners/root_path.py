@@ -15,10 +15,8 @@ frames far more than the clips' heading does. The root's yaw rate
 (its angular velocity about the vertical, a local quantity the network gets right) integrates
 to a heading that turns as smoothly as the clips do; the root's tilt is the plan's own (the root
 body's orientation in the heading frame). The integral knows nothing of a goal, though, while the
-network's heading leans toward it; with a goal, the heading can get the constant extra turn rate
-(searched over +-1.5 rad/s) whose velocity path ends closest to the goal, so what is left for the
-linear spread above is small (`steer_goal_heading`). By default the sampler uses the rebuilt
-heading for plans without a goal only, and goal plans keep the network's heading (docs/planner.md).
+network's heading leans toward it, so the sampler uses the rebuilt heading for plans without a goal
+only, and goal plans keep the network's heading (docs/planner.md).
 
 The root's own velocity and the network's legs disagree too: a foot on the floor slides under a
 root that follows the velocity. `root_from_feet` rebuilds the path from the feet instead: each
@@ -40,38 +38,19 @@ from insactor.sim.rotations import heading_angle, quat_mul, quat_normalize, yaw_
 from insactor.sim.state import StateLayout
 
 
-def heading_from_yaw_rate(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray | None) -> np.ndarray:
+def heading_from_yaw_rate(plan: np.ndarray, layout: StateLayout, fps: float, start: int) -> np.ndarray:
     """`plan` (L, dim) with the root orientation from frame `start` on turned by the integral of
-    the root's yaw rate from frame `start`'s heading, plus with a goal the constant extra turn rate
-    that takes the root's own velocity path closest to it; the tilt is kept (frames up to `start`
+    the root's yaw rate from frame `start`'s heading; the tilt is kept (frames up to `start`
     unchanged)."""
     out = np.array(plan, dtype=float, copy=True)
     parts = layout.split(out[start:])
     yaw_rate = parts["body_angvel"][:, 0, 2]
-    t_s = np.arange(len(yaw_rate)) / fps
     turned = np.concatenate([[0.0], np.cumsum(0.5 * (yaw_rate[:-1] + yaw_rate[1:])) / fps])
     yaw = heading_angle(quat_normalize(parts["root_quat"][0])) + turned
-    if goal_xy is not None:
-        yaw = yaw + _turn_rate_to_goal(parts, yaw, fps, np.asarray(goal_xy, dtype=float)) * t_s
     root_in_heading = quat_normalize(parts["body_quat"][:, 0])
     tilt = quat_mul(yaw_quat(-heading_angle(root_in_heading)), root_in_heading)
     out[start + 1 :, layout.root_quat] = quat_mul(yaw_quat(yaw), tilt)[1:]
     return out
-
-
-STEER_RATES_RAD_S = np.linspace(-1.5, 1.5, 121)
-"""Extra turn rates tried to steer a plan's own path to its goal (0.025 rad/s apart)."""
-
-
-def _turn_rate_to_goal(parts: dict, yaw: np.ndarray, fps: float, goal_xy: np.ndarray) -> float:
-    """The constant extra turn rate (rad/s) whose heading takes the root's own velocity path closest to the goal."""
-    t_s = np.arange(len(yaw)) / fps
-    headings = yaw[None, :] + STEER_RATES_RAD_S[:, None] * t_s[None, :]
-    v = parts["body_linvel"][:, 0, :2]
-    c, s = np.cos(headings), np.sin(headings)
-    vx, vy = c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]
-    ends = parts["root_pos"][0, :2] + np.stack([vx[:, :-1].sum(1), vy[:, :-1].sum(1)], -1) / fps
-    return float(STEER_RATES_RAD_S[np.argmin(np.linalg.norm(ends - goal_xy, axis=-1))])
 
 
 def root_from_velocity(plan: np.ndarray, layout: StateLayout, fps: float, start: int, goal_xy: np.ndarray | None) -> np.ndarray:

@@ -15,19 +15,15 @@ floor stays in place, the way left to a goal made up where no foot is down
 (`root_path.root_from_feet`; `root_from_feet=False` rebuilds it from the plan's own root velocity,
 the way left spread evenly), and in a plan without a goal the heading from its own yaw rate
 (`planners.root_path`; off with `root_from_velocity=False`, the heading alone with
-`heading_from_yaw_rate=False`; `steer_goal_heading=True` also rebuilds the heading of goal plans,
-steered to the goal), so root and legs agree. Before that, frames whose foot goes through the floor
+`heading_from_yaw_rate=False`), so root and legs agree. Before that, frames whose foot goes through the floor
 are raised out of it, the lift eased in and out over LIFT_EASE_HALF_WIDTH_FRAMES frames on either
-side (`motion.lift_onto_floor`; off with `lift_feet_onto_floor=False`). Known entries, for a
-model trained with known inputs (`planners.known_frames`; the model is also given the known values
-and their mask, and x_t carries the clean values there):
+side (`motion.lift_onto_floor`; off with `lift_feet_onto_floor=False`). Known entries
+(`planners.known_frames`; the model is also given the known values and their mask, and x_t carries
+the clean values there):
 
 - start: root x, y at the origin in frame 0 (no history);
 - goal: root x, y at the waypoint in the last frame;
 - history: every feature of the first frames, from the last executed states (at most a quarter).
-
-For older models (no known inputs) the paper's scheme: with a goal and no history the start is
-pinned in the first quarter of the frames and the goal in the last quarter.
 
 Plans are made in the canonical frame (first frame's root at the origin, heading 0) and moved to
 the world. Several waypoints are reached by autoregressive replanning: each new segment takes the
@@ -47,6 +43,7 @@ import numpy as np
 from insactor.errors import ConfigError, UserError
 from insactor.onnx_session import open_session
 from insactor.planners import motion
+from insactor.planners.config import DENOISER_INPUTS
 from insactor.planners.ddim import DDIMScheduler
 from insactor.planners.inpainting import SmoothInpainting
 from insactor.planners.known_frames import known_mask
@@ -84,8 +81,6 @@ class SamplerConfig:
     """Rebuild the root so standing feet stay in place; False integrates the root's own velocity."""
     heading_from_yaw_rate: bool = True
     """Rebuild the heading of plans without a goal from their yaw rate."""
-    steer_goal_heading: bool = False
-    """Rebuild goal plans' heading too, steered to the goal."""
 
 
 @dataclass(frozen=True)
@@ -150,9 +145,9 @@ class Planner:
         shape = inputs[0].shape
         if list(shape[1:]) != [self.manifest.plan_frames, self.manifest.state_dim]:
             raise ConfigError(path, "plan_frames", f"manifest says ({self.manifest.plan_frames}, {self.manifest.state_dim}), the ONNX model takes {shape[1:]}")
-        takes_known = [i.name for i in inputs[3:]] == ["known", "mask"]
-        if takes_known != self.manifest.known_inputs:
-            raise ConfigError(path, "known_inputs", f"manifest says {str(self.manifest.known_inputs).lower()}, the ONNX model's inputs are {[i.name for i in inputs]}")
+        names = [i.name for i in inputs]
+        if names != list(DENOISER_INPUTS):
+            raise ConfigError(path, "onnx_file", f"the ONNX model's inputs are {names}, expected {list(DENOISER_INPUTS)}")
         self.mean, self.std = self.manifest.mean_std()
         self.scheduler = DDIMScheduler(self.manifest.diffusion, self.manifest.ddim_steps)
         self.encoder = TextEncoder()
@@ -161,13 +156,12 @@ class Planner:
         self.sampler = sampler
 
     def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        """Guided x0 prediction for one normalised plan (L, dim); `known` and `mask` (float32, L x dim)
-        go to models with known inputs and are ignored by older ones."""
+        """Guided x0 prediction for one normalised plan (L, dim), given the known values and their
+        mask (float32, L x dim)."""
         n = 1 if guidance == 1.0 else 2
         feeds = {"x_t": np.repeat(x_t[None], n, 0).astype(np.float32), "t": np.full(n, t, np.int64)}
         feeds["text"] = text[None] if n == 1 else np.stack([text, self.encoder.encode_null()])
-        if self.manifest.known_inputs:
-            feeds["known"], feeds["mask"] = np.repeat(known[None], n, 0), np.repeat(mask[None], n, 0)
+        feeds["known"], feeds["mask"] = np.repeat(known[None], n, 0), np.repeat(mask[None], n, 0)
         out = self.session.run(None, feeds)[0]
         return out[0] if n == 1 else out[1] + guidance * (out[0] - out[1])
 
@@ -180,15 +174,11 @@ class Planner:
         in the last frame's root x, y (`root_path.walk_to_goal`)."""
         x = rng.standard_normal(target.shape).astype(np.float32)
         mask = known.astype(np.float32)
-        clean_known = self.manifest.known_inputs
         known_values = np.where(known, target, 0.0).astype(np.float32)
         smooth = SmoothInpainting(known, (ROOT_XY.start, ROOT_XY.start + 1), FADE_FRAMES) if self.sampler.smooth_inpainting else None
         self.scheduler.set_timesteps(steps)
         for t, t_next in zip(self.scheduler.timesteps, self.scheduler.next_timesteps):
-            if clean_known:
-                x = np.where(known, target, x).astype(np.float32)
-            else:
-                x = np.where(known, self.scheduler.add_noise(target, rng.standard_normal(target.shape), t), x).astype(np.float32)
+            x = np.where(known, target, x).astype(np.float32)
             x0 = self.denoise(x, int(t), text, guidance, known_values, mask)
             x0 = smooth.apply(x0, target) if smooth is not None else np.where(known, target, x0)
             if walk_from is not None:
@@ -219,9 +209,7 @@ class Planner:
             h = len(hist)
         known = known_mask(n, dim, h, goal_xy is not None)
         if goal_xy is not None:
-            goal_frames = slice(n - 1, n) if self.manifest.known_inputs else slice(n - quarter, n)
-            if not self.manifest.known_inputs and h == 0:
-                known[:quarter, ROOT_XY] = True
+            goal_frames = slice(n - 1, n)
             c, s = np.cos(-yaw), np.sin(-yaw)
             d = np.asarray(goal_xy, dtype=float) - xy
             target[goal_frames, ROOT_XY] = (c * d[0] - s * d[1], s * d[0] + c * d[1])
@@ -234,8 +222,8 @@ class Planner:
             x = motion.lift_onto_floor(x, self.layout, start=h, smooth_half_width=LIFT_EASE_HALF_WIDTH_FRAMES)
         if self.sampler.root_from_velocity:
             goal = target[-1, ROOT_XY] if goal_xy is not None else None
-            if self.sampler.heading_from_yaw_rate and (goal is None or self.sampler.steer_goal_heading):
-                x = heading_from_yaw_rate(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
+            if self.sampler.heading_from_yaw_rate and goal is None:
+                x = heading_from_yaw_rate(x, self.layout, self.manifest.fps, max(h - 1, 0))
             rebuild = root_from_feet if self.sampler.root_from_feet else root_from_velocity
             x = rebuild(x, self.layout, self.manifest.fps, max(h - 1, 0), goal)
         canon = motion.normalise_quats(x, self.layout)

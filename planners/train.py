@@ -32,9 +32,8 @@ from insactor.errors import UserError
 from insactor.hashing import file_sha256
 from insactor.planners import corpus as corpus_mod
 from insactor.planners.config import TrainConfig
-from insactor.planners.ddim import DDIMScheduler
 from insactor.planners.ddim_torch import TorchDDIM
-from insactor.planners.denoiser import Denoiser, export_onnx, weights_from_onnx, widen_input_layer
+from insactor.planners.denoiser import Denoiser, export_onnx, weights_from_onnx
 from insactor.planners.distillation import Distillation
 from insactor.planners.foot_contact_loss import FootContactLoss, reference_contacts
 from insactor.planners.known_frames import training_masks
@@ -162,21 +161,8 @@ def frame_difference_loss(x0_hat: torch.Tensor, x0: torch.Tensor) -> torch.Tenso
     return torch.mean(((x0_hat[:, 1:] - x0_hat[:, :-1]) - (x0[:, 1:] - x0[:, :-1])) ** 2)
 
 
-def draw_noise_steps(gen: torch.Generator, cfg: TrainConfig) -> torch.Tensor:
-    """Noise steps of one batch, uniform over the schedule except a `sampler_step_share` of them drawn
-    from the run-time sampler's `ddim_steps` DDIM steps, the only ones a plan asks the network for."""
-    t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen)
-    if cfg.sampler_step_share > 0:
-        visited = torch.from_numpy(DDIMScheduler(cfg.schedule, cfg.ddim_steps).timesteps)
-        pick = torch.rand(cfg.batch_size, generator=gen) < cfg.sampler_step_share
-        t = torch.where(pick, visited[torch.randint(0, len(visited), (cfg.batch_size,), generator=gen)], t)
-    return t
-
-
 def init_weights(model: Denoiser, path: Path) -> None:
-    """Load a checkpoint's EMA weights, or the weights of an exported `planner.onnx`, into `model`. Into a known-inputs model, a plain model's input
-    layer is widened (zero weights for the new inputs) and the goal pathway starts with a zero
-    output layer, so the model starts out computing what the plain one did."""
+    """Load a checkpoint's EMA weights, or the weights of an exported `planner.onnx`, into `model`."""
     if path.suffix == ".onnx":
         try:
             state = weights_from_onnx(str(path))
@@ -190,13 +176,6 @@ def init_weights(model: Denoiser, path: Path) -> None:
             raise UserError(f"--init-from {path}: not a planner checkpoint ({exc})") from None
     if "inp.weight" not in state:
         raise UserError(f"--init-from {path}: no planner input layer (inp.weight) in it; not a planner's weights")
-    weight = state["inp.weight"]
-    if model.cfg.known_inputs and weight.shape[1] * 3 == model.inp.weight.shape[1]:
-        state["inp.weight"] = widen_input_layer(weight, model.cfg)
-        fresh = {f"goal.{k}": v.clone() for k, v in model.goal.state_dict().items()}
-        fresh["goal.2.weight"].zero_()
-        fresh["goal.2.bias"].zero_()
-        state.update(fresh)
     try:
         model.load_state_dict(state)
     except RuntimeError as exc:
@@ -284,20 +263,16 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         if distillation is not None:
             t, t_next = distillation.draw_steps(gen, cfg.batch_size)
         else:
-            t = draw_noise_steps(gen, cfg).to(dist.device)
+            t = torch.randint(0, cfg.schedule.train_steps, (cfg.batch_size,), generator=gen).to(dist.device)
         noise = torch.randn(x0.shape, generator=gen).to(dist.device)
         x_t = noising.add_noise(x0, noise, t)
         for group in opt.param_groups:
             group["lr"] = _lr_at(cfg, step)
-        mask = None
-        if cfg.model.known_inputs:
-            history = min(cfg.max_history_frames, cfg.model.plan_frames // 4)
-            mask = torch.from_numpy(training_masks(rng, cfg.batch_size, cfg.model.plan_frames, cfg.model.feature_dim, history))
-            mask = mask.to(dist.device, torch.float32)
-            x_t = mask * x0 + (1 - mask) * x_t
-            x0_hat = net(x_t, t, text.to(dist.device), x0, mask)
-        else:
-            x0_hat = net(x_t, t, text.to(dist.device))
+        history = min(cfg.max_history_frames, cfg.model.plan_frames // 4)
+        mask = torch.from_numpy(training_masks(rng, cfg.batch_size, cfg.model.plan_frames, cfg.model.feature_dim, history))
+        mask = mask.to(dist.device, torch.float32)
+        x_t = mask * x0 + (1 - mask) * x_t
+        x0_hat = net(x_t, t, text.to(dist.device), x0, mask)
         target = x0
         if distillation is not None:
             target = distillation.target(x_t, t, t_next, text.to(dist.device), x0, mask)
@@ -346,7 +321,6 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         waypoint_guidance=cfg.waypoint_guidance,
         corpus_hash=corpus.hash,
         vocabulary=tuple(sorted(corpus.vocabulary)),
-        known_inputs=cfg.model.known_inputs,
         training=TrainingRecord(
             command=command,
             steps=step,

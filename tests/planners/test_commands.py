@@ -19,7 +19,7 @@ def test_plan_json_records_the_sampler_steps_taken(tiny_model, capsys):
     main(["plan", "walk", "--model", str(tiny_model), "--json"])
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["sampler"] == {
         "smooth_inpainting": True, "walk_to_goal": True, "lift_feet_onto_floor": True, "root_from_velocity": True,
-        "root_from_feet": True, "heading_from_yaw_rate": True, "steer_goal_heading": False}
+        "root_from_feet": True, "heading_from_yaw_rate": True}
 
 
 def test_plan_file_holds_the_states(tiny_model, tmp_path, capsys):

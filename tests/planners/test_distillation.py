@@ -36,7 +36,7 @@ def test_with_a_perfect_teacher_the_target_is_the_clean_plan():
     x0 = torch.randn(3, 8, 5)
     distillation = Distillation(OracleTeacher(x0), student())
     t, t_next = torch.tensor([999, 749, 250]), torch.tensor([749, 500, 0])
-    target = distillation.target(noised(x0, t), t, t_next, torch.zeros(3, 4), x0, None)
+    target = distillation.target(noised(x0, t), t, t_next, torch.zeros(3, 4), x0, torch.zeros_like(x0))
     assert torch.allclose(target, x0, atol=1e-3)
 
 

@@ -36,11 +36,15 @@ def test_corrupt_json_names_the_file(model_copy):
         load_manifest(model_copy)
 
 
-def test_missing_field_is_named(model_copy):
+@pytest.mark.parametrize("field, message", [
+    ("corpus_hash", "corpus_hash: missing"),
+    ("known_inputs", "known_inputs: expected true .*, got None"),
+], ids=["corpus-hash", "known-inputs: a model from before them"])
+def test_a_missing_field_is_named(model_copy, field, message):
     raw = json.loads(model_copy.read_text())
-    del raw["corpus_hash"]
+    del raw[field]
     model_copy.write_text(json.dumps(raw))
-    with pytest.raises(ConfigError, match="corpus_hash: missing"):
+    with pytest.raises(ConfigError, match=message):
         load_manifest(model_copy)
 
 
@@ -52,9 +56,9 @@ def test_other_robot_layout_is_refused(model_copy):
 @pytest.mark.parametrize("fields, message", [
     ({"state_dim": 175}, "state_dim: 175 does not fit 13 bodies"),
     ({"text_encoder": "clip-vit-b32"}, "text_encoder: model was trained with 'clip-vit-b32'"),
-    ({"known_inputs": "yes"}, "known_inputs: expected true or false, got 'yes'"),
+    ({"known_inputs": False}, "known_inputs: expected true"),
     ({"waypoint_guidance": 0}, "waypoint_guidance: expected a positive number or null, got 0"),
-], ids=["state-dim-off-the-bodies", "other-text-encoder", "known-inputs-not-boolean", "waypoint-guidance-zero"])
+], ids=["state-dim-off-the-bodies", "other-text-encoder", "no-known-inputs", "waypoint-guidance-zero"])
 def test_a_field_that_breaks_its_rule_is_refused_naming_it(model_copy, fields, message):
     edit(model_copy, **fields)
     with pytest.raises(ConfigError, match=message):
@@ -73,14 +77,6 @@ def test_bad_normalisation_is_refused(model_copy):
     edit(model_copy, feature_std=[0.0] + std[1:])
     with pytest.raises(ConfigError, match="feature_std: every entry must be > 0"):
         load_manifest(model_copy)
-
-
-def test_known_inputs_that_disagree_with_the_onnx_inputs_are_named(model_copy):
-    from insactor.planners.sampler import Planner
-
-    edit(model_copy, known_inputs=False)
-    with pytest.raises(ConfigError, match="known_inputs: manifest says false, the ONNX model's inputs are"):
-        Planner(model_copy)
 
 
 def test_a_manifest_without_waypoint_guidance_guides_goal_plans_like_the_others(model_copy):

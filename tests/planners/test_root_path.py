@@ -109,13 +109,13 @@ def test_a_jumping_heading_is_rebuilt_from_the_yaw_rate():
     jumping = turn.copy()
     jumps = np.where(np.arange(60) % 8 < 4, 0.0, 1.5)
     jumping[:, L.root_quat] = quat_mul(yaw_quat(jumps), turn[:, L.root_quat])
-    rebuilt = heading_from_yaw_rate(jumping, L, 30.0, start=0, goal_xy=None)
+    rebuilt = heading_from_yaw_rate(jumping, L, 30.0, start=0)
     assert np.abs(_headings(rebuilt) - _headings(turn)).max() < 1e-3
 
 
 def test_the_rebuilt_heading_keeps_the_root_tilt():
     turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
-    rebuilt = heading_from_yaw_rate(turn, L, 30.0, start=0, goal_xy=None)
+    rebuilt = heading_from_yaw_rate(turn, L, 30.0, start=0)
     assert np.abs(np.abs(np.sum(rebuilt[:, L.root_quat] * turn[:, L.root_quat], axis=-1)) - 1.0).max() < 1e-6
 
 
@@ -123,17 +123,9 @@ def test_frames_up_to_the_start_keep_their_heading():
     turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
     turned = turn.copy()
     turned[:, L.root_quat] = quat_mul(yaw_quat(np.full(60, 0.7)), turn[:, L.root_quat])
-    rebuilt = heading_from_yaw_rate(turned, L, 30.0, start=10, goal_xy=None)
+    rebuilt = heading_from_yaw_rate(turned, L, 30.0, start=10)
     assert np.array_equal(rebuilt[:11], turned[:11])
     assert _headings(rebuilt)[-1] - _headings(turned)[-1] == pytest.approx(0.0, abs=1e-3)
-
-
-def test_with_a_goal_a_straight_walk_is_turned_at_the_rate_that_walks_it_there():
-    walk = posed_clip("walk", 60, 1.0, 0.0, 0.3).states
-    turn = posed_clip("turn", 60, 1.0, 0.5, 0.3).states
-    steered = heading_from_yaw_rate(walk, L, 30.0, start=0, goal_xy=turn[-1, :2])
-    assert np.abs(_headings(steered) - _headings(turn)).max() < 0.025 * 2.0
-    assert np.linalg.norm(velocity_path_xy(steered, L, 30.0)[-1] - turn[-1, :2]) < 0.05
 
 
 def test_walking_to_the_goal_ends_the_roots_own_velocity_path_on_it():

@@ -77,7 +77,7 @@ def test_without_walking_to_the_goal_the_root_drifts_from_its_velocity_path(plan
 
 
 def test_a_plan_records_the_sampler_config_it_was_sampled_with(planner):
-    config = SamplerConfig(root_from_feet=False, steer_goal_heading=True)
+    config = SamplerConfig(root_from_feet=False, heading_from_yaw_rate=False)
     assert Planner(planner.manifest_path, sampler=config).plan(PlanRequest("a person walks forward")).sampler == config
     assert planner.plan(PlanRequest("a person walks forward")).sampler == SamplerConfig()
 

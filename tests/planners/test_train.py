@@ -39,21 +39,6 @@ def test_onnx_export_matches_torch(tmp_path):
     assert np.abs(got - want).max() < 1e-4
 
 
-def test_a_plain_model_starts_a_known_inputs_model_with_the_same_output(tmp_path):
-    from insactor.planners.train import init_weights
-
-    torch.manual_seed(0)
-    cfg = DenoiserConfig(feature_dim=176, plan_frames=TINY_FRAMES, width=32, layers=1, heads=2)
-    plain = Denoiser(dataclasses.replace(cfg, known_inputs=False)).eval()
-    torch.save({"ema": plain.state_dict()}, tmp_path / "checkpoint.pt")
-    widened = Denoiser(cfg).eval()
-    init_weights(widened, tmp_path / "checkpoint.pt")
-    x, t, text = torch.randn(2, TINY_FRAMES, 176), torch.tensor([3, 700]), torch.randn(2, 256)
-    known, mask = torch.randn(2, TINY_FRAMES, 176), torch.ones(2, TINY_FRAMES, 176)
-    with torch.no_grad():
-        assert torch.allclose(widened(x, t, text, known, mask), plain(x, t, text), atol=1e-6)
-
-
 def test_frame_difference_loss_ignores_a_constant_offset_and_counts_jitter():
     from insactor.planners.train import frame_difference_loss
 
@@ -66,17 +51,18 @@ def test_frame_difference_loss_ignores_a_constant_offset_and_counts_jitter():
 
 def test_direct_x0_output_does_not_pass_the_noisy_input_through():
     torch.manual_seed(0)
-    cfg = DenoiserConfig(feature_dim=176, plan_frames=TINY_FRAMES, width=32, layers=2, heads=2, known_inputs=False)
+    cfg = DenoiserConfig(feature_dim=176, plan_frames=TINY_FRAMES, width=32, layers=2, heads=2)
     model = Denoiser(cfg).eval()
     torch.nn.init.zeros_(model.out.weight)
     torch.nn.init.zeros_(model.out.bias)
     x = torch.randn(1, TINY_FRAMES, 176)
     t = torch.tensor([0])
+    unknown = (torch.zeros_like(x), torch.zeros_like(x))
     with torch.no_grad():
-        assert float(model(x, t, torch.zeros(1, 256)).abs().max()) == 0.0
+        assert float(model(x, t, torch.zeros(1, 256), *unknown).abs().max()) == 0.0
         skip = Denoiser(dataclasses.replace(cfg, skip=True)).eval()
         skip.load_state_dict(model.state_dict())
-        assert torch.allclose(skip(x, t, torch.zeros(1, 256)), x * float(skip.skip[0]))
+        assert torch.allclose(skip(x, t, torch.zeros(1, 256), *unknown), x * float(skip.skip[0]))
 
 
 def test_resumed_run_equals_an_uninterrupted_one(tmp_path, tiny_config):
@@ -148,19 +134,3 @@ def test_init_from_an_onnx_file_of_another_model_names_what_is_missing(tmp_path,
     onnx.save(helper.make_model(graph), other)
     with pytest.raises(UserError, match=r"other.onnx: no planner input layer \(inp.weight\) in it"):
         init_weights(Denoiser(tiny_config(tmp_path).model), other)
-
-
-def test_a_full_sampler_step_share_draws_only_the_run_time_ddim_steps(tmp_path):
-    from insactor.planners.train import draw_noise_steps
-
-    cfg = TrainConfig(tmp_path, tmp_path, batch_size=256, ddim_steps=10, sampler_step_share=1.0)
-    t = draw_noise_steps(torch.Generator().manual_seed(0), cfg)
-    assert set(t.tolist()) == {999, 888, 777, 666, 555, 444, 333, 222, 111, 0}
-
-
-def test_no_sampler_step_share_draws_the_same_uniform_steps_as_before(tmp_path):
-    from insactor.planners.train import draw_noise_steps
-
-    cfg = TrainConfig(tmp_path, tmp_path, batch_size=64)
-    uniform = torch.randint(0, cfg.schedule.train_steps, (64,), generator=torch.Generator().manual_seed(3))
-    assert torch.equal(draw_noise_steps(torch.Generator().manual_seed(3), cfg), uniform)
