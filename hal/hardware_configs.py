@@ -99,9 +99,10 @@ def _value(v: Any) -> str:
 
 
 def to_toml(config: dict[str, Any], header: str) -> str:
-    """TOML text of a robot config ([robot], [fall], [safety], [imu], [buses.NAME] tables, [[joints]] array)."""
+    """TOML text of a robot config ([robot], [fall], [safety], [imu], [standing_pose_rad], [buses.NAME] tables,
+    [[joints]] array)."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
-    for table in ("robot", "fall", "safety", "imu"):
+    for table in ("robot", "fall", "safety", "imu", "standing_pose_rad"):
         if table in config:
             lines += ["", f"[{table}]"] + [f"{k} = {_value(v)}" for k, v in config[table].items()]
     for name, bus in config["buses"].items():

@@ -1,14 +1,15 @@
 """The robot description: joints, limits, gains and hardware mapping, loaded from a TOML file.
 
-A robot config names an MJCF file (bodies and geoms only) and lists the actuated hinges in the
-order that every other part of insactor uses: the MuJoCo model, the HAL, the skill controller and
-the state layout. Loading validates every field; an invalid file raises ConfigError naming the
+A robot config names an MJCF file (its bodies and geoms; a file of the config's folder or of an
+installed Python package) and lists the actuated hinges in the order that every other part of
+insactor uses: the MuJoCo model, the HAL, the skill controller and the state layout. Loading validates every field; an invalid file raises ConfigError naming the
 file, the field and the value.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -34,6 +35,7 @@ class JointConfig:
     max_velocity_rad_s: float
     max_torque_nm: float
     armature: float = 0.01
+    frictionloss_nm: float = 0.0
     bus: str | None = None
     id: int | None = None
     direction: int = 1
@@ -75,7 +77,8 @@ class SafetyConfig:
 @dataclass(frozen=True)
 class RobotConfig:
     """A whole robot: MJCF path, rates, joints in canonical order, buses, fall thresholds, the safety
-    layer's figures and the real robot's IMU settings (the raw `[imu]` table, read by `hal.imu`; empty: none)."""
+    layer's figures, the real robot's IMU settings (the raw `[imu]` table, read by `hal.imu`; empty: none)
+    and the standing pose's hinge angles (`[standing_pose_rad]`, by joint name; a joint left out stands at 0)."""
 
     name: str
     path: Path
@@ -91,6 +94,7 @@ class RobotConfig:
     fall: FallConfig
     safety: SafetyConfig = SafetyConfig()
     imu: Mapping[str, Any] = field(default_factory=dict)
+    standing_pose_rad: Mapping[str, float] = field(default_factory=dict)
     software_in_the_loop: bool = False
     """A software-in-the-loop example: its limits need not be what its servos can do, and it never
     drives real servos (only emulated buses: hal.rig)."""
@@ -99,6 +103,11 @@ class RobotConfig:
     def joint_names(self) -> tuple[str, ...]:
         """Joint names in canonical order."""
         return tuple(j.name for j in self.joints)
+
+    @property
+    def standing_positions_rad(self) -> tuple[float, ...]:
+        """The standing pose's hinge angles in canonical order (0 for a joint the config leaves out)."""
+        return tuple(self.standing_pose_rad.get(j.name, 0.0) for j in self.joints)
 
     @property
     def control_dt_s(self) -> float:
@@ -202,7 +211,7 @@ class _Reader:
 
 _JOINT_KEYS = {
     "name", "body", "axis", "range_rad", "kp", "kd", "max_velocity_rad_s", "max_torque_nm",
-    "armature", "bus", "id", "direction", "offset_rad", "hardware",
+    "armature", "frictionloss_nm", "bus", "id", "direction", "offset_rad", "hardware",
 }
 
 
@@ -241,6 +250,7 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
         max_velocity_rad_s=r.number("max_velocity_rad_s", positive=True),
         max_torque_nm=r.number("max_torque_nm", positive=True),
         armature=r.number("armature", 0.01, minimum=0.0),
+        frictionloss_nm=r.number("frictionloss_nm", 0.0, minimum=0.0),
         bus=bus,
         id=servo_id,
         direction=direction,
@@ -252,13 +262,11 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
 def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     """Validate a raw TOML mapping as a robot config read from `path`."""
     top = _Reader(path, raw, "")
-    top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu"})
+    top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu", "standing_pose_rad"})
     robot = _Reader(path, top.get("robot", ..., dict), "robot.")
-    robot.unknown_keys({"name", "mjcf", "root_body", "torso_body", "imu_body", "foot_bodies", "control_hz", "physics_substeps",
-                        "software_in_the_loop"})
-    mjcf_path = (path.parent / robot.get("mjcf", ..., str)).resolve()
-    if not mjcf_path.is_file():
-        raise robot.fail("mjcf", f"no such file {str(mjcf_path)!r}")
+    robot.unknown_keys({"name", "mjcf", "mjcf_package", "mjcf_extra", "root_body", "torso_body", "imu_body", "foot_bodies",
+                        "control_hz", "physics_substeps", "software_in_the_loop"})
+    mjcf_path = _mjcf_path(robot)
     feet = robot.get("foot_bodies", ["left_foot", "right_foot"], list)
     if not feet or not all(isinstance(f, str) for f in feet):
         raise robot.fail("foot_bodies", f"expected a list of body names, got {feet!r}")
@@ -289,6 +297,7 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     if not joints_raw:
         raise top.fail("joints", "must list at least one joint")
     joints = tuple(_parse_joint(path, j, i, buses) for i, j in enumerate(joints_raw))
+    standing = _parse_standing(_Reader(path, top.get("standing_pose_rad", {}, dict), "standing_pose_rad."), joints)
     seen: set[str] = set()
     ids: set[tuple[str, int]] = set()
     for i, j in enumerate(joints):
@@ -315,8 +324,54 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         fall=fall,
         safety=safety,
         imu=dict(top.get("imu", {}, dict)),
+        standing_pose_rad=standing,
         software_in_the_loop=robot.get("software_in_the_loop", False, bool),
     )
+
+
+def _mjcf_path(robot: _Reader) -> Path:
+    """The `mjcf` file: relative to the config's folder, or to the folder of the installed Python
+    package `mjcf_package` (found without importing it); a missing package names `mjcf_extra`, the
+    insactor extra that installs it."""
+    mjcf = robot.get("mjcf", ..., str)
+    package = robot.get("mjcf_package", None, str)
+    extra = robot.get("mjcf_extra", None, str)
+    if package is None:
+        if extra is not None:
+            raise robot.fail("mjcf_extra", f"{extra!r} without mjcf_package (it names the extra that installs that package)")
+        folders = [robot.path.parent]
+    else:
+        try:
+            spec = importlib.util.find_spec(package)
+        except (ImportError, ValueError):
+            spec = None
+        if spec is None:
+            how = (f"pip install -e '.[{extra}]' (insactor's {extra} extra)" if extra is not None
+                   else "install the distribution that provides it")
+            raise robot.fail("mjcf_package", f"no Python package {package!r} is installed: {how}")
+        if spec.submodule_search_locations is None:
+            raise robot.fail("mjcf_package", f"{package!r} is a module, not a package (a folder of files)")
+        folders = [Path(p) for p in spec.submodule_search_locations]
+    for folder in folders:
+        if (folder / mjcf).is_file():
+            return (folder / mjcf).resolve()
+    where = "" if package is None else f" in package {package!r}"
+    raise robot.fail("mjcf", f"no such file {str((folders[0] / mjcf).resolve())!r}{where}")
+
+
+def _parse_standing(r: _Reader, joints: tuple[JointConfig, ...]) -> dict[str, float]:
+    """The `[standing_pose_rad]` table: joint name -> hinge angle (rad), each within its joint's range."""
+    ranges = {j.name: j.range_rad for j in joints}
+    pose = {}
+    for name in r.table:
+        if name not in ranges:
+            raise r.fail(name, "no joint of that name in [[joints]]")
+        angle = r.number(name)
+        lo, hi = ranges[name]
+        if not lo <= angle <= hi:
+            raise r.fail(name, f"{angle:g} is outside the joint's range_rad [{lo:g}, {hi:g}]")
+        pose[name] = angle
+    return pose
 
 
 def _parse_safety(r: _Reader) -> SafetyConfig:

@@ -1,8 +1,12 @@
 """Builds the MuJoCo model of a robot: the MJCF bodies plus the config's hinges, PD actuators and IMU.
 
-The MJCF file holds geometry only; every hinge, its limit, its position actuator (Kp, Kd, torque
-limit) and the IMU sensors come from the robot config, so the config is the one source of truth
-for the joint order, limits and gains.
+The model takes the MJCF's bodies, geoms, inertias, contact excludes and root free joint; every
+hinge, its limit, friction and armature, its position actuator (Kp, Kd, torque limit) and the IMU
+sensors come from the robot config, so the config is the one source of truth for the joint order,
+limits and gains. The MJCF's own hinges, slides, ball joints, actuators and keyframes (a model
+file written for other software carries them) are removed first. A scene the MJCF leaves out is
+added: a floor plane when the world holds no plane or height field, a light when there is none,
+and the `track` camera (`sim/render.py` films through it) at a distance that follows the robot's size.
 """
 
 from __future__ import annotations
@@ -18,6 +22,13 @@ from insactor.sim.layout import FREE_JOINT_QPOS, FREE_JOINT_QVEL, RobotLayout
 
 IMU_SITE = "imu"
 IMU_SENSORS = ("imu_quat", "imu_gyro", "imu_accel")
+FLOOR_GEOM = "floor"
+TRACK_CAMERA = "track"
+TRACK_DISTANCE_PER_REACH = 4.4
+"""The track camera's distance from the robot's centre of mass, in lengths of its longest limb
+chain (the root body to its farthest body origin): the humanoid's own camera frames it so."""
+TRACK_RISE_PER_DISTANCE = 0.15
+LIGHT_HEIGHT_PER_REACH = 6.0
 
 
 @dataclass(frozen=True)
@@ -43,6 +54,7 @@ def build_spec(robot: RobotConfig) -> mujoco.MjSpec:
         raise ConfigError(robot.mjcf_path, "mjcf", f"MuJoCo cannot parse it: {exc}") from None
     spec.compiler.degree = False
     spec.option.timestep = robot.physics_dt_s
+    _remove_own_joints(spec)
     for i, j in enumerate(robot.joints):
         body = spec.body(j.body)
         if body is None:
@@ -53,10 +65,13 @@ def build_spec(robot: RobotConfig) -> mujoco.MjSpec:
             axis=list(j.axis),
             range=list(j.range_rad),
             armature=j.armature,
+            frictionloss=j.frictionloss_nm,
+            damping=[0.0, 0.0, 0.0],  # the damping is the actuator's kd: none of an MJCF default class
         )
         hinge.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         actuator = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         actuator.set_to_position(kp=j.kp, kv=j.kd)
+        actuator.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         actuator.ctrlrange = list(j.range_rad)
         actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         actuator.forcerange = [-j.max_torque_nm, j.max_torque_nm]
@@ -68,7 +83,48 @@ def build_spec(robot: RobotConfig) -> mujoco.MjSpec:
     for name, kind in zip(IMU_SENSORS, (mujoco.mjtSensor.mjSENS_FRAMEQUAT, mujoco.mjtSensor.mjSENS_GYRO, mujoco.mjtSensor.mjSENS_ACCELEROMETER)):
         sensor = spec.add_sensor(name=name, type=kind, objname=IMU_SITE)
         sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
+    _complete_scene(spec, robot)
     return spec
+
+
+def _remove_own_joints(spec: mujoco.MjSpec) -> None:
+    """Delete the MJCF's joints other than free ones, its actuators and its keyframes (whose
+    coordinates are those joints'): the config's hinges and actuators replace them."""
+    for actuator in list(spec.actuators):
+        spec.delete(actuator)
+    for joint in list(spec.joints):
+        if joint.type != mujoco.mjtJoint.mjJNT_FREE:
+            spec.delete(joint)
+    for key in list(spec.keys):
+        spec.delete(key)
+
+
+def _complete_scene(spec: mujoco.MjSpec, robot: RobotConfig) -> None:
+    """Add what the MJCF's scene lacks: a floor plane, a light and the `track` camera."""
+    world = spec.worldbody
+    root = spec.body(robot.root_body)
+    reach_m = _reach_m(root if root is not None else world)
+    if not any(g.type in (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD) for g in world.geoms):
+        spec.add_texture(name=FLOOR_GEOM, type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                         rgb1=[0.25, 0.3, 0.35], rgb2=[0.35, 0.4, 0.45], width=512, height=512)
+        material = spec.add_material(name=FLOOR_GEOM, texrepeat=[1.0 / reach_m, 1.0 / reach_m], texuniform=True)
+        material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = FLOOR_GEOM
+        world.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05], material=FLOOR_GEOM,
+                       contype=1, conaffinity=1)
+    if not spec.lights:
+        world.add_light(pos=[0.0, 0.0, LIGHT_HEIGHT_PER_REACH * reach_m], dir=[0.0, 0.0, -1.0],
+                        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    if spec.camera(TRACK_CAMERA) is None and root is not None:
+        distance_m = TRACK_DISTANCE_PER_REACH * reach_m
+        camera = root.add_camera(name=TRACK_CAMERA, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+                                 pos=[0.0, -distance_m, TRACK_RISE_PER_DISTANCE * distance_m])
+        camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+        camera.alt.xyaxes = [1.0, 0.0, 0.0, 0.0, TRACK_RISE_PER_DISTANCE, 1.0]
+
+
+def _reach_m(body: mujoco.MjsBody) -> float:
+    """The longest chain of body offsets (m) from `body` to a body below it."""
+    return max((float(np.linalg.norm(child.pos)) + _reach_m(child) for child in body.bodies), default=0.0)
 
 
 def build_model(robot: RobotConfig, spec: mujoco.MjSpec | None = None) -> mujoco.MjModel:

@@ -1,5 +1,6 @@
-"""The standing pose: every hinge at 0 (legs straight, arms down), upright, facing +x at the
-origin, lowered until the body's lowest point touches the floor."""
+"""The standing pose: every hinge at its `[standing_pose_rad]` angle (0 where the config gives none:
+the humanoid's legs straight, arms down), upright, facing +x at the origin, lowered until the
+lowest point of the geoms that collide touches the floor."""
 
 from __future__ import annotations
 
@@ -32,9 +33,11 @@ def standing_qpos(robot: RobotConfig) -> np.ndarray:
     data = mujoco.MjData(model)
     qpos = np.zeros(index.layout.nq)
     qpos[3] = 1.0
+    qpos[index.layout.hinge_qpos] = robot.standing_positions_rad
     data.qpos[: len(qpos)] = qpos
     mujoco.mj_forward(model, data)
-    robot_geoms = np.flatnonzero(np.isin(model.geom_bodyid, index.body_ids))
+    colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    robot_geoms = np.flatnonzero(np.isin(model.geom_bodyid, index.body_ids) & colliding)
     qpos[2] = -lowest_point_z(model, data, robot_geoms)
     return qpos
 

@@ -51,9 +51,11 @@ class ServedRobot:
             self.imu.stop()
 
     def config_text(self) -> str:
-        """The robot config's TOML with the buses' and the IMU's ports replaced (and its MJCF path absolute)."""
+        """The robot config's TOML with the buses' and the IMU's ports replaced (and its MJCF path absolute, found without its package)."""
         raw = tomllib.loads(self.robot.path.read_text())
         raw["robot"]["mjcf"] = str(self.robot.mjcf_path)
+        for key in ("mjcf_package", "mjcf_extra"):
+            raw["robot"].pop(key, None)
         for name, port in self.ports.items():
             raw["buses"][name]["port"] = port
         if self.imu is not None:
