@@ -1,6 +1,6 @@
 """Benchmark: one MuJoCo physics step of the OP3, insactor's model against MuJoCo Playground's, as JSON.
 
-Rows, each standing still on its standing pose with the pose as position targets:
+Rows, each holding its standing pose as position targets:
 - `insactor`: the model `sim/model.py` builds from configs/robots/op3.toml (MuJoCo Menagerie's
   op3.xml: convex collision hulls on every link, self-collisions, two sole boxes per foot; the
   config's step, 0.002 s, and MuJoCo's default solver settings);
@@ -9,8 +9,7 @@ Rows, each standing still on its standing pose with the pose as position targets
   wheel (only the sole boxes collide, with the floor; timestep 0.004 s, 1 solver iteration, 5 line
   search iterations), from its `stand_bent_knees` keyframe.
 Per row: the wall time of single `mj_step` calls (p50, p99 over `--steps` steps after a warm-up,
-the two rows' steps interleaved in chunks),
-the physics step, the wall time per simulated second at that step, and the mean contact count.
+the rows' steps interleaved in chunks), the physics step, the wall time per simulated second at that step, and the mean contact count.
 Run: taskset -c 1 python benchmarks/op3_physics_step.py [--steps 20000]
 """
 
