@@ -5,8 +5,8 @@ hinge, its limit, friction and armature, its position actuator (Kp, Kd, torque l
 sensors come from the robot config, so the config is the one source of truth for the joint order,
 limits and gains. The MJCF's own hinges, slides, ball joints, actuators and keyframes (a model
 file written for other software carries them) are removed first. A scene the MJCF leaves out is
-added: a floor plane when the world holds no plane or height field, a light when there is none,
-and the `track` camera (`sim/render.py` films through it) at a distance that follows the robot's size.
+added: a floor plane, a light from above and a brighter headlight when the world holds no plane
+or height field, and the `track` camera (`sim/render.py` films through it) at a distance that follows the robot's size.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ TRACK_DISTANCE_PER_REACH = 4.4
 chain (the root body to its farthest body origin): the humanoid's own camera frames it so."""
 TRACK_RISE_PER_DISTANCE = 0.15
 LIGHT_HEIGHT_PER_REACH = 6.0
+HEADLIGHT_AMBIENT, HEADLIGHT_DIFFUSE = 0.4, 0.6
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,10 @@ def _remove_own_joints(spec: mujoco.MjSpec) -> None:
 
 
 def _complete_scene(spec: mujoco.MjSpec, robot: RobotConfig) -> None:
-    """Add what the MJCF's scene lacks: a floor plane, a light and the `track` camera."""
+    """Add what the MJCF's scene lacks. A robot file without a floor (a plane or height field in
+    the world body) gets a stage: a floor plane, a light from above and a brighter headlight (its
+    own lights were set for a scene file that includes it). Without a `track` camera, one is put on
+    the root body."""
     world = spec.worldbody
     root = spec.body(robot.root_body)
     reach_m = _reach_m(root if root is not None else world)
@@ -111,9 +115,10 @@ def _complete_scene(spec: mujoco.MjSpec, robot: RobotConfig) -> None:
         material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = FLOOR_GEOM
         world.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05], material=FLOOR_GEOM,
                        contype=1, conaffinity=1)
-    if not spec.lights:
         world.add_light(pos=[0.0, 0.0, LIGHT_HEIGHT_PER_REACH * reach_m], dir=[0.0, 0.0, -1.0],
                         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+        spec.visual.headlight.ambient = [HEADLIGHT_AMBIENT] * 3
+        spec.visual.headlight.diffuse = [HEADLIGHT_DIFFUSE] * 3
     if spec.camera(TRACK_CAMERA) is None and root is not None:
         distance_m = TRACK_DISTANCE_PER_REACH * reach_m
         camera = root.add_camera(name=TRACK_CAMERA, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,

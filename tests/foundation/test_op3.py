@@ -101,7 +101,7 @@ def test_the_builder_adds_a_floor_and_a_track_camera_that_frames_the_op3_as_the_
     leg_m = 0.035 + np.hypot(0.024, 0.0285) + np.hypot(0.0241, 0.019) + 0.11015 + 0.11 + np.hypot(0.0241, 0.019)
     camera = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, TRACK_CAMERA)
     np.testing.assert_allclose(model.cam_pos[camera], [0.0, -4.4 * leg_m, 0.15 * 4.4 * leg_m])
-    assert model.nlight == 1  # Menagerie's own light: none added
+    assert model.nlight == 2  # Menagerie's own and the one from above
 
 
 def test_the_humanoid_keeps_its_own_floor_and_camera():
