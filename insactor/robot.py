@@ -2,8 +2,8 @@
 
 A robot config names an MJCF file (its bodies and geoms; a file of the config's folder or of an
 installed Python package) and lists the actuated hinges in the order that every other part of
-insactor uses: the MuJoCo model, the HAL, the skill controller and the state layout. Loading validates every field; an invalid file raises ConfigError naming the
-file, the field and the value.
+insactor uses: the MuJoCo model, the HAL, the skill controller and the state layout. Loading
+validates every field; an invalid file raises ConfigError naming the file, the field and the value.
 """
 
 from __future__ import annotations

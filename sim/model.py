@@ -6,7 +6,8 @@ sensors come from the robot config, so the config is the one source of truth for
 limits and gains. The MJCF's own hinges, slides, ball joints, actuators and keyframes (a model
 file written for other software carries them) are removed first. A scene the MJCF leaves out is
 added: a floor plane, a light from above and a brighter headlight when the world holds no plane
-or height field, and the `track` camera (`sim/render.py` films through it) at a distance that follows the robot's size.
+or height field, and the `track` camera (`sim/render.py` films through it) at a distance that
+follows the robot's size.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ def build_spec(robot: RobotConfig) -> mujoco.MjSpec:
             range=list(j.range_rad),
             armature=j.armature,
             frictionloss=j.frictionloss_nm,
-            damping=[0.0, 0.0, 0.0],  # the damping is the actuator's kd: none of an MJCF default class
+            damping=[0.0, 0.0, 0.0],  # kd (the actuator's) is the damping; none from an MJCF default class
         )
         hinge.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         actuator = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
@@ -111,7 +112,8 @@ def _complete_scene(spec: mujoco.MjSpec, robot: RobotConfig) -> None:
     if not any(g.type in (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD) for g in world.geoms):
         spec.add_texture(name=FLOOR_GEOM, type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                          rgb1=[0.25, 0.3, 0.35], rgb2=[0.35, 0.4, 0.45], width=512, height=512)
-        material = spec.add_material(name=FLOOR_GEOM, texrepeat=[1.0 / reach_m, 1.0 / reach_m], texuniform=True)
+        per_m = 1.0 / reach_m if reach_m > 0 else 1.0  # one checker pair per limb length
+        material = spec.add_material(name=FLOOR_GEOM, texrepeat=[per_m, per_m], texuniform=True)
         material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = FLOOR_GEOM
         world.add_geom(name=FLOOR_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05], material=FLOOR_GEOM,
                        contype=1, conaffinity=1)

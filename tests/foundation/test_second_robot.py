@@ -140,3 +140,22 @@ def test_the_state_estimator_stands_it_on_its_feet_from_the_hal_readings(biped, 
     estimate = StateEstimator(biped).update(hal.read(), hal.read_imu())
     assert (estimate.qpos.shape, estimate.qvel.shape) == ((13,), (12,))
     np.testing.assert_allclose(estimate.qpos, world.data.qpos[:13], atol=1e-9)
+
+
+OWN_JOINT = '<joint name="left_knee" axis="0 1 0" damping="3" range="0 1"/>'
+OWN_ACTUATOR_AND_KEY = """<actuator><motor name="knee_motor" joint="left_knee"/></actuator>
+  <keyframe><key name="crouch" qpos="0 0 0.4 1 0 0 0 0.5"/></keyframe>"""
+
+
+def test_an_mjcf_with_its_own_joint_actuator_and_keyframe_builds_with_the_configs_alone(biped, tmp_path):
+    mjcf = tmp_path / "biped.xml"
+    text = biped.mjcf_path.read_text()
+    text = text.replace('<body name="left_shin" pos="0 0 -0.2">', f'<body name="left_shin" pos="0 0 -0.2">{OWN_JOINT}')
+    mjcf.write_text(text.replace("</worldbody>", f"</worldbody>{OWN_ACTUATOR_AND_KEY}"))
+    world = World(dataclasses.replace(biped, mjcf_path=mjcf))
+    model = world.model
+    assert (model.njnt, model.nu, model.nkey) == (7, 6, 0)
+    knee = biped.joint_names.index("left_knee")
+    assert tuple(model.jnt_range[world.index.joint_ids[knee]]) == biped.joints[knee].range_rad == (0.0, 2.2)
+    assert model.dof_damping[world.index.qvel_adr[knee]] == 0.0
+    assert model.actuator_gainprm[world.index.actuator_ids[knee], 0] == biped.joints[knee].kp
