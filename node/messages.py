@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,19 @@ class Instruction:
     add_waypoints: bool = False
 
 
+class PlanReason(enum.StrEnum):
+    """Why the node asks for a plan (its value is what telemetry records)."""
+
+    START = "start"
+    INSTRUCTION = "instruction"
+    WAYPOINT = "waypoint"
+    RETRY = "retry"
+    HORIZON = "horizon"
+    GOAL = "goal"
+    GET_UP = "get-up"
+    RESET = "reset"
+
+
 @dataclass(frozen=True)
 class PlanJob:
     """One planning request: instruction, remaining waypoints and the executed history as joint
@@ -32,7 +46,7 @@ class PlanJob:
     history_qvel: np.ndarray
     request_tick: int
     seed: int
-    reason: str
+    reason: PlanReason
     ddim_steps: int | None = None
 
 
@@ -56,7 +70,7 @@ class PlanResult:
 
     plan_id: int
     request_tick: int
-    reason: str
+    reason: PlanReason
     text: str
     waypoints_xy: tuple[tuple[float, float], ...]
     states: np.ndarray | None

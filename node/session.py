@@ -12,11 +12,12 @@ import mujoco
 import numpy as np
 
 from insactor.node.config import NodeConfig
-from insactor.node.loop import Node, NodeStats
+from insactor.node.loop import Node
 from insactor.node.features import PlanTargets
 from insactor.node.messages import Instruction
 from insactor.node.plan_parts import plan_parts
 from insactor.node.planner_worker import PlannerSpec, make_planner
+from insactor.node.stats import NodeStats
 from insactor.node.telemetry import McapTelemetry, NullTelemetry
 from insactor.percentiles import percentile_summary
 from insactor.robot import RobotConfig
@@ -74,7 +75,7 @@ def summary_json(node: Node, stats: NodeStats, controller: str, final_xy: np.nda
     robot = node.robot
     realtime = config.realtime
     final = [float(final_xy[0]), float(final_xy[1])]
-    waypoint = node.last_waypoint
+    waypoint = node.goals.last_waypoint
     return {
         "controller": controller,
         "fell": stats.fell_at_s is not None,
@@ -99,7 +100,7 @@ def summary_json(node: Node, stats: NodeStats, controller: str, final_xy: np.nda
         "perturb": options.perturb,
         "boxes_thrown": boxes_thrown,
         "render": render,
-        "instruction": node.text,
+        "instruction": node.goals.text,
         "waypoints_xy": [list(w) for w in options.waypoints_xy],
         "waypoint_error_m": None if waypoint is None else round(float(np.hypot(final[0] - waypoint[0], final[1] - waypoint[1])), 4),
         "waypoints_reached": stats.waypoints_reached,

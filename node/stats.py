@@ -1,6 +1,9 @@
-"""Bounded-memory latency statistics: a fixed histogram, so hour-long runs do not grow."""
+"""A node run's counters and its bounded-memory latency statistics (fixed histograms, so hour-long
+runs do not grow)."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,3 +40,33 @@ class LatencyHistogram:
         if self.n == 0:
             return None
         return {"p50": self.percentile(50), "p99": self.percentile(99)}
+
+
+@dataclass
+class NodeStats:
+    """Counters and timing of one run (bounded memory)."""
+
+    ticks: int = 0
+    hold_ticks: int = 0
+    replans: int = 0
+    plans_installed: int = 0
+    plans_rejected: int = 0
+    rejected_frames: int = 0
+    plans_superseded: int = 0
+    plan_errors: int = 0
+    planner_restarts: int = 0
+    missed_deadlines: int = 0
+    inner_missed: int = 0
+    waypoints_reached: int = 0
+    arrived_at_s: float | None = None
+    falls: int = 0
+    fell_at_s: float | None = None
+    getups: int = 0
+    getup_failures: int = 0
+    getup_s: list[float] = field(default_factory=list)
+    plan_wait_s: float = 0.0
+    loop_late: LatencyHistogram = field(default_factory=LatencyHistogram)
+    inner_late: LatencyHistogram = field(default_factory=LatencyHistogram)
+    policy: LatencyHistogram = field(default_factory=LatencyHistogram)
+    plan_latency_ms: list[float] = field(default_factory=list)
+    planner_ms: list[float] = field(default_factory=list)

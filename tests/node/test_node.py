@@ -37,12 +37,12 @@ class RecordingService:
 
 def test_a_paced_node_spins_the_configured_time_before_each_deadline(make_node):
     node, _ = make_node(realtime=True, spin_ms=2.0)
-    assert node._clock(node.dt_s).spin_s == 0.002
+    assert node.pacer.clock(node.dt_s).spin_s == 0.002
 
 
 def test_a_headless_node_has_no_deadline_clock(make_node):
     node, _ = make_node()
-    assert node._clock(node.dt_s) is None
+    assert node.pacer.clock(node.dt_s) is None
 
 
 def test_headless_node_holds_the_standing_pose_until_the_first_plan_is_due(make_node):
@@ -71,7 +71,7 @@ def test_a_first_plan_later_than_the_budget_is_entered_as_one_on_time_and_the_ch
     monkeypatch.setattr(node.planner, "poll", late_poll)
     stats = node.run(3.0)
     assert stats.hold_ticks == late_ticks + 1
-    assert log.of("plan", event="installed")[0]["start_tick"] == late_ticks + 1 - node.budget_ticks
+    assert log.of("plan", event="installed")[0]["start_tick"] == late_ticks + 1 - node.plans.budget_ticks
     assert (stats.ticks, stats.falls) == (90, 0)
 
 
@@ -140,7 +140,7 @@ def test_at_the_last_waypoint_the_node_plans_no_more_and_holds_the_standing_pose
 def test_a_plan_in_flight_at_arrival_is_superseded_not_installed(make_node):
     log = Recording()
     node, world = make_node(telemetry=log, waypoints=((2.0, 0.0),), **FAST)
-    node.on_tick = at_tick(node, 2, lambda: node.waypoints.__setitem__(0, tuple(world.data.qpos[:2])))
+    node.on_tick = at_tick(node, 2, lambda: node.goals.waypoints.__setitem__(0, tuple(world.data.qpos[:2])))
     stats = node.run(1.0)
     assert [m["event"] for m in log.of("plan") if m["event"] != "arrived"] == ["requested", "superseded"]
     assert stats.plans_installed == 0

@@ -11,7 +11,7 @@ import pytest
 from insactor.errors import UserError
 from insactor.node.backends import simulated
 from insactor.node.config import FallRecovery, NodeConfig
-from insactor.node.loop import HOLD, Node
+from insactor.node.loop import Mode, Node
 from insactor.node.messages import Instruction
 from insactor.node.planner_worker import PlannerSpec, ProcessPlanner
 from insactor.node.session import standing_qpos, standing_targets
@@ -70,7 +70,7 @@ def test_a_late_planner_leaves_the_character_holding_the_standing_pose(make_node
     stats = node.run(0.4)
     assert stats.plans_installed == 0
     assert stats.hold_ticks == stats.ticks == 12
-    assert node.mode == HOLD
+    assert node.mode is Mode.HOLD
 
 
 def test_a_planner_that_keeps_crashing_is_restarted_three_times_then_the_node_goes_safe(make_node):
