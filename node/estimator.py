@@ -4,7 +4,7 @@ joint angles and rates, the IMU the pelvis orientation and angular velocity.
 Per reading, on the robot's own MuJoCo model (kinematics only, no physics):
 - root orientation = the IMU's orientation (the IMU site sits on the pelvis, axes aligned);
 - root height: the hinge angles are applied with the root at height 0, and the root is raised until
-  the lowest corner of the lower foot box touches the floor (z = 0);
+  the lowest corner of the lower foot's colliding geoms touches the floor (z = 0);
 - root x, y: the integral of the root linear velocity below (each reading advances it by the last
   reading's velocity times the control tick). Not leg odometry (the lower foot taken as standing
   still, the root moved by the opposite of that foot's motion): it jumps where the stance foot
@@ -61,23 +61,25 @@ class StateEstimator:
         self.data = mujoco.MjData(self.model)
         self.index = model_index(self.model, robot)
         self.root_xy = np.asarray(start_xy, dtype=float)
-        self._foot_geoms = [self._foot_geom(name) for name in self.index.layout.foot_bodies]
-        self._foot_bodies = [int(self.model.geom_bodyid[g]) for g in self._foot_geoms]
+        self._foot_bodies = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name) for name in self.index.layout.foot_bodies]
+        self._foot_geoms = [self._colliding_geoms(body) for body in self._foot_bodies]
         self._jacp = np.zeros((3, self.model.nv))
         self._velocity: np.ndarray | None = None
         self._last_velocity_integral: np.ndarray | None = None
         self._skipped_ticks = 0
 
-    def _foot_geom(self, body: str) -> int:
-        body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
-        geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == body_id]
-        return geoms[0]
+    def _colliding_geoms(self, body: int) -> list[int]:
+        """The geoms of `body` that touch the floor (contype or conaffinity set): a foot's soles, not its visual mesh."""
+        m = self.model
+        return [g for g in range(m.ngeom) if m.geom_bodyid[g] == body and (m.geom_contype[g] or m.geom_conaffinity[g])]
 
     def _feet_lowest(self) -> np.ndarray:
-        """World position of the lowest corner of each foot box (feet, 3)."""
+        """World position of the lowest bounding-box corner of each foot's colliding geoms (feet, 3)."""
         lowest = []
-        for g in self._foot_geoms:
-            corners = self.data.geom_xpos[g] + (BOX_CORNERS * self.model.geom_size[g]) @ self.data.geom_xmat[g].reshape(3, 3).T
+        for geoms in self._foot_geoms:
+            m, d = self.model, self.data
+            corners = np.concatenate([d.geom_xpos[g] + (m.geom_aabb[g, :3] + BOX_CORNERS * m.geom_aabb[g, 3:]) @ d.geom_xmat[g].reshape(3, 3).T
+                                      for g in geoms])
             lowest.append(corners[np.argmin(corners[:, 2])])
         return np.asarray(lowest)
 

@@ -105,10 +105,10 @@ class FallMonitor(NodePart):
             self.stats.getups += 1
             self.stats.getup_s.append(round((tick - self._getting_up_since + 1) * self.robot.control_dt_s, 6))
             self._getting_up_since = None
-            self.goals.end_detour(resume=True)
+            self.goals.end_detour()
             self.plans.supersede(PlanReason.INSTRUCTION)
         elif (tick - self._getting_up_since + 1) * self.robot.control_dt_s >= self.config.getup_timeout_s:
             self.stats.getup_failures += 1
             self._getting_up_since = None
-            self.goals.end_detour(resume=False)
+            self.goals.end_detour()
             self._end_run(f"did not get up within {self.config.getup_timeout_s:g} s of the fall at {self.stats.fell_at_s:.2f} s", tick)

@@ -51,11 +51,9 @@ class GoalTracker(NodePart):
         self._resume_text = self.text
         self.text = text
 
-    def end_detour(self, resume: bool) -> None:
-        """The detour is over: back to the instruction (`resume`), or its text left as the last one
-        planned (the run ends)."""
-        if resume:
-            self.text = self._resume_text
+    def end_detour(self) -> None:
+        """The detour is over: back to the instruction (planned again, unless the run ends)."""
+        self.text = self._resume_text
         self._resume_text = None
 
     def check_position(self, qpos: np.ndarray, t_s: float) -> None:

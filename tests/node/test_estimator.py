@@ -12,6 +12,7 @@ from insactor.datasets.deepmimic import import_clip
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.node.estimator import StateEstimator
 from insactor.node.session import standing_qpos
+from insactor.robot import builtin_robot_path, load_robot
 from insactor.sim.world import World
 
 
@@ -135,3 +136,13 @@ def test_an_overridden_root_replaces_the_estimate_and_its_kinematics(robot):
     est = estimator.override_root(world.data.qpos[:7], world.data.qvel[:6])
     assert np.array_equal(est.qpos, world.data.qpos[:35]) and np.array_equal(est.qvel, world.data.qvel[:34])
     assert np.allclose(estimator.data.xpos[estimator.index.body_ids], world.data.xpos[world.index.body_ids], atol=1e-12)
+
+
+def test_the_op3_is_stood_on_its_sole_boxes_not_on_its_foot_mesh():
+    op3 = load_robot(builtin_robot_path("op3"))
+    world = World(op3)
+    world.reset_standing()
+    hal = MujocoHal(world)
+    hal.connect()
+    estimate = StateEstimator(op3).update(hal.read(), hal.read_imu())
+    assert estimate.qpos[2] == pytest.approx(world.data.qpos[2], abs=1e-9)

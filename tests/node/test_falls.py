@@ -117,6 +117,17 @@ def test_a_robot_that_does_not_get_up_within_the_timeout_ends_the_run_in_the_saf
     assert stats.ticks == round(stats.fell_at_s * 30) - 1 + 150  # the fall's tick, then 5 s
 
 
+def test_after_a_failed_get_up_the_summary_names_the_users_instruction(make_node, robot):
+    from insactor.node.session import NodeOptions, summary_json
+
+    node, world = make_node(recover=FallRecovery.GET_UP, **FAST)
+    _limp(world)
+    stats = node.run(10.0)
+    summary = summary_json(node, stats, "skills", world.root_xy(), 0.0, 1.0, NodeOptions(instruction="a person walks forward"),
+                           node.config, 0, None)
+    assert (stats.getup_failures, summary["instruction"]) == (1, "a person walks forward")
+
+
 def test_once_up_for_the_settle_time_the_node_plans_its_instruction_again(make_node):
     log = Recording()
     node, _ = make_node(telemetry=log, recover=FallRecovery.GET_UP, **FAST)
