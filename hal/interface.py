@@ -25,7 +25,6 @@ the buses they could not reach are kept in `unreachable` with the cause.
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import time
 from abc import ABC, abstractmethod
@@ -225,7 +224,8 @@ class Hal(ABC):
             return None
         reading = self.imu.read_imu()
         age_s = self.now_s() - reading.stamp_s
-        return dataclasses.replace(reading, age_s=age_s, stale=age_s > self.imu_stale_after_s)
+        return ImuReading(reading.quat_wxyz, reading.gyro_rad_s, reading.accel_m_s2, reading.stamp_s, age_s,
+                          age_s > self.imu_stale_after_s, reading.velocity_integral_m_s)
 
     def write(self, targets_rad: np.ndarray) -> np.ndarray:
         """Send PD position targets; returns what was sent (finite, clipped to the limits)."""
@@ -269,7 +269,7 @@ class Hal(ABC):
             raise ValueError(f"expected {self.n_joints} targets, got shape {np.shape(targets_rad)}")
         fallback = self.last_targets_rad if self.last_targets_rad is not None else np.zeros(self.n_joints)
         t = np.where(np.isfinite(t), t, fallback)
-        return np.clip(t, self.lower_rad, self.upper_rad)
+        return np.minimum(np.maximum(t, self.lower_rad), self.upper_rad)
 
     def _require_every_joint_on(self, joint_indices: set[int]) -> None:
         """ConfigError naming the first joint of the robot that none of this backend's buses carries."""

@@ -158,7 +158,7 @@ class SafetyLayer:
         finite = np.isfinite(t)
         t = np.where(finite, t, last)
         outside = (t < self.lower_rad) | (t > self.upper_rad)
-        t = np.clip(t, self.lower_rad, self.upper_rad)
+        t = np.minimum(np.maximum(t, self.lower_rad), self.upper_rad)
         if self._soft_start_t0_s is None:
             self._soft_start_t0_s = now_s
         if not self._soft_start_done(now_s):
@@ -166,8 +166,9 @@ class SafetyLayer:
             t = self._start_pose_rad + min(max(alpha, 0.0), 1.0) * (t - self._start_pose_rad)
         elif self.state is SafetyState.SOFT_START:
             self.state = SafetyState.RUNNING
-        fast = np.abs(t - last) > self.max_step_rad
-        command = np.clip(np.clip(t, last - self.max_step_rad, last + self.max_step_rad), self.lower_rad, self.upper_rad)
+        step = self.max_step_rad
+        fast = np.abs(t - last) > step
+        command = np.minimum(np.maximum(np.minimum(np.maximum(t, last - step), last + step), self.lower_rad), self.upper_rad)
         self.last_command_rad = command
         self._count(int(finite.size - np.count_nonzero(finite)), int(np.count_nonzero(outside)), int(np.count_nonzero(fast)))
         return command
