@@ -3,8 +3,9 @@ the MuJoCo backend, and the dry run on emulated buses. The sim runner (sim/runne
 it steps a World.
 
 Per control tick: read (the safety layer's checks: stop request, tilt, data ages, watchdog), write
-the targets, the HAL's barrier (a read whose replies come after the servos applied the write, for
-emulated buses; nothing for MuJoCo), then the physics substeps of one tick and the forward pass.
+the targets, while they pass the HAL's barrier (a read whose replies come after the servos applied
+the write, for emulated buses; nothing for MuJoCo), then the physics substeps of one tick and the
+forward pass.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ class HalPathWorld:
         """One control tick through the safety layer and the HAL, then the physics substeps."""
         self.safety.read()
         self.safety.write(targets_rad)
-        self.safety.sync()
+        if self.safety.passing:
+            self.safety.sync()
         self.advance(self.world.substeps)
         mujoco.mj_forward(self.world.model, self.world.data)
 

@@ -97,6 +97,11 @@ class SafetyLayer:
         self._soft_start_t0_s: float | None = None
         self._last_fresh_s = 0.0
 
+    @property
+    def passing(self) -> bool:
+        """Whether targets reach the actuators (soft start, running or holding)."""
+        return self.state in _PASSING
+
     def connect(self) -> None:
         """Connect the HAL (read only: torque stays off)."""
         self._guard(self.hal.connect)

@@ -109,7 +109,7 @@ class HalBackend:
     @property
     def passing(self) -> bool:
         """Whether targets reach the actuators (soft start, running or holding)."""
-        return self.safety.state in (SafetyState.SOFT_START, SafetyState.RUNNING, SafetyState.HOLDING)
+        return self.safety.passing
 
     @property
     def reason(self) -> str:
@@ -133,7 +133,7 @@ class HalBackend:
     def advance(self, substeps: int) -> None:
         """Physics of the simulated plant (hardware: time passes by itself), after the HAL's barrier."""
         if self.plant_step is not None:
-            if self.passing:
+            if self.safety.passing:
                 self.safety.sync()
             self.plant_step(substeps)
 
