@@ -2,9 +2,10 @@
 emulated run and the IMU driver of the robot config's `[imu]` table.
 
 `hardware_rig` is the real robot (dynamixel-sdk or python-can on the configured ports, the IMU on
-its serial port); `emulated_rig` is the same HAL on emulated wires driven by a MuJoCo plant (the
-Dynamixel chains on ptys, the MIT motors on a python-can virtual bus, and, when the config names
-an IMU, an emulated WitMotion on a pty that the plant publishes to after every step).
+its serial port or, an OpenCR, on its Dynamixel bus); `emulated_rig` is the same HAL on emulated
+wires driven by a MuJoCo plant (the Dynamixel chains on ptys, with the OpenCR on its bus's chain
+when the config names one, the MIT motors on a python-can virtual bus, and, when the config names
+a WitMotion, an emulated WitMotion on a pty that the plant publishes to after every step).
 """
 
 from __future__ import annotations
@@ -81,14 +82,15 @@ def hardware_rig(robot: RobotConfig) -> Rig:
                               "`insactor emulate dynamixel --config-out`)")
     imu = robot_imu(robot)
     hal = DynamixelHal(robot, imu=imu) if _bus_kind(robot) == "dynamixel" else CanHal(robot, imu=imu)
-    return Rig(hal, [], imu)
+    return Rig(hal, [], imu if isinstance(imu, WitMotionImu) else None)
 
 
 def emulated_imu(robot: RobotConfig, plant: MujocoPlant) -> WitMotionEmulator | None:
-    """The emulated device of the config's `[imu]` (None without one), sampling on the plant's
-    simulation clock at the config's output rate, published to after every plant step (not started yet)."""
+    """The emulated device of the config's WitMotion `[imu]` (None without one, or for an OpenCR,
+    which its bus's chain emulates), sampling on the plant's simulation clock at the config's
+    output rate, published to after every plant step (not started yet)."""
     driver = robot_imu(robot)
-    if driver is None:
+    if not isinstance(driver, WitMotionImu):
         return None
     device = WitMotionEmulator(plant, driver.config.mount_quat_wxyz, period_s=1.0 / driver.config.output_rate_hz)
     plant.after_step.append(device.publish)
@@ -108,6 +110,8 @@ def emulated_rig(robot: RobotConfig, plant: MujocoPlant, simulation_clock: bool 
         driver = WitMotionImu(dataclasses.replace(witmotion_config(robot.imu, str(robot.path)), port=device.port))
         imu_source = driver
         emulators.append(device)
+    elif robot.imu:
+        imu_source = robot_imu(robot)  # on a Dynamixel bus: the HAL reads it, its chain emulates it
     clock = plant.time_s if simulation_clock else time.monotonic
     if _bus_kind(robot) == "dynamixel":
         chains = robot_chains(robot, plant, clock)

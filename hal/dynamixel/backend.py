@@ -16,6 +16,15 @@ position limits (EEPROM, torque off), writes the hold pose as goal, enables torq
 Bus Watchdog (98) when the bus configures one; damping and torque off clear it. A gap since the
 last instruction that the watchdog has punished faults instead of talking on. Each reading carries
 every joint's data age (held values grow old) and a stale flag (age past `stale_after_ms`).
+
+An OpenCR on a bus (the `[imu]` driver "opencr", `hal/imu/opencr.py`) is pinged at connect (model
+number 0x7400) and read in every cycle right after the servos: one Read of its 20-byte sensor block
+(30..49), retried within the cycle's budget and faulting after `fault_after_cycles` cycles without
+a good reply, as a servo does. The servos' (Fast) Sync Read cannot carry it (one address and length
+for all, and the OpenCR answers no Fast Sync Read); a Bulk Read of the 20 servos and the OpenCR
+would be one instruction, but 21 status packets (11 bytes of framing each) against the Fast Sync
+Read's one, so more wire time and more SDK packet parsing per cycle (benchmarks/op3_bus_cycle.py).
+The IMU reading carries the cycle's stamp, the JointState's.
 """
 
 from __future__ import annotations
@@ -25,13 +34,14 @@ import time
 
 import numpy as np
 import serial
-from dynamixel_sdk import COMM_SUCCESS, PacketHandler
+from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, PacketHandler
 
 from insactor.hal.dynamixel.config import BusArrays, DxlBus, dynamixel_buses
 from insactor.hal.dynamixel.fast_sync_read import fast_sync_read_rx, fast_sync_read_tx
 from insactor.hal.dynamixel.port import LowLatencyPortHandler
 from insactor.hal.dynamixel.control_table import (BUS_WATCHDOG_UNIT_MS, BY_NAME, FAST_SYNC_READ_MIN_FIRMWARE, MODEL_NUMBERS,
                                                   OPERATING_MODE_POSITION, Register, describe_hardware_error)
+from insactor.hal.imu import opencr
 from insactor.hal.interface import BusReading, Fault, Hal, HalFault, ImuSource, JointState, joint_state
 from insactor.robot import RobotConfig
 
@@ -67,6 +77,10 @@ class _Bus:
         self.last_instruction_s = 0.0
         self.lost: str | None = None
         """Why the port was lost (None while it works): nothing is sent on it again."""
+        self.imu: opencr.OpenCrImu | None = None
+        """The OpenCR on this bus, read after the servos each cycle (None: none here)."""
+        self.imu_block: bytes | None = None
+        self.imu_misses = 0
 
     def lose(self, cause: str) -> None:
         """Give the port up after a serial error: nothing is sent on it again until it is reopened."""
@@ -105,6 +119,8 @@ class DynamixelHal(Hal):
         self._require_every_joint_on({m.joint_index for b in buses for m in b.joints})
         ports = ports or {}
         self.buses = [_Bus(b, ports.get(b.settings.name, b.settings.port)) for b in buses]
+        if isinstance(imu, opencr.OpenCrImu):
+            next(bus for bus in self.buses if bus.settings.name == imu.config.bus).imu = imu
 
     def _connect(self) -> None:
         for bus in self.buses:
@@ -118,6 +134,11 @@ class DynamixelHal(Hal):
                                           f"but the config says {m.model} ({m.model_number})")
                 if error & ALERT_BIT:
                     raise bus.fault(m.id, f"hardware error: {self._hardware_error(bus, m.id)}")
+            if bus.imu is not None:
+                model_number, _ = self._ping(bus, bus.imu.config.id)
+                if model_number != opencr.MODEL_NUMBER:
+                    raise bus.fault(bus.imu.config.id, f"model number {model_number} but the config's [imu] says an OpenCR "
+                                                       f"({opencr.MODEL_NUMBER})")
             if bus.fast:
                 bus.fast = all(self._firmware(bus, m.id) >= FAST_SYNC_READ_MIN_FIRMWARE for m in bus.joints)
 
@@ -167,7 +188,11 @@ class DynamixelHal(Hal):
             self._serial(bus, lambda: self._read_bus(bus, budget_end_s))
             parts.append(BusReading(bus.arrays.joint_index, bus.arrays.joint_rad(bus.ticks),
                                     bus.arrays.joint_rad_s(bus.velocity_units), bus.measured_s, bus.stale_after_s))
-        return joint_state(self.n_joints, start_s, self.now_s(), parts)
+        stamp_s = self.now_s()
+        for bus in self.buses:
+            if bus.imu is not None and bus.imu_block is not None:
+                bus.imu.update(bus.imu_block, stamp_s)
+        return joint_state(self.n_joints, start_s, stamp_s, parts)
 
     def _read_bus(self, bus: _Bus, budget_end_s: float) -> None:
         good = self._fast_sync_read_rx(bus) if bus.fast else self._sync_read_rx(bus)
@@ -198,6 +223,33 @@ class DynamixelHal(Hal):
         if bus.misses[worst] >= bus.settings.fault_after_cycles:
             servo_id = bus.arrays.ids[worst]
             raise bus.fault(servo_id, f"{bus.causes[servo_id]} ({bus.misses[worst]} cycles in a row)")
+        if bus.imu is not None:
+            self._read_imu(bus, budget_end_s)
+
+    def _read_imu(self, bus: _Bus, budget_end_s: float) -> None:
+        """Read the OpenCR's sensor block into `bus.imu_block` (None when no good reply came in the
+        budget); fault after `fault_after_cycles` cycles in a row without one."""
+        device_id = bus.imu.config.id
+        bus.imu_block = None
+        while bus.imu_block is None:
+            data, result, error = bus.ph.readTxRx(bus.port, device_id, opencr.SENSOR_BLOCK_ADDRESS, opencr.SENSOR_BLOCK_BYTES)
+            if result != COMM_SUCCESS:
+                bus.note(device_id, TIMEOUT_CAUSE if result == COMM_RX_TIMEOUT else CORRUPT_CAUSE)
+            elif error & ~ALERT_BIT:
+                bus.note(device_id, f"status error {bus_error_name(error)}")
+            elif len(data) != opencr.SENSOR_BLOCK_BYTES:
+                bus.note(device_id, f"status packet with {len(data)} data bytes, expected {opencr.SENSOR_BLOCK_BYTES}")
+            else:
+                bus.imu_block = bytes(data)
+            if time.monotonic() >= budget_end_s:
+                break
+        if bus.imu_block is not None:
+            bus.imu_misses = 0
+            bus.causes.pop(device_id, None)
+            return
+        bus.imu_misses += 1
+        if bus.imu_misses >= bus.settings.fault_after_cycles:
+            raise bus.fault(device_id, f"{bus.causes[device_id]} ({bus.imu_misses} cycles in a row)")
 
     def _sync_read_tx(self, bus: _Bus, fast: bool) -> None:
         """Send one (Fast) Sync Read (all buses are asked before any is collected, so they overlap)."""

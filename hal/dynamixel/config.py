@@ -8,7 +8,10 @@ up to 2540 ms and at least WATCHDOG_MIN_PERIODS control periods; written on arm,
 stale_after_ms (a joint value older than this in a reading is flagged stale; default one control period),
 fast_sync_read (bool, default true: read the bus with Fast Sync Read, one status packet for all its
 servos; every model accepted here is X-series, which answers it from firmware 45 on, and connect falls
-back to the plain Sync Read on a bus where a servo reports an older Firmware Version).
+back to the plain Sync Read on a bus where a servo reports an older Firmware Version),
+supply_voltage_v (the servos' supply, default 12.0 V, ROBOTIS's recommended voltage; within the
+default Min/Max Voltage Limit, 9.5 .. 16.0 V: what the emulated servos' motor physics runs on and
+report as Present Input Voltage; the real servos measure their own).
 Every bus has a port of its own (not another bus's, not the IMU's). A joint's max_torque_nm and
 max_velocity_rad_s must lie within its model's stall torque and no-load speed at 12 V
 (control_table.RATINGS_12V), unless the config is a software-in-the-loop example
@@ -26,12 +29,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from insactor.errors import ConfigError
-from insactor.hal.dynamixel.control_table import (BAUD_RATE_CODES, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, MODEL_NUMBERS,
-                                                  RATINGS_12V, TICKS_PER_REV, VELOCITY_UNIT_RAD_S)
+from insactor.hal.dynamixel.control_table import (BAUD_RATE_CODES, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, BY_NAME,
+                                                  MODEL_NUMBERS, RATING_VOLTAGE_V, RATINGS_12V, TICKS_PER_REV,
+                                                  VELOCITY_UNIT_RAD_S)
 from insactor.robot import JointConfig, RobotConfig
 
 _BUS_KEYS = {"port", "baudrate", "latency_timer_ms", "retry_budget_ms", "fault_after_cycles", "bus_watchdog_ms",
-             "stale_after_ms", "fast_sync_read"}
+             "stale_after_ms", "fast_sync_read", "supply_voltage_v"}
+VOLTAGE_UNIT_V = 0.1
+"""Unit of the voltage registers (Min/Max Voltage Limit, Present Input Voltage)."""
+SUPPLY_RANGE_V = (BY_NAME["min_voltage_limit"].default * VOLTAGE_UNIT_V, BY_NAME["max_voltage_limit"].default * VOLTAGE_UNIT_V)
 _HARDWARE_KEYS = {"model", "ticks_per_rev", "zero_ticks"}
 WATCHDOG_MIN_PERIODS = 3
 
@@ -39,8 +46,8 @@ WATCHDOG_MIN_PERIODS = 3
 @dataclass(frozen=True)
 class DxlBusSettings:
     """One serial port: baud rate, USB latency timer, retry budget per cycle, fault threshold,
-    Bus Watchdog time (0 = off), the age past which a joint value is flagged stale, and whether
-    to read with Fast Sync Read (else plain Sync Read)."""
+    Bus Watchdog time (0 = off), the age past which a joint value is flagged stale, whether
+    to read with Fast Sync Read (else plain Sync Read), and the servos' supply voltage."""
 
     name: str
     port: str
@@ -51,6 +58,7 @@ class DxlBusSettings:
     bus_watchdog_ms: int
     stale_after_ms: float
     fast_sync_read: bool
+    supply_voltage_v: float = RATING_VOLTAGE_V
 
     @property
     def bus_watchdog_units(self) -> int:
@@ -144,7 +152,13 @@ def _bus_settings(robot: RobotConfig, name: str, raw) -> DxlBusSettings:
     fast = raw.get("fast_sync_read", True)
     if not isinstance(fast, bool):
         raise fail("fast_sync_read", f"must be true or false, got {fast!r}")
-    return DxlBusSettings(name, port, int(baudrate), float(latency), float(budget), cycles, watchdog, float(stale), fast)
+    supply = raw.get("supply_voltage_v", RATING_VOLTAGE_V)
+    low_v, high_v = SUPPLY_RANGE_V
+    if isinstance(supply, bool) or not isinstance(supply, (int, float)) or not low_v <= supply <= high_v:
+        raise fail("supply_voltage_v", f"must be a number in [{low_v:g}, {high_v:g}] V (the servos' default voltage limits), "
+                                       f"got {supply!r}")
+    return DxlBusSettings(name, port, int(baudrate), float(latency), float(budget), cycles, watchdog, float(stale), fast,
+                          float(supply))
 
 
 def _tick_map(robot: RobotConfig, index: int, joint: JointConfig) -> TickMap:

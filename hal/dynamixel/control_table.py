@@ -146,8 +146,12 @@ def describe_hardware_error(status: int) -> str:
     return ", ".join(names) if names else f"unknown hardware error 0x{status:02x}"
 
 
-_AT_ADDRESS: tuple[Register | None, ...] = tuple(
-    next((r for r in REGISTERS if r.address <= a < r.address + r.size), None) for a in range(TABLE_SIZE_BYTES))
+def address_map(registers: tuple[Register, ...], table_size: int) -> tuple[Register | None, ...]:
+    """Per byte address of a control table, the register that holds it (None for a reserved byte)."""
+    return tuple(next((r for r in registers if r.address <= a < r.address + r.size), None) for a in range(table_size))
+
+
+_AT_ADDRESS = address_map(REGISTERS, TABLE_SIZE_BYTES)
 
 
 def register_at(address: int) -> Register | None:

@@ -13,9 +13,15 @@ hardware error status (any bit sets the alert bit and turns torque off), and the
 packet (addressed to its id or broadcast) for longer stops: its goal becomes its present position
 (it holds there and reports it), the register reads -1 and goal writes get the data range error
 until 0 is written to it.
-With a MuJoCo plant attached, present values come from the simulated joint and the goal position
-(through the same tick mapping as the backend) becomes the joint's position-actuator target.
-Faults for tests are set per servo in `EmulatedServo.faults`.
+With a MuJoCo plant attached, present values come from the simulated joint (through the same tick
+mapping as the backend). What a goal does there depends on the config: for a robot whose limits
+are its servos' (not `software_in_the_loop`) the bus runs servo physics (`servo_physics.py`): the
+position loop and motor of each servo, from its registers and the bus's `supply_voltage_v`, drive
+its joint with torque every physics substep, and Present Current reports that torque's current;
+for a software-in-the-loop config (whose joints need more than its servos have) the goal becomes
+the joint's position-actuator target with the config's kp scaled by Position P Gain / 800 and the
+config's kd. Present Input Voltage is the supply's. The robot's OpenCR (`[imu]` driver "opencr")
+sits on its bus's chain (`opencr.py`). Faults for tests are set per device in `faults`.
 """
 
 from __future__ import annotations
@@ -28,13 +34,18 @@ from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Callable
 
-from insactor.hal.dynamixel.config import TickMap, dynamixel_buses
+from insactor.hal.dynamixel.config import VOLTAGE_UNIT_V, TickMap, dynamixel_buses
 from insactor.hal.dynamixel.control_table import (BUS_WATCHDOG_ERROR, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, BY_NAME,
-                                                  FAST_SYNC_READ_MIN_FIRMWARE, REGISTERS, TABLE_SIZE_BYTES, TICKS_PER_REV,
-                                                  VELOCITY_UNIT_RAD_S, register_at)
+                                                  CURRENT_UNIT_A, FAST_SYNC_READ_MIN_FIRMWARE, RATING_VOLTAGE_V, REGISTERS,
+                                                  TABLE_SIZE_BYTES, TICKS_PER_REV, VELOCITY_UNIT_RAD_S, Register)
+from insactor.hal.dynamixel.servo_model import PositionRegisters
 from insactor.hal.emulators import dxl_wire as w
+from insactor.hal.emulators.chain_device import EmulatedDevice
+from insactor.hal.emulators.opencr import EmulatedOpenCr
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.hal.emulators.pty_device import PtyDevice
+from insactor.hal.emulators.servo_physics import ServoPhysics
+from insactor.hal.imu.opencr import DRIVER as OPENCR, opencr_config
 from insactor.robot import RobotConfig
 
 POLL_S = 0.05
@@ -44,55 +55,36 @@ TORQUE_ENABLE_ADDRESS = BY_NAME["torque_enable"].address
 BUS_WATCHDOG_ADDRESS = BY_NAME["bus_watchdog"].address
 HISTORY_LEN = 4096
 DEFAULT_P_GAIN = BY_NAME["position_p_gain"].default
-
-
-@dataclass
-class ServoFaults:
-    """Injected faults of one servo; counters count down per status packet (or Fast Sync Read block)."""
-
-    silent: bool = False
-    missing_replies: int = 0
-    bad_crc_replies: int = 0
-    truncated_replies: int = 0
-    reply_as_id: int | None = None
+POSITION_LOOP_REGISTERS = ("position_p_gain", "position_i_gain", "position_d_gain", "pwm_limit", "current_limit")
+"""The registers servo physics reads, in `PositionRegisters` order."""
 
 
 @dataclass(frozen=True)
 class PlantLink:
-    """Where a servo sits in the plant: joint index, its tick mapping and the config's PD gains."""
+    """Where a servo sits in the plant: its tick mapping and the config's PD gains, and, when the
+    bus runs servo physics, that and the servo's slot in it (else the goal is a PD target)."""
 
     plant: MujocoPlant
     tick_map: TickMap
     kp: float
     kd: float
+    physics: ServoPhysics | None = None
+    slot: int = 0
 
 
-class EmulatedServo:
-    """One X-series servo: its control table and, optionally, its joint in a MuJoCo plant."""
+class EmulatedServo(EmulatedDevice):
+    """One X-series servo: its control table and, optionally, its joint in a MuJoCo plant; its
+    Present Input Voltage is the supply's."""
 
-    def __init__(self, servo_id: int, model_number: int, link: PlantLink | None = None):
-        self.table = bytearray(TABLE_SIZE_BYTES)
-        for r in REGISTERS:
-            self._set(r.address, r.size, r.default)
+    def __init__(self, servo_id: int, model_number: int, link: PlantLink | None = None, supply_v: float = RATING_VOLTAGE_V):
+        super().__init__(REGISTERS, TABLE_SIZE_BYTES, servo_id)
         self._set(BY_NAME["model_number"].address, 2, model_number)
-        self._set(BY_NAME["id"].address, 1, servo_id)
         self._set(BY_NAME["present_position"].address, 4, TICKS_PER_REV // 2)
         self._set(BY_NAME["goal_position"].address, 4, TICKS_PER_REV // 2)
+        self._set(BY_NAME["present_input_voltage"].address, 2, round(supply_v / VOLTAGE_UNIT_V))
         self.link = link
-        self.faults = ServoFaults()
         self.limit_violations = 0
         self.goals_received: deque[int] = deque(maxlen=HISTORY_LEN)
-        self.last_instruction_s = time.monotonic()
-
-    @property
-    def id(self) -> int:
-        """The servo's id (control-table address 7)."""
-        return self.table[BY_NAME["id"].address]
-
-    def value(self, name: str) -> int:
-        """A register's value by name (signed where the register is)."""
-        r = BY_NAME[name]
-        return int.from_bytes(self.table[r.address:r.address + r.size], "little", signed=r.signed)
 
     def set_value(self, name: str, value: int) -> None:
         """Set a register by name, as the servo itself would (no access checks)."""
@@ -108,14 +100,10 @@ class EmulatedServo:
         """True while the Bus Watchdog watches: torque on and a watchdog time set."""
         return self.table[TORQUE_ENABLE_ADDRESS] == 1 and 0 < self.table[BUS_WATCHDOG_ADDRESS] <= BUS_WATCHDOG_MAX_UNITS
 
-    def heard(self, now_s: float) -> None:
-        """An instruction packet for this servo arrived (it restarts the Bus Watchdog interval)."""
-        self.last_instruction_s = now_s
-
     def check_watchdog(self, now_s: float) -> None:
         """Stop (hold the present position) when the watchdog time passed without an instruction."""
         if self.watchdog_armed and now_s - self.last_instruction_s > self.watchdog_s:
-            self._sense_plant()
+            self._sense()
             self._set(BY_NAME["goal_position"].address, 4, self.value("present_position"))
             self._set(BY_NAME["bus_watchdog"].address, 1, BUS_WATCHDOG_ERROR)
             self._drive_plant()
@@ -125,52 +113,33 @@ class EmulatedServo:
         """The Bus Watchdog time in seconds."""
         return self.value("bus_watchdog") * BUS_WATCHDOG_UNIT_MS / 1000.0
 
-    def read(self, address: int, length: int) -> tuple[int, bytes]:
-        """(error code, data) of a Read of `length` bytes at `address`."""
-        if length < 1 or address + length > TABLE_SIZE_BYTES:
-            return w.ERR_ACCESS, b""
-        self._sense_plant()
-        return 0, bytes(self.table[address:address + length])
-
-    def write(self, address: int, data: bytes) -> int:
-        """Error code of a Write of `data` at `address`; nothing is applied when it is not 0."""
-        if not data or address + len(data) > TABLE_SIZE_BYTES:
-            return w.ERR_ACCESS
-        torque_on = self.value("torque_enable") == 1
-        touched = {register_at(a) for a in range(address, address + len(data))} - {None}
-        for r in touched:
-            if not r.writable or (r.eeprom and torque_on) or r.address < address or r.address + r.size > address + len(data):
-                return w.ERR_ACCESS
-        new = bytearray(self.table)
-        new[address:address + len(data)] = data
-        watchdog_error = self.value("bus_watchdog") == BUS_WATCHDOG_ERROR
-        for r in touched:
-            value = int.from_bytes(new[r.address:r.address + r.size], "little", signed=r.signed)
-            if r.name == "torque_enable" and value not in (0, 1):
-                return w.ERR_DATA_RANGE
-            if r.name == "bus_watchdog" and not 0 <= value <= BUS_WATCHDOG_MAX_UNITS:
-                return w.ERR_DATA_RANGE
-            if r.name in GOAL_REGISTERS and watchdog_error:
-                return w.ERR_DATA_RANGE
-            if r.name == "goal_position":
-                self.goals_received.append(value)
-                if not self.value("min_position_limit") <= value <= self.value("max_position_limit"):
-                    self.limit_violations += 1
-                    return w.ERR_DATA_LIMIT
-        self.table[:] = new
-        if self.value("hardware_error_status"):
-            self._set(BY_NAME["torque_enable"].address, 1, 0)
-        self._drive_plant()
-        return 0
-
     def error_byte(self, error: int) -> int:
         """Status error byte: the error code plus the alert bit while a hardware error is set."""
         return error | (w.ERR_ALERT_BIT if self.value("hardware_error_status") else 0)
 
-    def _set(self, address: int, size: int, value: int) -> None:
-        self.table[address:address + size] = (value & ((1 << (8 * size)) - 1)).to_bytes(size, "little")
+    def _locked(self, register: Register) -> bool:
+        return register.eeprom and self.value("torque_enable") == 1
 
-    def _sense_plant(self) -> None:
+    def _refuse(self, register: Register, value: int) -> int:
+        if register.name == "torque_enable" and value not in (0, 1):
+            return w.ERR_DATA_RANGE
+        if register.name == "bus_watchdog" and not 0 <= value <= BUS_WATCHDOG_MAX_UNITS:
+            return w.ERR_DATA_RANGE
+        if register.name in GOAL_REGISTERS and self.value("bus_watchdog") == BUS_WATCHDOG_ERROR:
+            return w.ERR_DATA_RANGE
+        if register.name == "goal_position":
+            self.goals_received.append(value)
+            if not self.value("min_position_limit") <= value <= self.value("max_position_limit"):
+                self.limit_violations += 1
+                return w.ERR_DATA_LIMIT
+        return 0
+
+    def _written(self) -> None:
+        if self.value("hardware_error_status"):
+            self._set(BY_NAME["torque_enable"].address, 1, 0)
+        self._drive_plant()
+
+    def _sense(self) -> None:
         if self.link is None:
             if self.value("torque_enable"):
                 self._set(BY_NAME["present_position"].address, 4, self.value("goal_position"))
@@ -180,12 +149,19 @@ class EmulatedServo:
         ticks = round(m.zero_ticks + (m.direction * q + m.offset_rad) * m.ticks_per_rad)
         self._set(BY_NAME["present_position"].address, 4, ticks)
         self._set(BY_NAME["present_velocity"].address, 4, round(m.direction * qd / VELOCITY_UNIT_RAD_S))
+        if self.link.physics is not None:
+            self._set(BY_NAME["present_current"].address, 2, round(self.link.physics.current_a(self.link.slot) / CURRENT_UNIT_A))
 
     def _drive_plant(self) -> None:
         if self.link is None:
             return
         m = self.link.tick_map
-        if self.value("torque_enable"):
+        torque_on = self.value("torque_enable") == 1
+        if self.link.physics is not None:
+            goal_motor_rad = (self.value("goal_position") - m.zero_ticks) / m.ticks_per_rad - m.offset_rad
+            registers = PositionRegisters(*(float(self.value(name)) for name in POSITION_LOOP_REGISTERS))
+            self.link.physics.set(self.link.slot, goal_motor_rad, registers, torque_on)
+        elif torque_on:
             kp = self.link.kp * self.value("position_p_gain") / DEFAULT_P_GAIN
             self.link.plant.command(m.joint_index, m.joint_rad(self.value("goal_position")), kp, self.link.kd)
         else:
@@ -193,10 +169,10 @@ class EmulatedServo:
 
 
 class DynamixelChain(PtyDevice):
-    """Servos sharing one pseudo-terminal; `port` is the path to hand to dynamixel-sdk;
-    `instructions` counts the instruction packets handled, by instruction byte."""
+    """Devices (servos, an OpenCR) sharing one pseudo-terminal, in `servos` by id; `port` is the path
+    to hand to dynamixel-sdk; `instructions` counts the instruction packets handled, by instruction byte."""
 
-    def __init__(self, servos: list[EmulatedServo], clock: Callable[[], float] = time.monotonic):
+    def __init__(self, servos: list[EmulatedDevice], clock: Callable[[], float] = time.monotonic):
         """`clock`: the servos' time for the Bus Watchdog (a plant's simulation clock in emulated runs)."""
         self.servos = {s.id: s for s in servos}
         self.clock = clock
@@ -358,11 +334,11 @@ class DynamixelChain(PtyDevice):
         if servo is not None:
             self._send(self._status(servo, error))
 
-    def _status(self, servo: EmulatedServo, error: int, params: bytes = b"") -> bytes:
+    def _status(self, servo: EmulatedDevice, error: int, params: bytes = b"") -> bytes:
         return self._faulted(servo, error, lambda reply_id, error_byte: w.status_packet(reply_id, error_byte, params))
 
     @staticmethod
-    def _faulted(servo: EmulatedServo, error: int, frame) -> bytes:
+    def _faulted(servo: EmulatedDevice, error: int, frame) -> bytes:
         """`frame(reply_id, error_byte)` (a status packet or Fast Sync Read block, CRC last) as the
         servo's injected faults leave it: nothing, a flipped CRC byte, or the first half."""
         f = servo.faults
@@ -393,14 +369,20 @@ class DynamixelChain(PtyDevice):
 
 def robot_chains(robot: RobotConfig, plant: MujocoPlant | None = None,
                  clock: Callable[[], float] = time.monotonic) -> dict[str, DynamixelChain]:
-    """One (unstarted) chain per Dynamixel bus of `robot`, each servo linked to its joint in `plant`,
-    the Bus Watchdog timed by `clock`."""
+    """One (unstarted) chain per Dynamixel bus of `robot`, each servo linked to its joint in `plant`
+    (through servo physics unless the config is software in the loop), the robot's OpenCR on its
+    bus's chain, the Bus Watchdog timed by `clock`."""
+    opencr = opencr_config(robot) if robot.imu.get("driver") == OPENCR else None
     chains = {}
     for bus in dynamixel_buses(robot):
-        servos = []
-        for m in bus.joints:
+        supply_v = bus.settings.supply_voltage_v
+        physics = ServoPhysics(plant, bus.joints, supply_v) if plant is not None and not robot.software_in_the_loop else None
+        devices: list[EmulatedDevice] = []
+        for slot, m in enumerate(bus.joints):
             joint = robot.joints[m.joint_index]
-            link = PlantLink(plant, m, joint.kp, joint.kd) if plant is not None else None
-            servos.append(EmulatedServo(m.id, m.model_number, link))
-        chains[bus.settings.name] = DynamixelChain(servos, clock)
+            link = PlantLink(plant, m, joint.kp, joint.kd, physics, slot) if plant is not None else None
+            devices.append(EmulatedServo(m.id, m.model_number, link, supply_v))
+        if opencr is not None and opencr.bus == bus.settings.name:
+            devices.append(EmulatedOpenCr(plant, opencr.id, supply_v))
+        chains[bus.settings.name] = DynamixelChain(devices, clock)
     return chains

@@ -4,7 +4,8 @@ The emulated servos read present positions and velocities from it and put their 
 commands into it; whoever owns time steps it: a test or the node calls `step()`, the `emulate`
 command runs `run_realtime()`. Every access holds one lock, so emulator threads and the stepping
 thread agree. `after_step` callables run after each `step()` (outside the lock): a streaming device
-such as the emulated IMU publishes the new state there. `hold_root()` hangs the robot in a gantry,
+such as the emulated IMU publishes the new state there. `before_substep` callables run before each
+physics substep (inside the lock): servo physics (`servo_physics.py`) puts its joint torques there. `hold_root()` hangs the robot in a gantry,
 as a humanoid is commissioned before its controller takes its weight; `release_root()` lets it go.
 """
 
@@ -32,6 +33,7 @@ class MujocoPlant:
         self.lock = threading.Lock()
         self.powered = threading.Event()
         self.after_step: list[Callable[[], None]] = []
+        self.before_substep: list[Callable[[], None]] = []
         self.joints.set_gains(0.0, 0.0)
         mujoco.mj_forward(world.model, world.data)
 
@@ -65,9 +67,16 @@ class MujocoPlant:
             return self.imu.read_imu()
 
     def step(self, substeps: int = 1) -> None:
-        """Advance the world by `substeps` of mj_step (the box thrown first when it is due)."""
+        """Advance the world by `substeps` of mj_step (the box thrown first when it is due), running
+        the `before_substep` callables before each."""
         with self.lock:
-            self.world.advance(substeps)
+            if self.before_substep:
+                for _ in range(substeps):
+                    for drive in self.before_substep:
+                        drive()
+                    self.world.advance(1)
+            else:
+                self.world.advance(substeps)
         for listener in self.after_step:
             listener()
 

@@ -27,6 +27,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from insactor.errors import ConfigError, UserError
+from insactor.hal.imu.euler import quat_from_rpy
 from insactor.hal.interface import ImuReading
 from insactor.sim.rotations import quat_conj, quat_mul, rotate
 
@@ -118,11 +119,7 @@ class WitMotionConfig:
     @property
     def mount_quat_wxyz(self) -> np.ndarray:
         """The body-to-sensor rotation as a quaternion (roll about x, then pitch about y, then yaw about z)."""
-        r, p, y = (np.radians(v) / 2.0 for v in self.mount_rpy_deg)
-        qx = np.array([np.cos(r), np.sin(r), 0.0, 0.0])
-        qy = np.array([np.cos(p), 0.0, np.sin(p), 0.0])
-        qz = np.array([np.cos(y), 0.0, 0.0, np.sin(y)])
-        return quat_mul(qz, quat_mul(qy, qx))
+        return quat_from_rpy(*np.radians(self.mount_rpy_deg))
 
 
 def witmotion_config(table: Mapping[str, Any], path: str) -> WitMotionConfig:

@@ -1,6 +1,6 @@
 """The real ROBOTIS OP3's config (configs/robots/op3_dynamixel.toml): op3.toml's joints on one
-Dynamixel bus with ROBOTIS's ID map, within what its XM430-W350 servos can do, and driving the
-MuJoCo OP3 through the emulated bus bytes."""
+Dynamixel bus with ROBOTIS's ID map, within what its XM430-W350 servos can do, its OpenCR as the
+IMU on the same bus, and driving the MuJoCo OP3 through the emulated bus bytes."""
 
 import dataclasses
 
@@ -10,6 +10,7 @@ import pytest
 from insactor.hal.dynamixel.config import dynamixel_buses
 from insactor.hal.emulators.plant import MujocoPlant
 from insactor.hal.emulators.served_robot import ServedRobot
+from insactor.hal.imu.opencr import OpenCrConfig, opencr_config
 from insactor.hal.interface import HalState
 from insactor.hal.rig import emulated_rig
 from insactor.robot import builtin_robot_path, load_robot
@@ -47,10 +48,16 @@ def test_its_servos_have_robotis_ids_on_one_bus_at_2_mbps(op3_dxl):
         ("XM430-W350", 4096, 2048, 1, 0.0)}
 
 
-def test_it_is_the_real_robot_within_its_servos_ratings_and_without_an_imu_driver(op3_dxl):
+def test_it_is_the_real_robot_within_its_servos_ratings_on_its_11_1_v_battery(op3_dxl):
     assert not op3_dxl.software_in_the_loop
-    assert op3_dxl.imu == {}
     assert {(j.max_torque_nm, j.max_velocity_rad_s) for j in op3_dxl.joints} == {(3.8, 4.5)}  # 11.1 V: 3.8 N*m, 43 rpm
+    (bus,) = dynamixel_buses(op3_dxl)
+    assert bus.settings.supply_voltage_v == 11.1
+
+
+def test_its_imu_is_the_opencr_at_id_200_on_the_servo_bus(op3_dxl):
+    assert op3_dxl.imu == {"driver": "opencr", "bus": "main", "id": 200}
+    assert opencr_config(op3_dxl) == OpenCrConfig("main", 200)
 
 
 def test_the_knee_range_maps_into_one_servo_revolution(op3_dxl):
@@ -69,7 +76,7 @@ def test_on_the_emulated_bus_it_connects_20_servos_arms_and_holds_the_standing_p
     plant = MujocoPlant(world)
     rig = emulated_rig(robot, plant)
     (chain,) = rig.emulators
-    assert sorted(chain.servos) == sorted(ROBOTIS_IDS.values())
+    assert sorted(chain.servos) == sorted([*ROBOTIS_IDS.values(), 200])
     rig.start()
     try:
         rig.hal.connect()

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from insactor.hal.dynamixel.servo_model import PositionRegisters, XServoModel
+from insactor.hal.dynamixel.servo_model import PositionRegisters, XServoModel, calibrated_loop_gain
 
 RPM = 2 * math.pi / 60
 
@@ -45,10 +45,27 @@ def test_an_unloaded_shaft_at_full_command_runs_at_the_no_load_speed(supply_v, r
     assert path[-1, 1] == pytest.approx(rpm * RPM, rel=0.012)
 
 
-def test_the_linear_range_stiffness_is_the_p_register_over_128_in_pwm_per_pulse():
-    model = servo()
+def test_uncalibrated_the_linear_range_stiffness_is_the_p_register_over_128_in_pwm_per_pulse():
+    model = XServoModel("XM430-W350", 12.0, 1, sample_s=1e-3, loop_gain=1.0)
     assert model.stiffness_nm_per_rad(np.array([800.0]))[0] == pytest.approx(800 / 128 * 4096 / (2 * math.pi) * 4.1 / 885)
     assert model.stiffness_nm_per_rad(np.array([800.0]))[0] == pytest.approx(18.88, abs=0.01)
+
+
+def test_the_xm430_loop_is_calibrated_to_menageries_kp_at_p_800_on_the_op3s_11_1_v():
+    assert calibrated_loop_gain("XM430-W350") == pytest.approx(21.1 / (800 / 128 * 4096 / (2 * math.pi) * 4.1 * 11.1 / 12 / 885))
+    assert calibrated_loop_gain("XM430-W350") == pytest.approx(1.2085, abs=1e-4)
+    assert servo(11.1).stiffness_nm_per_rad(np.array([800.0]))[0] == pytest.approx(21.1)
+    assert servo(12.0).stiffness_nm_per_rad(np.array([800.0]))[0] == pytest.approx(21.1 * 12 / 11.1)  # PWM: stiffness follows V
+
+
+def test_the_motor_lines_damping_is_the_datasheets_slope_at_any_voltage():
+    for supply_v in (11.1, 12.0, 14.8):
+        model = servo(supply_v)
+        assert model.stall_torque_nm / model.no_load_speed_rad_s == pytest.approx(4.1 / (46 * RPM))  # 0.851, not Menagerie's 1.084
+
+
+def test_a_model_without_an_identified_stiffness_runs_uncalibrated():
+    assert calibrated_loop_gain("XM540-W270") == 1.0
 
 
 def test_a_small_step_follows_the_second_order_response_of_that_stiffness_and_the_motor_damping():
