@@ -6,6 +6,7 @@ import dataclasses
 import itertools
 import sys
 import time
+from contextlib import contextmanager
 
 import pytest
 
@@ -38,6 +39,27 @@ def with_bus_settings(robot, settings):
 def bus_settings():
     """with_bus_settings(robot, settings): the robot at the test rate with `settings` on every bus."""
     return with_bus_settings
+
+
+@contextmanager
+def _hal_on_chains(robot, plant, imu=None):
+    chains = robot_chains(robot, plant)
+    for chain in chains.values():
+        chain.start()
+    hal = DynamixelHal(robot, imu=imu, ports={name: chain.port for name, chain in chains.items()})
+    try:
+        yield hal, chains
+    finally:
+        hal.close()
+        for chain in chains.values():
+            chain.stop()
+
+
+@pytest.fixture
+def hal_on_chains():
+    """hal_on_chains(robot, plant, imu=None): a context giving (DynamixelHal, chains by bus name) on
+    started chains of `robot` driving `plant` (unconnected); closed and stopped on leaving."""
+    return _hal_on_chains
 
 
 @pytest.fixture(scope="session")
