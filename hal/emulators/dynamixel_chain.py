@@ -170,7 +170,8 @@ class EmulatedServo(EmulatedDevice):
 
 class DynamixelChain(PtyDevice):
     """Devices (servos, an OpenCR) sharing one pseudo-terminal, in `servos` by id; `port` is the path
-    to hand to dynamixel-sdk; `instructions` counts the instruction packets handled, by instruction byte."""
+    to hand to dynamixel-sdk; `instructions` counts the instruction packets handled, by instruction
+    byte; `bytes_in` and `bytes_out` count the bytes received from and sent to the host (the wire)."""
 
     def __init__(self, servos: list[EmulatedDevice], clock: Callable[[], float] = time.monotonic):
         """`clock`: the servos' time for the Bus Watchdog (a plant's simulation clock in emulated runs)."""
@@ -179,6 +180,8 @@ class DynamixelChain(PtyDevice):
         for servo in servos:
             servo.last_instruction_s = clock()
         self.crc_errors = 0
+        self.bytes_in = 0
+        self.bytes_out = 0
         self.instructions: Counter[int] = Counter()
         super().__init__("dynamixel-chain")
         self._buffer = bytearray()
@@ -223,7 +226,9 @@ class DynamixelChain(PtyDevice):
             ready, _, _ = select.select([self._master], [], [], WATCHDOG_POLL_S if watching else POLL_S)
             with self._lock:
                 if ready:
-                    self._buffer += os.read(self._master, 4096)
+                    data = os.read(self._master, 4096)
+                    self.bytes_in += len(data)
+                    self._buffer += data
                     self._drain()
                 else:
                     self._check_watchdogs()
@@ -360,11 +365,11 @@ class DynamixelChain(PtyDevice):
         if not self._master_open:
             return
         if data and self._unplug_after_bytes is not None:
-            os.write(self._master, data[:self._unplug_after_bytes])
+            self.bytes_out += os.write(self._master, data[:self._unplug_after_bytes])
             self._stop.set()
             self._close_master()
         elif data:
-            os.write(self._master, data)
+            self.bytes_out += os.write(self._master, data)
 
 
 def robot_chains(robot: RobotConfig, plant: MujocoPlant | None = None,

@@ -29,6 +29,7 @@ takes the root velocity from the leg kinematics alone).
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass
 
@@ -85,6 +86,9 @@ VOLTAGE_UNIT_V = 0.1
 BOARD_AXES = np.array([-1.0, -1.0, 1.0])
 """Board axes in body_link's (the board turned half a turn about z): x and y negated, z kept."""
 INT16_MIN, INT16_MAX = -32768, 32767
+_GYRO_RAD_S_PER_LSB = math.radians(1.0 / GYRO_LSB_PER_DEG_S)
+_ACC_M_S2_PER_LSB = STANDARD_GRAVITY_M_S2 / ACC_LSB_PER_G
+_ANGLE_RAD_PER_UNIT = math.radians(ANGLE_UNIT_DEG)
 
 
 @dataclass(frozen=True)
@@ -153,11 +157,11 @@ class OpenCrSample:
 
 def decode_sensor_block(block: bytes) -> OpenCrSample:
     """The sensor block (20 bytes from address 30) in SI units and body_link's axes."""
-    buttons, voltage, *raw = _SENSOR_BLOCK.unpack(block)
-    gyro = BOARD_AXES * np.radians(np.array(raw[0:3]) / GYRO_LSB_PER_DEG_S)
-    accel = BOARD_AXES * np.array(raw[3:6]) / ACC_LSB_PER_G * STANDARD_GRAVITY_M_S2
-    roll, pitch, yaw = (np.radians(v * ANGLE_UNIT_DEG) for v in raw[6:9])
-    return OpenCrSample(buttons, voltage * VOLTAGE_UNIT_V, gyro, accel, float(-roll), float(-pitch), float(yaw))
+    buttons, voltage, gx, gy, gz, ax, ay, az, roll, pitch, yaw = _SENSOR_BLOCK.unpack(block)
+    gyro = np.array([-gx, -gy, gz]) * _GYRO_RAD_S_PER_LSB  # BOARD_AXES applied
+    accel = np.array([-ax, -ay, az]) * _ACC_M_S2_PER_LSB
+    return OpenCrSample(buttons, voltage * VOLTAGE_UNIT_V, gyro, accel, -roll * _ANGLE_RAD_PER_UNIT, -pitch * _ANGLE_RAD_PER_UNIT,
+                        yaw * _ANGLE_RAD_PER_UNIT)
 
 
 class OpenCrImu:
