@@ -15,7 +15,7 @@ the largest control rate the bus allows, against ROBOTIS's 8 ms (125 Hz) cycle.
 - software: the control thread's CPU time per read, per write and per cycle (time.thread_time:
   the HAL, dynamixel-sdk's framing and CRC, the system calls; the thread sleeps while it waits),
   p50/p99/max; `wall_ms` adds waiting for the emulator on the same cores;
-- software.transfer_cpu_ms and bulk_read.transfer_cpu_ms: the read's bus transfers alone (the SDK's
+- software.transfer and bulk_read.transfer: the read's bus transfers alone (the SDK's
   framing, CRC and system calls, nothing decoded), alternating cycle by cycle so the same load
   falls on both: the HAL's Fast Sync Read plus the OpenCR's Read, against the alternative of one
   Bulk Read of the 20 servos and the OpenCR (dynamixel-sdk's GroupBulkRead, as ROBOTIS's framework
@@ -114,10 +114,11 @@ def _hal_cycles(hal: DynamixelHal, n: int) -> dict:
     return {"read_cpu_ms": _ms(read_s), "write_cpu_ms": _ms(write_s), "cycle_cpu_ms": _ms(cycle_s), "cycle_wall_ms": _ms(wall_s)}
 
 
-def _transfers(hal: DynamixelHal, n: int) -> dict[str, list[float]]:
+def _transfers(hal: DynamixelHal, n: int) -> dict[str, dict]:
     """CPU time of n of each read's bus transfers alone (the SDK's framing, CRC and system calls, no
     decoding into joint or IMU readings), alternating: the HAL's Fast Sync Read of the 20 servos
-    plus a Read of the OpenCR, and one Bulk Read of all 21 with dynamixel-sdk's GroupBulkRead."""
+    plus a Read of the OpenCR, and one Bulk Read of all 21 with dynamixel-sdk's GroupBulkRead; a
+    transfer that timed out (a stall of this shared machine: no retry here) is counted, not timed."""
     bus = hal.buses[0]
     ids, imu_id = bus.arrays.ids, bus.imu.config.id
     group = GroupBulkRead(bus.port, bus.ph)
@@ -125,6 +126,7 @@ def _transfers(hal: DynamixelHal, n: int) -> dict[str, list[float]]:
         group.addParam(servo_id, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES)
     group.addParam(imu_id, opencr.SENSOR_BLOCK_ADDRESS, opencr.SENSOR_BLOCK_BYTES)
     cpu_s: dict[str, list[float]] = {"fast_sync_read_and_read": [], "bulk_read": []}
+    failed = {name: 0 for name in cpu_s}
     for _ in range(n):
         c0 = time.thread_time()
         fast_sync_read_tx(bus.ph, bus.port, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES, ids)
@@ -136,11 +138,13 @@ def _transfers(hal: DynamixelHal, n: int) -> dict[str, list[float]]:
             group.getData(servo_id, PRESENT_BLOCK_ADDRESS, PRESENT_BLOCK_BYTES)
         group.getData(imu_id, opencr.SENSOR_BLOCK_ADDRESS, opencr.SENSOR_BLOCK_BYTES)
         c2 = time.thread_time()
-        if blocks is None or result != COMM_SUCCESS or bulk != COMM_SUCCESS:
-            raise RuntimeError("a read failed on the emulated bus")
-        cpu_s["fast_sync_read_and_read"].append(c1 - c0)
-        cpu_s["bulk_read"].append(c2 - c1)
-    return cpu_s
+        for name, ok, spent_s in (("fast_sync_read_and_read", blocks is not None and result == COMM_SUCCESS, c1 - c0),
+                                  ("bulk_read", bulk == COMM_SUCCESS, c2 - c1)):
+            if ok:
+                cpu_s[name].append(spent_s)
+            else:
+                failed[name] += 1
+    return {name: {"transfer_cpu_ms": _ms(samples), "failed": failed[name]} for name, samples in cpu_s.items()}
 
 
 def op3_bus_cycle(cycles: int) -> dict:
@@ -176,7 +180,7 @@ def op3_bus_cycle(cycles: int) -> dict:
         group.addParam(imu.config.id, opencr.SENSOR_BLOCK_ADDRESS, opencr.SENSOR_BLOCK_BYTES)
         group.txRxPacket()
         bulk_wire = wire.since_mark(1, n_servos + 1)
-        transfer_cpu_s = _transfers(hal, cycles)
+        transfers = _transfers(hal, cycles)
     finally:
         hal.close()
         conn.send("stop")
@@ -189,12 +193,12 @@ def op3_bus_cycle(cycles: int) -> dict:
         "robotis_cycle_ms": ROBOTIS_CYCLE_MS,
         "wire": {"read": {**read_wire, "transactions": 2}, "write": {**write_wire, "transactions": 0},
                  "cycle_ms": round(ours_ms, 4), "share_of_8ms_cycle": round(ours_ms / ROBOTIS_CYCLE_MS, 3)},
-        "software": {**software, "transfer_cpu_ms": _ms(transfer_cpu_s["fast_sync_read_and_read"])},
+        "software": {**software, "transfer": transfers["fast_sync_read_and_read"]},
         "emulator_cpu_ms_per_cycle": round(emulator_cpu_ms, 3),
         "max_control_hz": {"wire_only": round(1000.0 / ours_ms), "wire_and_1ms_adapter_latency_per_transaction":
                            round(1000.0 / (ours_ms + 2 * ADAPTER_LATENCY_MS))},
         "bulk_read": {**bulk_wire, "transactions": 1, "cycle_ms_with_the_write": round(bulk_ms, 4),
-                      "transfer_cpu_ms": _ms(transfer_cpu_s["bulk_read"]),
+                      "transfer": transfers["bulk_read"],
                       "max_control_hz": {"wire_only": round(1000.0 / bulk_ms), "wire_and_1ms_adapter_latency_per_transaction":
                                          round(1000.0 / (bulk_ms + ADAPTER_LATENCY_MS))}},
     }
