@@ -91,14 +91,13 @@ class XServoModel:
         derivative = error - self._last_error
         self._last_error = error
         pid = registers.p_gain / 128.0 * error + registers.i_gain / 65536.0 * self._integral + registers.d_gain / 16.0 * derivative
-        return np.clip(self.loop_gain * pid, -registers.pwm_limit, registers.pwm_limit)
+        return _clip(self.loop_gain * pid, registers.pwm_limit)
 
     def torque_nm(self, pwm_units: np.ndarray, velocity_rad_s: np.ndarray, registers: PositionRegisters) -> np.ndarray:
         """Output torque of a PWM command at a joint speed: the motor line, capped by the current limit."""
         duty = np.asarray(pwm_units) / PWM_FULL_UNITS
         torque = self.stall_torque_nm * (duty - np.asarray(velocity_rad_s) / self.no_load_speed_rad_s)
-        cap = registers.current_limit * CURRENT_UNIT_A * self.torque_per_a
-        return np.clip(torque, -cap, cap)
+        return _clip(torque, registers.current_limit * (CURRENT_UNIT_A * self.torque_per_a))
 
     def current_a(self, torque_nm: np.ndarray) -> np.ndarray:
         """The motor current of an output torque (the stall point's torque per ampere)."""
@@ -108,6 +107,11 @@ class XServoModel:
         """Clear the loop's memory of the given servos (default all): torque off."""
         self._integral[servos] = 0.0
         self._last_error[servos] = 0.0
+
+
+def _clip(values: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """`values` clipped to +-`limit` (np.clip costs several times more on a servo bus's few values)."""
+    return np.minimum(np.maximum(values, -limit), limit)
 
 
 def stall_torque_nm(rating: ServoRating, supply_v: float) -> float:

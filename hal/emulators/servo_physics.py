@@ -40,8 +40,9 @@ class ServoPhysics:
         self.motor_torque_nm = np.zeros(n)
         """Each servo's output torque of the last substep, in its motor frame."""
         sample_s = plant.world.robot.physics_dt_s
-        self.groups = [(XServoModel(model, supply_v, len(slots), sample_s), slots)
+        self.groups = [(XServoModel(model, supply_v, _count(slots, n), sample_s), slots)
                        for model, slots in _slots_by_model(tick_maps).items()]
+        self._views = {id(slots): PositionRegisters(*self._fields()) for _, slots in self.groups if isinstance(slots, slice)}
         plant.before_substep.append(self.apply)
 
     def set(self, slot: int, goal_motor_rad: float, registers: PositionRegisters, torque_on: bool) -> None:
@@ -56,7 +57,7 @@ class ServoPhysics:
 
     def current_a(self, slot: int) -> float:
         """A servo's motor current of the last substep (its output torque over the torque per ampere)."""
-        model, slots = next(g for g in self.groups if slot in g[1])
+        model = next(m for m, slots in self.groups if slot in np.arange(len(self.direction))[slots])
         return float(model.current_a(self.motor_torque_nm[slot]))
 
     def apply(self) -> None:
@@ -65,11 +66,12 @@ class ServoPhysics:
         error = self.goal_motor_rad - self.direction * data.qpos[self.qpos_adr]
         speed = self.direction * data.qvel[self.qvel_adr]
         for model, slots in self.groups:
-            registers = PositionRegisters(*(field[slots] for field in self._fields()))
+            registers = self._views.get(id(slots)) or PositionRegisters(*(field[slots] for field in self._fields()))
             torque = model.torque_nm(model.pwm_units(error[slots], registers), speed[slots], registers)
-            off = ~self.torque_on[slots]
-            model.reset(off)
-            self.motor_torque_nm[slots] = np.where(off, 0.0, torque)
+            on = self.torque_on[slots]
+            if not on.all():
+                model.reset(~on)
+            self.motor_torque_nm[slots] = torque * on
         data.qfrc_applied[self.qvel_adr] = self.direction * self.motor_torque_nm
 
     def _fields(self) -> tuple[np.ndarray, ...]:
@@ -80,6 +82,13 @@ def _fields(registers: PositionRegisters) -> tuple:
     return registers.p_gain, registers.i_gain, registers.d_gain, registers.pwm_limit, registers.current_limit
 
 
-def _slots_by_model(tick_maps: tuple[TickMap, ...]) -> dict[str, np.ndarray]:
+def _slots_by_model(tick_maps: tuple[TickMap, ...]) -> dict[str, np.ndarray | slice]:
+    """Each model's slots: all of them as a slice (views, no copies per substep) on a one-model bus."""
     models = sorted({m.model for m in tick_maps})
+    if len(models) == 1:
+        return {models[0]: slice(None)}
     return {model: np.array([k for k, m in enumerate(tick_maps) if m.model == model]) for model in models}
+
+
+def _count(slots: np.ndarray | slice, n: int) -> int:
+    return n if isinstance(slots, slice) else len(slots)

@@ -79,6 +79,19 @@ def test_unknown_servo_model_names_the_joint_field():
     assert (info.value.field, info.value.problem.endswith("got 'XX999'")) == (f"joints[{k}].hardware.model", True)
 
 
+@pytest.mark.parametrize("supply_v", [9.0, 16.5, "11.1", True])
+def test_a_supply_voltage_outside_the_servos_voltage_limits_is_one_config_error(supply_v):
+    robot = with_bus_setting(load_robot(builtin_robot_path("op3_dynamixel")), "main", supply_voltage_v=supply_v)
+    with pytest.raises(ConfigError) as info:
+        dynamixel_buses(robot)
+    assert str(info.value) == (f"{robot.path}: buses.main.supply_voltage_v: must be a number in [9.5, 16] V "
+                               f"(the servos' default voltage limits), got {supply_v!r}")
+
+
+def test_the_supply_voltage_defaults_to_robotis_recommended_12_v():
+    assert {b.settings.supply_voltage_v for b in dynamixel_buses(load_robot(builtin_robot_path("humanoid_dynamixel")))} == {12.0}
+
+
 def test_retry_budget_of_a_whole_period_is_refused():
     robot = with_bus_setting(load_robot(builtin_robot_path("humanoid_dynamixel")), "lower", retry_budget_ms=40.0)
     with pytest.raises(ConfigError) as info:
