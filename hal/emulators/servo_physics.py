@@ -15,11 +15,23 @@ I and D terms act per physics step. The servos' registers reach the physics when
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from insactor.hal.dynamixel.config import TickMap
 from insactor.hal.dynamixel.servo_model import PositionRegisters, XServoModel
 from insactor.hal.emulators.plant import MujocoPlant
+
+
+@dataclass(frozen=True)
+class _Group:
+    """The servos of one model: their loop and motor, their slots (a slice on a one-model bus) and,
+    for a slice, their registers as views (no copies per substep)."""
+
+    model: XServoModel
+    slots: np.ndarray | slice
+    registers: PositionRegisters | None
 
 
 class ServoPhysics:
@@ -40,9 +52,15 @@ class ServoPhysics:
         self.motor_torque_nm = np.zeros(n)
         """Each servo's output torque of the last substep, in its motor frame."""
         sample_s = plant.world.robot.physics_dt_s
-        self.groups = [(XServoModel(model, supply_v, _count(slots, n), sample_s), slots)
-                       for model, slots in _slots_by_model(tick_maps).items()]
-        self._views = {id(slots): PositionRegisters(*self._fields()) for _, slots in self.groups if isinstance(slots, slice)}
+        self.groups: list[_Group] = []
+        self._model_of_slot: dict[int, XServoModel] = {}
+        for model, slots in _slots_by_model(tick_maps).items():
+            whole = isinstance(slots, slice)
+            group = _Group(XServoModel(model, supply_v, n if whole else len(slots), sample_s), slots,
+                           PositionRegisters(*self._fields()) if whole else None)
+            self.groups.append(group)
+            for slot in np.arange(n)[slots]:
+                self._model_of_slot[int(slot)] = group.model
         plant.before_substep.append(self.apply)
 
     def set(self, slot: int, goal_motor_rad: float, registers: PositionRegisters, torque_on: bool) -> None:
@@ -57,16 +75,16 @@ class ServoPhysics:
 
     def current_a(self, slot: int) -> float:
         """A servo's motor current of the last substep (its output torque over the torque per ampere)."""
-        model = next(m for m, slots in self.groups if slot in np.arange(len(self.direction))[slots])
-        return float(model.current_a(self.motor_torque_nm[slot]))
+        return float(self._model_of_slot[slot].current_a(self.motor_torque_nm[slot]))
 
     def apply(self) -> None:
         """Compute every servo's torque from the state now and apply it for the next substep."""
         data = self.plant.world.data
         error = self.goal_motor_rad - self.direction * data.qpos[self.qpos_adr]
         speed = self.direction * data.qvel[self.qvel_adr]
-        for model, slots in self.groups:
-            registers = self._views.get(id(slots)) or PositionRegisters(*(field[slots] for field in self._fields()))
+        for group in self.groups:
+            model, slots = group.model, group.slots
+            registers = group.registers or PositionRegisters(*(field[slots] for field in self._fields()))
             torque = model.torque_nm(model.pwm_units(error[slots], registers), speed[slots], registers)
             on = self.torque_on[slots]
             if not on.all():
@@ -89,6 +107,3 @@ def _slots_by_model(tick_maps: tuple[TickMap, ...]) -> dict[str, np.ndarray | sl
         return {models[0]: slice(None)}
     return {model: np.array([k for k, m in enumerate(tick_maps) if m.model == model]) for model in models}
 
-
-def _count(slots: np.ndarray | slice, n: int) -> int:
-    return n if isinstance(slots, slice) else len(slots)

@@ -222,6 +222,20 @@ def test_torque_off_leaves_the_joint_free(on_the_bus):
         assert bench.plant.torque_nm(bench.k) == 0.0
 
 
+def test_on_a_bus_of_two_models_each_servo_runs_on_its_own_models_motor_line(on_the_bus):
+    robot = op3()
+    pan, tilt = robot.joint_names.index("head_pan"), robot.joint_names.index("head_tilt")
+    joints = list(robot.joints)
+    joints[pan] = dataclasses.replace(joints[pan], hardware={**joints[pan].hardware, "model": "XM540-W150"})
+    with on_the_bus(dataclasses.replace(robot, joints=tuple(joints))) as bench:
+        bench.hal.damp()
+        bench.world.data.qvel[bench.world.index.qvel_adr[[pan, tilt]]] = 2.0
+        bench.plant.step(1)
+        torques_nm = [bench.plant.torque_nm(j) for j in (pan, tilt)]
+    # back-EMF braking: stall torque over no-load speed, XM540-W150 7.3 N*m / 53 rpm, XM430-W350 4.1 / 46
+    assert torques_nm == [pytest.approx(-2.0 * 7.3 / (53 * RPM)), pytest.approx(-2.0 * 4.1 / (46 * RPM))]
+
+
 def test_the_humanoids_software_in_the_loop_servos_keep_the_pd_target_path(dxl_robot_default_read, hal_on_chains):
     robot = dxl_robot_default_read
     plant = MujocoPlant(World(robot))
