@@ -444,7 +444,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                                   sim.world.thrower.throws if sim is not None and sim.world.thrower else 0,
                                   str(options.render_path) if sim is not None and sim.video is not None else None)
             result.update({"buses": kinds, "soft_start_ticks": soft_ticks, "gantry": bool(sim is not None and args.gantry),
-                           "imu": "witmotion" if rig.imu is not None else "mujoco",
+                           "imu": robot.imu.get("driver", "mujoco") if robot.imu else "mujoco",
                            "root_state": "true (diagnostic)" if true_root is not None else "estimated",
                            "estimated_final_root_xy": [float(v) for v in estimated_xy]})
         except StopRequested:
