@@ -158,8 +158,9 @@ def load_robot(path: str | Path | None = None) -> RobotConfig:
     return parse_robot(raw, path)
 
 
-class _Reader:
-    """Typed field access on a raw TOML table that reports errors with the field's full name."""
+class TableReader:
+    """Typed field access on a raw TOML table that reports errors with the field's full name
+    (`prefix` + key), for the robot config and the tables the HAL reads from it."""
 
     def __init__(self, path: Path, table: Mapping[str, Any], prefix: str):
         self.path = path
@@ -219,7 +220,7 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
     prefix = f"joints[{index}]."
     if not isinstance(raw, dict):
         raise ConfigError(path, f"joints[{index}]", f"expected a table, got {raw!r}")
-    r = _Reader(path, raw, prefix)
+    r = TableReader(path, raw, prefix)
     r.unknown_keys(_JOINT_KEYS)
     axis = r.vector("axis", 3)
     norm = math.sqrt(sum(a * a for a in axis))
@@ -261,9 +262,9 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
 
 def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     """Validate a raw TOML mapping as a robot config read from `path`."""
-    top = _Reader(path, raw, "")
+    top = TableReader(path, raw, "")
     top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu", "standing_pose_rad"})
-    robot = _Reader(path, top.get("robot", ..., dict), "robot.")
+    robot = TableReader(path, top.get("robot", ..., dict), "robot.")
     robot.unknown_keys({"name", "mjcf", "mjcf_package", "mjcf_extra", "root_body", "torso_body", "imu_body", "foot_bodies",
                         "control_hz", "physics_substeps", "software_in_the_loop"})
     mjcf_path = _mjcf_path(robot)
@@ -274,18 +275,18 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     if substeps < 1:
         raise robot.fail("physics_substeps", f"must be >= 1, got {substeps}")
 
-    fall_raw = _Reader(path, top.get("fall", {}, dict), "fall.")
+    fall_raw = TableReader(path, top.get("fall", {}, dict), "fall.")
     fall_raw.unknown_keys({"min_pelvis_height_m", "max_torso_tilt_rad"})
     fall = FallConfig(
         min_pelvis_height_m=fall_raw.number("min_pelvis_height_m", FallConfig.min_pelvis_height_m, positive=True),
         max_torso_tilt_rad=fall_raw.number("max_torso_tilt_rad", FallConfig.max_torso_tilt_rad, positive=True),
     )
 
-    safety = _parse_safety(_Reader(path, top.get("safety", {}, dict), "safety."))
+    safety = _parse_safety(TableReader(path, top.get("safety", {}, dict), "safety."))
 
     buses: dict[str, BusConfig] = {}
     for bus_name, bus_raw in top.get("buses", {}, dict).items():
-        b = _Reader(path, bus_raw if isinstance(bus_raw, dict) else {}, f"buses.{bus_name}.")
+        b = TableReader(path, bus_raw if isinstance(bus_raw, dict) else {}, f"buses.{bus_name}.")
         if not isinstance(bus_raw, dict):
             raise ConfigError(path, f"buses.{bus_name}", f"expected a table, got {bus_raw!r}")
         kind = b.get("kind", ..., str)
@@ -297,7 +298,7 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     if not joints_raw:
         raise top.fail("joints", "must list at least one joint")
     joints = tuple(_parse_joint(path, j, i, buses) for i, j in enumerate(joints_raw))
-    standing = _parse_standing(_Reader(path, top.get("standing_pose_rad", {}, dict), "standing_pose_rad."), joints)
+    standing = _parse_standing(TableReader(path, top.get("standing_pose_rad", {}, dict), "standing_pose_rad."), joints)
     seen: set[str] = set()
     ids: set[tuple[str, int]] = set()
     for i, j in enumerate(joints):
@@ -329,7 +330,7 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     )
 
 
-def _mjcf_path(robot: _Reader) -> Path:
+def _mjcf_path(robot: TableReader) -> Path:
     """The `mjcf` file: relative to the config's folder, or to the folder of the installed Python
     package `mjcf_package` (found without importing it); a missing package names `mjcf_extra`, the
     insactor extra that installs it."""
@@ -359,7 +360,7 @@ def _mjcf_path(robot: _Reader) -> Path:
     raise robot.fail("mjcf", f"no such file {str((folders[0] / mjcf).resolve())!r}{where}")
 
 
-def _parse_standing(r: _Reader, joints: tuple[JointConfig, ...]) -> dict[str, float]:
+def _parse_standing(r: TableReader, joints: tuple[JointConfig, ...]) -> dict[str, float]:
     """The `[standing_pose_rad]` table: joint name -> hinge angle (rad), each within its joint's range."""
     ranges = {j.name: j.range_rad for j in joints}
     pose = {}
@@ -374,7 +375,7 @@ def _parse_standing(r: _Reader, joints: tuple[JointConfig, ...]) -> dict[str, fl
     return pose
 
 
-def _parse_safety(r: _Reader) -> SafetyConfig:
+def _parse_safety(r: TableReader) -> SafetyConfig:
     """The `[safety]` table: every field optional (SafetyConfig's defaults)."""
     d = SafetyConfig()
     r.unknown_keys({f.name for f in dataclasses.fields(SafetyConfig)})

@@ -26,7 +26,7 @@ import numpy as np
 from insactor.errors import ConfigError
 from insactor.hal.can.mit import KD_BITS, KP_BITS, P_BITS, T_BITS, V_BITS, MitRanges, pack_command, to_uint
 from insactor.hal.can.profiles import PROFILES, RANGE_FIELDS, MotorProfile, ReplyId
-from insactor.robot import JointConfig, RobotConfig
+from insactor.robot import JointConfig, RobotConfig, TableReader
 
 INTERFACES = ("socketcan", "virtual")
 _BUS_KEYS = {"interface", "channel", "bitrate", "master_id", "motor_timeout_ms", "retry_budget_ms",
@@ -112,12 +112,9 @@ def _number(v) -> bool:
 
 
 def _settings(robot: RobotConfig, name: str, raw) -> CanBusSettings:
-    def fail(key: str, problem: str) -> ConfigError:
-        return ConfigError(robot.path, f"buses.{name}.{key}", problem)
-
-    for key in raw:
-        if key not in _BUS_KEYS:
-            raise fail(key, f"unknown field (allowed: {', '.join(sorted(_BUS_KEYS))})")
+    bus = TableReader(robot.path, raw, f"buses.{name}.")
+    bus.unknown_keys(set(_BUS_KEYS))
+    fail = bus.fail
     interface = raw.get("interface", "socketcan")
     if interface not in INTERFACES:
         raise fail("interface", f"must be one of {', '.join(INTERFACES)}, got {interface!r}")
@@ -149,9 +146,7 @@ def _motor(robot: RobotConfig, index: int, joint: JointConfig, bus: CanBusSettin
         return ConfigError(robot.path, f"joints[{index}].{key}", problem)
 
     hw = joint.hardware
-    for key in hw:
-        if key not in _HARDWARE_KEYS:
-            raise fail(f"hardware.{key}", f"unknown field (allowed: {', '.join(_HARDWARE_KEYS)})")
+    TableReader(robot.path, hw, f"joints[{index}].hardware.").unknown_keys(set(_HARDWARE_KEYS))
     profile = PROFILES.get(hw.get("model"))
     if profile is None:
         raise fail("hardware.model", f"must be one of {', '.join(PROFILES)}, got {hw.get('model')!r}")

@@ -32,7 +32,7 @@ from insactor.errors import ConfigError
 from insactor.hal.dynamixel.control_table import (BAUD_RATE_CODES, BUS_WATCHDOG_MAX_UNITS, BUS_WATCHDOG_UNIT_MS, BY_NAME,
                                                   MODEL_NUMBERS, RATING_VOLTAGE_V, RATINGS_12V, TICKS_PER_REV,
                                                   VELOCITY_UNIT_RAD_S)
-from insactor.robot import JointConfig, RobotConfig
+from insactor.robot import JointConfig, RobotConfig, TableReader
 
 _BUS_KEYS = {"port", "baudrate", "latency_timer_ms", "retry_budget_ms", "fault_after_cycles", "bus_watchdog_ms",
              "stale_after_ms", "fast_sync_read", "supply_voltage_v"}
@@ -118,12 +118,9 @@ def dynamixel_buses(robot: RobotConfig) -> tuple[DxlBus, ...]:
 
 
 def _bus_settings(robot: RobotConfig, name: str, raw) -> DxlBusSettings:
-    def fail(key: str, problem: str) -> ConfigError:
-        return ConfigError(robot.path, f"buses.{name}.{key}", problem)
-
-    for key in raw:
-        if key not in _BUS_KEYS:
-            raise fail(key, f"unknown field (allowed: {', '.join(sorted(_BUS_KEYS))})")
+    bus = TableReader(robot.path, raw, f"buses.{name}.")
+    bus.unknown_keys(set(_BUS_KEYS))
+    fail = bus.fail
     port = raw.get("port")
     if not isinstance(port, str) or not port:
         raise fail("port", f"expected a serial port path, got {port!r}")
@@ -166,9 +163,7 @@ def _tick_map(robot: RobotConfig, index: int, joint: JointConfig) -> TickMap:
         return ConfigError(robot.path, f"joints[{index}].{key}", problem)
 
     hw = joint.hardware
-    for key in hw:
-        if key not in _HARDWARE_KEYS:
-            raise fail(f"hardware.{key}", f"unknown field (allowed: {', '.join(sorted(_HARDWARE_KEYS))})")
+    TableReader(robot.path, hw, f"joints[{index}].hardware.").unknown_keys(set(_HARDWARE_KEYS))
     model = hw.get("model")
     if model not in MODEL_NUMBERS:
         raise fail("hardware.model", f"must be one of {', '.join(MODEL_NUMBERS)}, got {model!r}")

@@ -40,7 +40,7 @@ from insactor.hal.dynamixel.control_table import Register
 from insactor.hal.imu.euler import quat_from_rpy, rpy_from_quat
 from insactor.hal.imu.witmotion import STANDARD_GRAVITY_M_S2
 from insactor.hal.interface import ImuReading
-from insactor.robot import RobotConfig
+from insactor.robot import RobotConfig, TableReader
 
 DRIVER = "opencr"
 MODEL_NUMBER = 0x7400
@@ -102,10 +102,7 @@ class OpenCrConfig:
 def opencr_config(robot: RobotConfig) -> OpenCrConfig:
     """Validate the robot's `[imu]` table (driver "opencr"); ConfigError naming file, field and value."""
     table = robot.imu
-    known = {"driver", "bus", "id"}
-    for key in table:
-        if key not in known:
-            raise ConfigError(robot.path, f"imu.{key}", f"unknown key (known: {', '.join(sorted(known))})")
+    TableReader(robot.path, table, "imu.").unknown_keys({"driver", "bus", "id"})
     dynamixel = [name for name, b in robot.buses.items() if b.kind == "dynamixel"]
     bus = table.get("bus")
     if bus not in dynamixel:

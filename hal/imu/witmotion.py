@@ -22,6 +22,7 @@ from __future__ import annotations
 import struct
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -29,6 +30,7 @@ import numpy as np
 from insactor.errors import ConfigError, UserError
 from insactor.hal.imu.euler import quat_from_rpy
 from insactor.hal.interface import ImuReading
+from insactor.robot import TableReader
 from insactor.sim.rotations import quat_conj, quat_mul, rotate
 
 HEADER = 0x55
@@ -124,10 +126,8 @@ class WitMotionConfig:
 
 def witmotion_config(table: Mapping[str, Any], path: str) -> WitMotionConfig:
     """Validate a robot config's `[imu]` table (driver "witmotion"); ConfigError names the field."""
-    known = {"driver", "port", "baudrate", "first_reading_timeout_ms", "mount_rpy_deg", "output_rate_hz"}
-    for key in table:
-        if key not in known:
-            raise ConfigError(path, f"imu.{key}", f"unknown key (known: {', '.join(sorted(known))})")
+    TableReader(Path(path), table, "imu.").unknown_keys(
+        {"driver", "port", "baudrate", "first_reading_timeout_ms", "mount_rpy_deg", "output_rate_hz"})
     port = table.get("port")
     if not isinstance(port, str) or not port:
         raise ConfigError(path, "imu.port", f"must be a serial port path such as /dev/ttyUSB2, got {port!r}")

@@ -207,7 +207,7 @@ def test_the_real_robots_rig_reads_the_opencr_on_its_bus_with_nothing_to_open(op
     ({"driver": "opencr", "bus": "upper"}, "imu.bus", "must name the Dynamixel bus the OpenCR is on (main), got 'upper'"),
     ({"driver": "opencr", "bus": "main", "id": 300}, "imu.id", "must be an integer in 0..252, got 300"),
     ({"driver": "opencr", "bus": "main", "id": 19}, "imu.id", "19 is joint 'head_pan''s servo id on bus 'main'"),
-    ({"driver": "opencr", "bus": "main", "port": "/dev/ttyUSB1"}, "imu.port", "unknown key (known: bus, driver, id)"),
+    ({"driver": "opencr", "bus": "main", "port": "/dev/ttyUSB1"}, "imu.port", "unknown field (allowed: bus, driver, id)"),
 ])
 def test_a_bad_opencr_table_is_one_config_error_naming_file_field_and_value(op3_dxl, table, field, problem):
     with pytest.raises(ConfigError) as info:
