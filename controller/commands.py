@@ -29,7 +29,7 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--variant", choices=VARIANTS, default="full", help="full: latent skills; no-latent: DReCon-like")
     p.add_argument("--kl-weight", type=nonnegative_float, default=d.kl_weight, help="lambda, the KL weight (default: %(default)s)")
     p.add_argument("--rounds", type=positive_int, default=d.rounds, help="collect/fit/train rounds (default: %(default)s)")
-    p.add_argument("--worlds", type=positive_int, default=d.worlds, help="MuJoCo worlds stepped in lockstep")
+    p.add_argument("--worlds", type=positive_int, default=d.worlds, help="MuJoCo worlds stepped in lockstep (shared among the torchrun processes)")
     p.add_argument("--ticks-per-round", type=positive_int, default=d.ticks_per_round, help="ticks per world per round")
     p.add_argument("--wm-steps", type=nonnegative_int, default=d.wm_steps, help="world-model updates per round")
     p.add_argument("--policy-steps", type=nonnegative_int, default=d.policy_steps, help="skill updates per round")
@@ -49,7 +49,11 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
                    help="train without the robot config's limit on target change per tick (max_velocity_rad_s); "
                         "the safety layer then clips such a model's targets on hardware")
     p.add_argument("--threads", type=positive_int, default=d.threads,
-                   help="torch threads for the world-model and skill updates (default: %(default)s)")
+                   help="torch threads of each process for the world-model and skill updates (default: %(default)s)")
+    p.add_argument("--collect-workers", type=positive_int,
+                   help="worker processes that step each process's share of the worlds; only speed, the transitions "
+                        "are the same for any number (default: the CPUs this process may use, divided by the "
+                        "torchrun processes on this machine)")
     p.add_argument("--robot", type=Path, help="robot config TOML (default: the built-in humanoid)")
     p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--out", type=output_dir, required=True, help="run folder: checkpoints, replay buffer, log")
@@ -62,7 +66,7 @@ def run_train_skills(args: argparse.Namespace) -> int:
     try:
         from insactor.controller.training.export import export
         from insactor.controller.training.config import SkillTrainConfig
-        from insactor.controller.training.train_skills import train
+        from insactor.controller.training.train_skills import default_collect_workers, train
     except ImportError as exc:
         raise UserError(f"training needs torch: pip install 'insactor[train]' ({exc})") from None
     if args.kl_weight < 0:
@@ -76,13 +80,13 @@ def run_train_skills(args: argparse.Namespace) -> int:
         clips=tuple(args.clips), plans=args.plans, plan_root=args.plan_root, errands=args.errands, variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
         rounds=args.rounds, worlds=args.worlds, ticks_per_round=args.ticks_per_round, wm_steps=args.wm_steps,
         policy_steps=args.policy_steps, warm_start_steps=args.warm_start_steps, seed=args.seed,
-        rate_limit=args.rate_limit, threads=args.threads,
+        rate_limit=args.rate_limit, threads=args.threads, collect_workers=args.collect_workers or default_collect_workers(),
     )
     from insactor.robot import load_robot
 
     robot = load_robot(args.robot)
     trainer = train(config, args.out, resume=args.resume, log=lambda m: print(m, flush=True), robot=robot)
-    if args.export:
+    if args.export and trainer.dist.writes:
         export(trainer, args.export, command=getattr(args, "command_line", None))
         print(f"skill model written to {args.export}", flush=True)
     return 0

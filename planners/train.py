@@ -20,7 +20,7 @@ import datetime as dt
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +28,7 @@ import torch
 import torch.distributed as tdist
 from torch import nn
 
+from insactor.distributed import setup_distributed, stop_all
 from insactor.errors import UserError
 from insactor.hashing import file_sha256
 from insactor.planners import corpus as corpus_mod
@@ -43,28 +44,6 @@ from insactor.planners.text_encoder import ENCODER_ID, EMBED_DIM, TextEncoder
 
 STD_FLOOR = 1e-2
 CHECKPOINT_NAME = "checkpoint.pt"
-
-
-@dataclass(frozen=True)
-class Dist:
-    """This process's place in a torchrun job (world_size 1 without torchrun)."""
-
-    rank: int
-    world_size: int
-    device: torch.device
-
-
-def setup_distributed() -> Dist:
-    """Join the torchrun process group when launched by torchrun; gloo on CPU, nccl on GPU."""
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    cuda = torch.cuda.is_available()
-    if world > 1 and not tdist.is_initialized():
-        tdist.init_process_group(backend="nccl" if cuda else "gloo")
-    rank = tdist.get_rank() if world > 1 else 0
-    local = int(os.environ.get("LOCAL_RANK", "0"))
-    if cuda:
-        torch.cuda.set_device(local)
-    return Dist(rank, world, torch.device(f"cuda:{local}") if cuda else torch.device("cpu"))
 
 
 def load_clips(data: str) -> tuple[dict[str, corpus_mod.ClipStates], dict[str, corpus_mod.CaptionSet] | None]:
@@ -126,15 +105,6 @@ def _save_checkpoint(path: Path, payload: dict) -> None:
     tmp = path.with_suffix(".tmp")
     torch.save(payload, tmp)
     os.replace(tmp, path)
-
-
-def _stop_all(dist: Dist, mine: bool) -> bool:
-    """True when any process wants to stop (all processes agree, so DDP never hangs)."""
-    if dist.world_size == 1:
-        return mine
-    flag = torch.tensor([1.0 if mine else 0.0], device=dist.device)
-    tdist.all_reduce(flag, op=tdist.ReduceOp.MAX)
-    return bool(flag.item() > 0)
 
 
 def _checkpoint(model: nn.Module, ema: nn.Module, opt: torch.optim.Optimizer, step: int, seconds: float, corpus_hash: str, cfg: TrainConfig, loss: float) -> dict:
@@ -251,7 +221,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     while step < cfg.steps:
         if cfg.stop_at_step is not None and step >= cfg.stop_at_step:
             break
-        if deadline is not None and _stop_all(dist, time.monotonic() > deadline):
+        if deadline is not None and stop_all(dist, time.monotonic() > deadline):
             break
         rng = np.random.default_rng([cfg.seed, dist.rank, step])
         gen = torch.Generator().manual_seed(int(rng.integers(2**62)))

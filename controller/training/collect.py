@@ -5,24 +5,36 @@ being trained, or reference PD tracking in the first round) gives PD targets, ex
 is added, the rate limit (if any) moves them from the world's last targets (the reset pose after a
 reset), MuJoCo steps, and the transition is recorded. When the character falls or its mean body
 position error passes `reset_error_m`, the world is reset onto the reference ("demo replay").
+
+The worlds can be stepped in worker processes (`workers`): each holds a share of the worlds as a
+`WorldGroup` and does their physics (MuJoCo steps, fall checks, resets, features), while the
+`Collector` keeps the random generator, the policy and the bookkeeping in the calling process and
+calls the policy once a tick on every world together. The transitions are therefore the same,
+bit for bit, for any number of workers.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import multiprocessing.connection
+import traceback
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
+import mujoco
 import numpy as np
 
 from insactor.controller.reference import ReferenceMotion, TargetParts, fell_off_reference
 from insactor.controller.skill_features import body_pos_heading, current_features
 from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.robot import RobotConfig
-from insactor.sim.perturb import PerturbConfig
+from insactor.sim.model import build_model, model_index
 from insactor.sim.rotations import heading_angle
 from insactor.sim.world import World
 
 PolicyFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+"""The MuJoCo state a world is saved and restored by: everything a step depends on (warm start too)."""
 
 
 @dataclass
@@ -51,98 +63,313 @@ class Transitions:
         return len(self.qpos)
 
 
-class Collector:
-    """Runs `n_worlds` MuJoCo worlds in lockstep on the reference motions."""
+@dataclass
+class GroupTick:
+    """What a `WorldGroup` returns from one control tick: each world's robot coordinates before and
+    after the step, which worlds fell or strayed (and were reset), and, when asked for, the features
+    for the next tick."""
 
-    def __init__(self, robot: RobotConfig, refs: list[ReferenceMotion], n_worlds: int, seed: int,
-                 noise_rad: float = 0.1, reset_error_m: float = 0.4, perturb: bool = False,
-                 max_step_rad: np.ndarray | None = None):
-        self.robot = robot
+    qpos: np.ndarray
+    qvel: np.ndarray
+    next_qpos: np.ndarray
+    next_qvel: np.ndarray
+    failed: np.ndarray
+    features: tuple[np.ndarray, np.ndarray] | None
+
+
+class WorldGroup:
+    """A share of the collection's worlds and the physics done on them: resets, control ticks, fall
+    and stray checks, features. It keeps no bookkeeping: the caller says which reference frame each
+    world is at. World `k` of the collection is seeded `seed + k`."""
+
+    def __init__(self, robot: RobotConfig, refs: list[ReferenceMotion], world_ids: list[int], seed: int,
+                 reset_error_m: float):
         self.refs = refs
-        self.rng = np.random.default_rng(seed)
-        self.noise_rad = noise_rad
         self.reset_error_m = reset_error_m
-        self.max_step_rad = max_step_rad
-        self.worlds = [World(robot, PerturbConfig() if perturb else None, seed=seed + k) for k in range(n_worlds)]
+        self.worlds = [World(robot, None, seed=seed + k) for k in world_ids]
         layout = self.worlds[0].layout
         self.parts = [TargetParts.of(r, layout) for r in refs]
+
+    def reset(self, which: np.ndarray, ref_id: np.ndarray, frame: np.ndarray) -> None:
+        """Put the worlds `which` (indices into this group) on frame `frame` of reference `ref_id`."""
+        for i, r, f in zip(which, ref_id, frame):
+            ref = self.refs[r]
+            self.worlds[i].reset_to_qpos(ref.qpos[f], ref.qvel[f])
+
+    def features(self, ref_id: np.ndarray, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Current features of every world and target features of the frame after `frame`."""
+        cur, tgt = [], []
+        for w, r, f in zip(self.worlds, ref_id, frame):
+            q, v = w.robot_coordinates()
+            cur.append(current_features(q, v, body_pos_heading(w)))
+            tgt.append(self.parts[r].features(f + 1, q[:2], heading_angle(q[3:7])))
+        return np.asarray(cur), np.asarray(tgt)
+
+    def step(self, targets: np.ndarray, ref_id: np.ndarray, frame: np.ndarray, restart: np.ndarray,
+             want_features: bool) -> GroupTick:
+        """One control tick of every world on `targets`, after which world i tracks frame `frame[i]`
+        of `ref_id[i]`: a world in `restart` (its reference ran out) is reset there, and so is any
+        other that fell off the reference or strayed more than `reset_error_m`, flagged `failed`."""
+        before_q, before_v, after_q, after_v = [], [], [], []
+        failed = np.zeros(len(self.worlds), dtype=bool)
+        for i, w in enumerate(self.worlds):
+            q, v = w.robot_coordinates()
+            before_q.append(q.copy())
+            before_v.append(v.copy())
+            w.step(targets[i])
+            q, v = w.robot_coordinates()
+            after_q.append(q.copy())
+            after_v.append(v.copy())
+            ref = self.refs[ref_id[i]]
+            if not restart[i]:
+                error = np.linalg.norm(w.data.xpos[w.index.body_ids] - ref.world_body_pos[frame[i]], axis=-1).mean()
+                failed[i] = error > self.reset_error_m or fell_off_reference(w, ref, int(frame[i]))
+            if restart[i] or failed[i]:
+                w.reset_to_qpos(ref.qpos[frame[i]], ref.qvel[frame[i]])
+        feats = self.features(ref_id, frame) if want_features else None
+        return GroupTick(np.asarray(before_q), np.asarray(before_v), np.asarray(after_q), np.asarray(after_v), failed, feats)
+
+    def mujoco_states(self) -> np.ndarray:
+        """Each world's full MuJoCo state (`MJ_STATE`), one row a world."""
+        out = []
+        for w in self.worlds:
+            state = np.empty(mujoco.mj_stateSize(w.model, MJ_STATE))
+            mujoco.mj_getState(w.model, w.data, state, MJ_STATE)
+            out.append(state)
+        return np.asarray(out)
+
+    def set_mujoco_states(self, states: np.ndarray) -> None:
+        """Restore the states `mujoco_states` returned."""
+        for w, state in zip(self.worlds, states):
+            mujoco.mj_setState(w.model, w.data, state, MJ_STATE)
+            mujoco.mj_forward(w.model, w.data)
+
+
+class _InProcess:
+    """A WorldGroup called directly: a call runs at `submit`, its answer waits for `result`."""
+
+    def __init__(self, *args):
+        self.group = WorldGroup(*args)
+        self.answer: Any = None
+
+    def submit(self, method: str, *args) -> None:
+        self.answer = getattr(self.group, method)(*args)
+
+    def result(self) -> Any:
+        return self.answer
+
+    def close(self) -> None:
+        pass
+
+
+def _serve(conn, *args) -> None:
+    """A worker process: builds its WorldGroup, then runs the calls it is sent until told to stop."""
+    try:
+        group = WorldGroup(*args)
+        conn.send(("ok", None))
+    except Exception:
+        conn.send(("error", traceback.format_exc()))
+        return
+    while True:
+        call = conn.recv()
+        if call is None:
+            return
+        method, params = call
+        try:
+            conn.send(("ok", getattr(group, method)(*params)))
+        except Exception:
+            conn.send(("error", traceback.format_exc()))
+
+
+class _Worker:
+    """A WorldGroup in a worker process (spawned: no state of the caller's threads is inherited)."""
+
+    def __init__(self, *args):
+        context = multiprocessing.get_context("spawn")
+        self.conn, child = context.Pipe()
+        self.process = context.Process(target=_serve, args=(child, *args), daemon=True)
+        self.process.start()
+        child.close()
+        self.result()
+
+    def submit(self, method: str, *args) -> None:
+        self.conn.send((method, args))
+
+    def result(self) -> Any:
+        multiprocessing.connection.wait([self.conn, self.process.sentinel])
+        if not self.conn.poll():
+            self.process.join()
+            raise RuntimeError(f"collection worker {self.process.pid} died (exit code {self.process.exitcode})")
+        status, value = self.conn.recv()
+        if status == "error":
+            raise RuntimeError(f"collection worker {self.process.pid} failed:\n{value}")
+        return value
+
+    def close(self) -> None:
+        if self.process.is_alive():
+            try:
+                self.conn.send(None)
+            except OSError:
+                pass
+            self.process.join(timeout=10)
+            if self.process.is_alive():
+                self.process.terminate()
+        self.conn.close()
+
+
+class Collector:
+    """Runs the worlds `world_ids` in lockstep on the reference motions, their physics split over
+    `workers` processes (1: in this process).
+
+    `stream` of `streams`: this collector's place among collectors that run side by side (the
+    processes of a torchrun job, each on its share of the worlds): stream 0 draws from a generator
+    seeded by `seed`, stream s > 0 from one seeded by (seed, s), and stream s numbers its episodes
+    s, s + streams, s + 2 streams, ... so that episode numbers never clash between streams."""
+
+    def __init__(self, robot: RobotConfig, refs: list[ReferenceMotion], world_ids: range, seed: int,
+                 noise_rad: float = 0.1, reset_error_m: float = 0.4, max_step_rad: np.ndarray | None = None,
+                 workers: int = 1, stream: int = 0, streams: int = 1):
+        self.robot = robot
+        self.refs = refs
+        self.world_ids = world_ids
+        self.seed = seed
+        self.rng = np.random.default_rng(seed if stream == 0 else [seed, stream])
+        self.noise_rad = noise_rad
+        self.max_step_rad = max_step_rad
+        self.stream, self.streams = stream, streams
+        self.layout = model_index(build_model(robot), robot).layout
         self.lo = np.array([j.range_rad[0] for j in robot.joints])
         self.hi = np.array([j.range_rad[1] for j in robot.joints])
-        self.ref_id = np.zeros(n_worlds, dtype=int)
-        self.frame = np.zeros(n_worlds, dtype=int)
-        self.episode = np.zeros(n_worlds, dtype=int)
-        self.last_targets = np.zeros((n_worlds, len(robot.joints)))
+        n = len(world_ids)
+        self.frames = np.array([r.frames for r in refs])
+        self.ref_id = np.zeros(n, dtype=int)
+        self.frame = np.zeros(n, dtype=int)
+        self.episode = np.zeros(n, dtype=int)
+        self.last_targets = np.zeros((n, len(robot.joints)))
         self.next_episode = 0
+        """Episodes started so far by this collector."""
         self.ticks_per_ref = np.zeros(len(refs), dtype=int)
         self.failures_per_ref = np.zeros(len(refs), dtype=int)
         """Ticks collected on each reference, and resets for a fall or a strayed body on it."""
-        for k in range(n_worlds):
-            self._start(k)
+        shares = [s for s in np.array_split(np.arange(n), max(1, min(workers, n))) if len(s)]
+        self.shares = [(int(s[0]), int(s[-1]) + 1) for s in shares]
+        """The (first, end) positions in `world_ids` of each group's worlds."""
+        make = _Worker if len(shares) > 1 else _InProcess
+        self.groups: list[_InProcess | _Worker] = []
+        try:
+            for s in shares:
+                self.groups.append(make(robot, refs, [world_ids[i] for i in s], seed, reset_error_m))
+        except BaseException:
+            self.close()
+            raise
+        for k in range(n):
+            self.ref_id[k], self.frame[k] = self._random_start()
+            self._begin_episode(k)
+        self._call("reset", lambda a, b: (np.arange(b - a), self.ref_id[a:b], self.frame[a:b]))
 
-    def _start(self, k: int, ref_id: int | None = None, frame: int | None = None) -> None:
-        if ref_id is None:
-            weights = np.array([r.frames - 1 for r in self.refs], dtype=float)
-            ref_id = int(self.rng.choice(len(self.refs), p=weights / weights.sum()))
-            frame = int(self.rng.integers(0, self.refs[ref_id].frames - 1))
-        ref = self.refs[ref_id]
-        self.worlds[k].reset_to_qpos(ref.qpos[frame], ref.qvel[frame])
-        self.ref_id[k], self.frame[k] = ref_id, frame
-        self.last_targets[k] = ref.qpos[frame, self.worlds[k].layout.hinge_qpos]
-        self.episode[k] = self.next_episode
+    @property
+    def workers(self) -> int:
+        """How many processes step the worlds (1: this one)."""
+        return len(self.groups)
+
+    def close(self) -> None:
+        """Stop the worker processes (a collector with workers must be closed; closing twice is harmless)."""
+        for g in self.groups:
+            g.close()
+        self.groups = []
+
+    def __enter__(self) -> "Collector":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _call(self, method: str, args_of: Callable[[int, int], tuple]) -> list[Any]:
+        """Run `method` on every group at once (args_of(first, end) gives a group's arguments)."""
+        for g, (a, b) in zip(self.groups, self.shares):
+            g.submit(method, *args_of(a, b))
+        return [g.result() for g in self.groups]
+
+    def _random_start(self) -> tuple[int, int]:
+        weights = np.array([r.frames - 1 for r in self.refs], dtype=float)
+        ref_id = int(self.rng.choice(len(self.refs), p=weights / weights.sum()))
+        return ref_id, int(self.rng.integers(0, self.refs[ref_id].frames - 1))
+
+    def _begin_episode(self, k: int) -> None:
+        """World k starts a new episode at its (ref_id, frame), from the reference's pose there."""
+        self.last_targets[k] = self.refs[self.ref_id[k]].qpos[self.frame[k], self.layout.hinge_qpos]
+        self.episode[k] = self.next_episode * self.streams + self.stream
         self.next_episode += 1
 
     def features(self) -> tuple[np.ndarray, np.ndarray]:
         """Current and target features of every world for the next tick."""
-        cur, tgt = [], []
-        for k, w in enumerate(self.worlds):
-            q, v = w.robot_coordinates()
-            cur.append(current_features(q, v, body_pos_heading(w)))
-            tgt.append(self.parts[self.ref_id[k]].features(self.frame[k] + 1, q[:2], heading_angle(q[3:7])))
-        return np.asarray(cur), np.asarray(tgt)
+        parts = self._call("features", lambda a, b: (self.ref_id[a:b], self.frame[a:b]))
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
     def run(self, ticks: int, policy: PolicyFn | None) -> Transitions:
         """Step every world `ticks` times; `policy` None tracks the reference with PD (plus noise)."""
-        n = len(self.worlds)
+        n = len(self.world_ids)
         rec: dict[str, list[np.ndarray]] = {f: [] for f in Transitions.__dataclass_fields__}
+        feats = self.features() if policy is not None and ticks else None
         for _ in range(ticks):
             if policy is None:
-                targets = np.stack([self.refs[self.ref_id[k]].qpos[self.frame[k] + 1, self.worlds[k].layout.hinge_qpos] for k in range(n)])
+                targets = np.stack([self.refs[self.ref_id[k]].qpos[self.frame[k] + 1, self.layout.hinge_qpos] for k in range(n)])
             else:
-                targets = policy(*self.features())
+                targets = policy(*feats)
             targets = np.clip(targets + self.rng.normal(0.0, self.noise_rad, targets.shape), self.lo, self.hi)
             if self.max_step_rad is not None:
                 targets = soft_rate_limit(targets, self.last_targets, self.max_step_rad)
-            for k, w in enumerate(self.worlds):
-                q, v = w.robot_coordinates()
-                rec["qpos"].append(q.copy())
-                rec["qvel"].append(v.copy())
-                w.step(targets[k])
-                rec["targets"].append(targets[k])
-                rec["last_targets"].append(self.last_targets[k].copy())
-                self.last_targets[k] = targets[k]
-                q, v = w.robot_coordinates()
-                rec["next_qpos"].append(q.copy())
-                rec["next_qvel"].append(v.copy())
-                rec["ref_id"].append(np.array(self.ref_id[k]))
-                rec["frame"].append(np.array(self.frame[k]))
-                rec["episode"].append(np.array(self.episode[k]))
-                self.ticks_per_ref[self.ref_id[k]] += 1
-                self._advance(k)
+            for name in ("ref_id", "frame", "episode"):
+                rec[name].append(getattr(self, name).copy())
+            rec["targets"].append(targets)
+            rec["last_targets"].append(self.last_targets.copy())
+            np.add.at(self.ticks_per_ref, self.ref_id, 1)
+            restart = self.frame + 1 >= self.frames[self.ref_id] - 1
+            self.frame += 1
+            for k in np.nonzero(restart)[0]:
+                self.ref_id[k], self.frame[k] = self._random_start()
+            results = self._call("step", lambda a, b: (targets[a:b], self.ref_id[a:b], self.frame[a:b], restart[a:b],
+                                                       policy is not None))
+            failed = np.concatenate([r.failed for r in results])
+            self.last_targets[:] = targets
+            for k in range(n):
+                if failed[k]:
+                    self.failures_per_ref[self.ref_id[k]] += 1
+                if restart[k] or failed[k]:
+                    self._begin_episode(k)
+            for name in ("qpos", "qvel", "next_qpos", "next_qvel"):
+                rec[name].append(np.concatenate([getattr(r, name) for r in results]))
+            if policy is not None:
+                feats = (np.concatenate([r.features[0] for r in results]), np.concatenate([r.features[1] for r in results]))
+
         def per_world(values: list[np.ndarray]) -> np.ndarray:
-            arr = np.asarray(values)
-            arr = arr.reshape((ticks, n) + arr.shape[1:]).swapaxes(0, 1)
-            return arr.reshape((ticks * n,) + arr.shape[2:])
+            arr = np.asarray(values).swapaxes(0, 1)
+            return arr.reshape((n * ticks,) + arr.shape[2:])
 
         return Transitions(**{f: per_world(v) for f, v in rec.items()})
 
-    def _advance(self, k: int) -> None:
-        w = self.worlds[k]
-        self.frame[k] += 1
-        ref = self.refs[self.ref_id[k]]
-        if self.frame[k] >= ref.frames - 1:
-            self._start(k)
-            return
-        error = np.linalg.norm(w.data.xpos[w.index.body_ids] - ref.world_body_pos[self.frame[k]], axis=-1).mean()
-        if error > self.reset_error_m or fell_off_reference(w, ref, self.frame[k]):
-            self.failures_per_ref[self.ref_id[k]] += 1
-            self._start(k, int(self.ref_id[k]), int(self.frame[k]))
+    # --- exact resume -----------------------------------------------------------------------
+    def state(self) -> dict:
+        """Everything the collection goes on from: the generator, where each world is on its
+        reference, the counts, and each world's MuJoCo state (`load_state` restores it)."""
+        return {
+            "world_ids": list(self.world_ids), "stream": self.stream, "streams": self.streams,
+            "rng": self.rng.bit_generator.state, "ref_id": self.ref_id.copy(), "frame": self.frame.copy(),
+            "episode": self.episode.copy(), "last_targets": self.last_targets.copy(), "next_episode": self.next_episode,
+            "ticks_per_ref": self.ticks_per_ref.copy(), "failures_per_ref": self.failures_per_ref.copy(),
+            "mujoco": np.concatenate(self._call("mujoco_states", lambda a, b: ())),
+        }
+
+    def load_state(self, state: dict) -> bool:
+        """Continue from a `state()` of a collector on the same worlds, stream and references; False
+        (and nothing changed) when it is of another one."""
+        same = (state.get("world_ids") == list(self.world_ids) and state.get("stream") == self.stream
+                and state.get("streams") == self.streams and len(state.get("ticks_per_ref", ())) == len(self.refs))
+        if not same:
+            return False
+        self.rng.bit_generator.state = state["rng"]
+        for name in ("ref_id", "frame", "episode", "last_targets", "ticks_per_ref", "failures_per_ref"):
+            getattr(self, name)[:] = state[name]
+        self.next_episode = int(state["next_episode"])
+        self._call("set_mujoco_states", lambda a, b: (state["mujoco"][a:b],))
+        return True

@@ -43,6 +43,10 @@ class SkillTrainConfig:
     """Train under the robot config's target rate limit (controller.target_rate_limit)."""
     seed: int = 0
     threads: int = 1
+    """torch threads of each process for the world-model and skill updates."""
+    collect_workers: int = 1
+    """Processes that step each torchrun process's share of the worlds (1: the process itself).
+    Only speed: the transitions are the same for any number (controller.training.collect)."""
     bf16: bool = True
     """bfloat16 autocast where the CPU multiplies bfloat16 in hardware (float32 elsewhere)."""
     loss_weights: dict = field(default_factory=lambda: {"pos": 1.0, "rot": 0.25, "hinge": 0.1, "vel": 0.01})

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +25,14 @@ from insactor.controller.training.torch_kinematics import heading_frame_bodies, 
 from insactor.controller.training.train_skills import SkillTrainer, _sim_tensors
 from insactor.robot import load_robot
 from insactor.sim.rotations import heading_angle
+from insactor.sim.world import World
 
 
 def load_trainer(run: Path, robot_path: Path | None) -> SkillTrainer:
     """The run's trainer with its checkpoint's networks and replay buffer."""
     ckpt = torch.load(run / "checkpoint.pt", weights_only=False)
     config = SkillTrainConfig(**{k: (tuple(v) if k == "clips" else v) for k, v in ckpt["config"].items()})
+    config = replace(config, collect_workers=1)
     trainer = SkillTrainer(config, run, robot=load_robot(robot_path), log=lambda m: None)
     trainer.load()
     return trainer
@@ -37,7 +40,7 @@ def load_trainer(run: Path, robot_path: Path | None) -> SkillTrainer:
 
 def closed_loop_errors(trainer: SkillTrainer, start: int, ticks: int) -> tuple[list[float], list[float]]:
     """Mean world body-position error per tick in the world model and in MuJoCo, on the first reference."""
-    world, ref = trainer.collector.worlds[0], trainer.refs[0]
+    world, ref = World(trainer.robot), trainer.refs[0]
     parts = TargetParts.of(ref, world.layout)
     world.reset_to_qpos(ref.qpos[start], ref.qvel[start])
     qs, xy, yaw = _sim_tensors(ref.qpos[start][None], ref.qvel[start][None])

@@ -11,11 +11,20 @@ plus lambda * KL(q(z | s, s') || N(0, I)), through rollouts of the frozen world 
 (controller.target_rate_limit) in collection and in the world-model rollouts alike, each rollout
 starting from the targets its buffer row was preceded by. Checkpoints after every round make
 training resumable.
+
+Runs unchanged under `torchrun` (DistributedDataParallel, gloo on the CPU): each process collects
+its share of the worlds (in `collect_workers` worker processes of its own) and all processes then
+hold the whole round's transitions; each update's minibatch is drawn once for all processes and
+each process backpropagates its slice, the gradients averaged so that the update is that of the
+whole minibatch. Rank 0 writes the checkpoint and the log. Randomness is drawn from (seed, round,
+phase) and, for the latent samples, the rank, and the checkpoint holds the collection's state, so
+a resumed run with the same number of processes goes on exactly as an uninterrupted one.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from dataclasses import asdict
@@ -23,7 +32,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from torch import nn
 
+from insactor.distributed import (Dist, broadcast_object, gather_objects, local_world_size, setup_distributed,
+                                  sum_over_processes)
 from insactor.controller.plan_references import training_caption_clips, training_errands, training_plans
 from insactor.controller.reference import ReferenceMotion, TargetParts, reference_from_clip
 from insactor.controller.skill_features import qstate
@@ -32,6 +44,7 @@ from insactor.controller.training.config import SkillTrainConfig
 from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel, cpu_has_bf16_matmul
 from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies, quat_to_mat, target_features, yaw_mat
 from insactor.datasets.deepmimic import import_clip
+from insactor.errors import UserError
 from insactor.robot import RobotConfig, load_robot
 from insactor.sim.layout import FREE_JOINT_QVEL
 from insactor.sim.model import build_model, model_index
@@ -66,11 +79,36 @@ def _sim_tensors(qpos: np.ndarray, qvel: np.ndarray) -> tuple[torch.Tensor, torc
             torch.tensor(heading_angle(qpos[:, 3:7]), dtype=torch.float32))
 
 
-class SkillTrainer:
-    """Holds the models, the replay buffer and the optimisers of one training run."""
+def default_collect_workers() -> int:
+    """The CPUs this process may use, shared among the torchrun processes on this machine."""
+    return max(1, len(os.sched_getaffinity(0)) // local_world_size())
 
-    def __init__(self, config: SkillTrainConfig, out_dir: Path, robot: RobotConfig | None = None, log=print):
+
+PHASES = ("collect", "world_model", "warm_start", "skills")
+"""The parts of a round, each with its own random numbers (`SkillTrainer.phase_rng`)."""
+
+
+class _Objective(nn.Module):
+    """A loss of `net`'s parameters as one forward call (`forward(loss_fn, *args)` returns
+    `loss_fn(*args)`): DistributedDataParallel then sees one forward and one backward an update,
+    however often the loss runs the net (a rollout runs it once a tick)."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+
+    def forward(self, loss_fn, *args):
+        return loss_fn(*args)
+
+
+class SkillTrainer:
+    """Holds the models, the replay buffer and the optimisers of one training run (of this process
+    of a torchrun job: `dist`)."""
+
+    def __init__(self, config: SkillTrainConfig, out_dir: Path, robot: RobotConfig | None = None, log=print,
+                 dist: Dist | None = None):
         torch.set_num_threads(config.threads)
+        self.dist = dist or Dist(0, 1, torch.device("cpu"))
         MixedPrecision.enabled = config.bf16 and cpu_has_bf16_matmul()
         if config.bf16 and not MixedPrecision.enabled:
             log("this CPU has no bfloat16 matmul (no avx512_bf16 or amx_bf16 flag): training in float32")
@@ -93,36 +131,94 @@ class SkillTrainer:
         self.fk = HumanoidFK(self.model, self.index)
         step = np.array(self.robot.max_target_step_rad) if config.rate_limit else None
         self.max_step_rad = None if step is None else torch.tensor(step, dtype=torch.float32)
-        self.collector = Collector(self.robot, self.refs, config.worlds, config.seed, config.noise_rad, config.reset_error_m,
-                                   max_step_rad=step)
-        self.ref = RefTensors(self.refs, self.collector.worlds[0].layout)
+        share = np.array_split(np.arange(config.worlds), self.dist.world_size)[self.dist.rank]
+        if not len(share):
+            raise UserError(f"--worlds {config.worlds} cannot be shared by {self.dist.world_size} processes: "
+                            "give each process at least one world")
+        self.collector = Collector(self.robot, self.refs, range(int(share[0]), int(share[-1]) + 1), config.seed,
+                                   config.noise_rad, config.reset_error_m, max_step_rad=step, workers=config.collect_workers,
+                                   stream=self.dist.rank, streams=self.dist.world_size)
+        self.ref = RefTensors(self.refs, self.index.layout)
         self.wm = WorldModel(self.fk)
         lo, hi = (torch.tensor(v, dtype=torch.float32) for v in (self.collector.lo, self.collector.hi))
         self.skill = SkillCVAE(SkillNetConfig(latent_dim=config.latent_dim, variant=config.variant), lo, hi, self.fk.sizes)
         self.wm_opt = torch.optim.AdamW(self.wm.net.parameters(), lr=config.lr)
         self.skill_opt = torch.optim.AdamW(self.skill.parameters(), lr=config.lr)
+        self.wm_objective = self._distributed(_Objective(self.wm))
+        self.skill_objective = self._distributed(_Objective(self.skill))
         self.buffer: Transitions | None = None
         self.round = 0
         self.history: list[dict] = []
         self.started_s = time.time()
         self.elapsed_before_s = 0.0
 
+    # --- processes, randomness --------------------------------------------------------------
+    def _distributed(self, objective: _Objective) -> nn.Module:
+        """The objective itself alone, DistributedDataParallel over it under torchrun."""
+        if self.dist.world_size == 1:
+            return objective
+        return nn.parallel.DistributedDataParallel(objective, forward_sync_buffers=False)
+
+    def phase_rng(self, phase: str) -> np.random.Generator:
+        """The generator of a phase of this round, the same in every process (minibatches are drawn
+        for all processes together, each takes its slice) and after a resume."""
+        return np.random.default_rng([self.config.seed, self.round, PHASES.index(phase)])
+
+    def _seed_torch(self, phase: str) -> None:
+        """Seed torch's generator (the latent samples) for a phase of this round in this process."""
+        seq = np.random.default_rng([self.config.seed, self.round, PHASES.index(phase), self.dist.rank])
+        torch.manual_seed(int(seq.integers(2**62)))
+
+    def _slice(self, batch: int) -> tuple[slice, float]:
+        """This process's rows of a minibatch of `batch` and the weight of its mean loss (its share of
+        the rows times the process count: the averaged gradients are then the whole minibatch's)."""
+        ends = np.cumsum([0] + [len(a) for a in np.array_split(np.arange(batch), self.dist.world_size)])
+        a, b = int(ends[self.dist.rank]), int(ends[self.dist.rank + 1])
+        return slice(a, b), (b - a) * self.dist.world_size / batch
+
+    def _descend(self, objective: nn.Module, opt: torch.optim.Optimizer, params, weight: float, loss_fn, *args) -> list[float]:
+        """One update: the objective's loss (and logged terms) on this process's rows, weighted, one
+        gradient step with clipping; returns the loss and terms times this process's share of the rows."""
+        loss, *terms = objective(loss_fn, *args)
+        opt.zero_grad()
+        (loss * weight).backward()
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
+        opt.step()
+        share = weight / self.dist.world_size
+        return [share * float(t.detach()) for t in (loss, *terms)]
+
+    def _mean_of_last(self, rows: list[list[float]], n: int = 50) -> list[float]:
+        """The means over the last `n` updates of the logged terms, summed over the processes' shares."""
+        if not rows:
+            return [float("nan")]
+        per_update = sum_over_processes(self.dist, torch.tensor(rows, dtype=torch.float64)).numpy()
+        return [float(np.mean(np.ascontiguousarray(column[-n:]))) for column in per_update.T]
+
+    def close(self) -> None:
+        """Stop the collection's worker processes."""
+        self.collector.close()
+
     # --- data -------------------------------------------------------------------------------
     def collect(self) -> dict:
+        self._seed_torch("collect")
         policy = None if self.round == 0 else self.numpy_policy()
         resets_before = self.collector.next_episode
         ticks_before = self.collector.ticks_per_ref.copy()
         failures_before = self.collector.failures_per_ref.copy()
         fresh = self.collector.run(self.config.ticks_per_round, policy)
+        mine = (fresh, self.collector.next_episode - resets_before, self.collector.ticks_per_ref - ticks_before,
+                self.collector.failures_per_ref - failures_before)
+        parts = gather_objects(self.dist, mine)
+        fresh = Transitions.concat([p[0] for p in parts])
+        resets, ticks_per_ref, failures_per_ref = (sum(p[i] for p in parts) for i in (1, 2, 3))
         items = [fresh] if self.buffer is None else [self.buffer, fresh]
         buf = Transitions.concat(items)
         if len(buf) > self.config.replay_size:
             buf = Transitions(*[getattr(buf, f)[-self.config.replay_size:] for f in Transitions.__dataclass_fields__])
         self.buffer = buf
         ticks = len(fresh)
-        return {"ticks": ticks, "episodes_per_1k_ticks": 1000.0 * (self.collector.next_episode - resets_before) / ticks,
-                "failures_per_1k_ticks_by_family": self._failures_by_family(self.collector.ticks_per_ref - ticks_before,
-                                                                             self.collector.failures_per_ref - failures_before)}
+        return {"ticks": ticks, "episodes_per_1k_ticks": 1000.0 * resets / ticks,
+                "failures_per_1k_ticks_by_family": self._failures_by_family(ticks_per_ref, failures_per_ref)}
 
     def _failures_by_family(self, ticks: np.ndarray, failures: np.ndarray) -> dict[str, float]:
         """Falls and strayed bodies per 1,000 collected ticks, for each family that was collected on."""
@@ -173,9 +269,8 @@ class SkillTrainer:
         episode = buf.episode
         valid = np.nonzero(episode[: len(episode) - h] == episode[h:])[0]
         scale = self.wm.out.std
-        losses = []
-        for _ in range(c.wm_steps):
-            start = torch.tensor(np.random.choice(valid, c.wm_batch))
+
+        def rollout_loss(start: torch.Tensor) -> tuple[torch.Tensor]:
             qs, pxy, pyaw = q[start], xy[start], yaw[start]
             loss = 0.0
             for k in range(h):
@@ -186,21 +281,23 @@ class SkillTrainer:
                 err_xy = (pxy - true_xy) / scale[-3:-1]
                 err_yaw = (torch.remainder(pyaw - true_yaw + np.pi, 2 * np.pi) - np.pi) / scale[-1]
                 loss = loss + err_q.abs().mean() + 0.1 * (err_xy.abs().mean() + err_yaw.abs().mean())
-            loss = loss / h
-            self.wm_opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.wm.net.parameters(), 1.0)
-            self.wm_opt.step()
-            losses.append(float(loss.detach()))
-        return float(np.mean(losses[-50:]))
+            return (loss / h,)
+
+        rng = self.phase_rng("world_model")
+        rows, weight = self._slice(c.wm_batch)
+        losses = []
+        for _ in range(c.wm_steps):
+            start = torch.tensor(rng.choice(valid, c.wm_batch)[rows])
+            losses.append(self._descend(self.wm_objective, self.wm_opt, self.wm.net.parameters(), weight, rollout_loss, start))
+        return self._mean_of_last(losses)[0]
 
     # --- skills -----------------------------------------------------------------------------
-    def _trainable_starts(self, horizon: int) -> np.ndarray:
+    def _trainable_starts(self, horizon: int, rng: np.random.Generator) -> np.ndarray:
         """Buffer rows whose reference has `horizon` more frames; refits the CVAE's normalisers on them."""
         buf = self.buffer
         lengths = np.array([r.frames for r in self.refs])
         ok = np.nonzero(buf.frame + horizon < lengths[buf.ref_id])[0]
-        cur_sample, tgt_sample = self._feature_sample(buf, ok)
+        cur_sample, tgt_sample = self._feature_sample(buf, ok, rng)
         with torch.no_grad():
             self.skill.cur_norm.fit(cur_sample)
             self.skill.tgt_norm.fit(tgt_sample)
@@ -211,34 +308,35 @@ class SkillTrainer:
         so that policy training starts from actions the world model has seen instead of a limp body."""
         buf = self.buffer
         c = self.config
-        ok = self._trainable_starts(1)
-        losses = []
-        for _ in range(c.warm_start_steps):
-            pick = np.random.choice(ok, c.policy_batch)
+        rng = self.phase_rng("warm_start")
+        self._seed_torch("warm_start")
+        ok = self._trainable_starts(1, rng)
+
+        def imitation_loss(pick: np.ndarray) -> tuple[torch.Tensor]:
             qs, xy, yaw = _sim_tensors(buf.qpos[pick], buf.qvel[pick])
             body_pos, _ = heading_frame_bodies(self.fk, qs)
             g = torch.tensor(self.ref.offsets[buf.ref_id[pick]] + buf.frame[pick] + 1)
             raw, kl = self.skill(torch.cat([qs, body_pos.flatten(-2)], -1), self.ref.target(g, xy, yaw), sample=True)
             act = self.limit(raw, torch.tensor(buf.last_targets[pick], dtype=torch.float32))
-            loss = ((act - self.ref.hinges[g]).abs().mean(-1) + c.kl_weight * kl).mean()
-            self.skill_opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.skill.parameters(), 1.0)
-            self.skill_opt.step()
-            losses.append(float(loss.detach()))
-        return float(np.mean(losses[-50:]))
+            return (((act - self.ref.hinges[g]).abs().mean(-1) + c.kl_weight * kl).mean(),)
+
+        rows, weight = self._slice(c.policy_batch)
+        losses = []
+        for _ in range(c.warm_start_steps):
+            pick = rng.choice(ok, c.policy_batch)[rows]
+            losses.append(self._descend(self.skill_objective, self.skill_opt, self.skill.parameters(), weight, imitation_loss, pick))
+        return self._mean_of_last(losses)[0]
 
     def train_skills(self) -> dict:
         buf = self.buffer
         c = self.config
         h = c.policy_horizon
-        ok = self._trainable_starts(h)
+        rng = self.phase_rng("skills")
+        self._seed_torch("skills")
+        ok = self._trainable_starts(h, rng)
         w = c.loss_weights
-        for p in self.wm.parameters():
-            p.requires_grad_(False)
-        logs = {"pos_m": [], "kl": [], "loss": []}
-        for _ in range(c.policy_steps):
-            pick = np.random.choice(ok, c.policy_batch)
+
+        def rollout_loss(pick: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
             qs, xy, yaw = _sim_tensors(buf.qpos[pick], buf.qvel[pick])
             g0 = torch.tensor(self.ref.offsets[buf.ref_id[pick]] + buf.frame[pick])
             act = torch.tensor(buf.last_targets[pick], dtype=torch.float32)
@@ -264,20 +362,23 @@ class SkillTrainer:
                 loss = loss + (step_loss + c.kl_weight * kl).mean()
                 pos_err = pos_err + e_pos.mean()
                 kl_sum = kl_sum + kl.mean()
-            loss = loss / h
-            self.skill_opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(self.skill.parameters(), 1.0)
-            self.skill_opt.step()
-            logs["pos_m"].append(float(pos_err.detach()) / h)
-            logs["kl"].append(float(kl_sum.detach()) / h)
-            logs["loss"].append(float(loss.detach()))
+            return loss / h, pos_err, kl_sum
+
+        for p in self.wm.parameters():
+            p.requires_grad_(False)
+        rows, weight = self._slice(c.policy_batch)
+        logs = []
+        for _ in range(c.policy_steps):
+            pick = rng.choice(ok, c.policy_batch)[rows]
+            loss, pos_err, kl_sum = self._descend(self.skill_objective, self.skill_opt, self.skill.parameters(), weight,
+                                                  rollout_loss, pick)
+            logs.append([pos_err / h, kl_sum / h, loss])
         for p in self.wm.parameters():
             p.requires_grad_(True)
-        return {k: float(np.mean(v[-50:])) for k, v in logs.items()}
+        return dict(zip(("pos_m", "kl", "loss"), self._mean_of_last(logs) if logs else [float("nan")] * 3))
 
-    def _feature_sample(self, buf: Transitions, ok: np.ndarray, n: int = 20000):
-        pick = np.random.choice(ok, min(n, len(ok)), replace=False)
+    def _feature_sample(self, buf: Transitions, ok: np.ndarray, rng: np.random.Generator, n: int = 20000):
+        pick = rng.choice(ok, min(n, len(ok)), replace=False)
         qs, xy, yaw = _sim_tensors(buf.qpos[pick], buf.qvel[pick])
         body_pos, _ = heading_frame_bodies(self.fk, qs)
         g = torch.tensor(self.ref.offsets[buf.ref_id[pick]] + buf.frame[pick] + 1)
@@ -300,18 +401,25 @@ class SkillTrainer:
         stats.update({f"skill_{k}": v for k, v in self.train_skills().items()})
         t3 = time.time()
         stats.update({"collect_s": t1 - t0, "wm_s": t2 - t1, "skill_s": t3 - t2, "elapsed_s": self.elapsed_s(),
-                      "buffer": len(self.buffer)})
+                      "buffer": len(self.buffer), "processes": self.dist.world_size,
+                      "collect_workers": self.collector.workers})
         self.round += 1
         self.history.append(stats)
         return stats
 
-    def save(self) -> Path:
+    def save(self) -> Path | None:
+        """Write checkpoint.pt (with every process's collection state) and replay.npz (rank 0 only;
+        every process must call it). Returns the checkpoint's path on rank 0."""
+        collectors = gather_objects(self.dist, self.collector.state())
+        if not self.dist.writes:
+            return None
         self.out_dir.mkdir(parents=True, exist_ok=True)
         path = self.out_dir / "checkpoint.pt"
         torch.save({
             "config": asdict(self.config), "round": self.round, "history": self.history, "elapsed_s": self.elapsed_s(),
             "wm": self.wm.state_dict(), "skill": self.skill.state_dict(),
             "wm_opt": self.wm_opt.state_dict(), "skill_opt": self.skill_opt.state_dict(),
+            "collectors": collectors,
         }, path.with_suffix(".tmp"))
         path.with_suffix(".tmp").replace(path)
         replay = self.out_dir / "replay.npz"
@@ -321,33 +429,51 @@ class SkillTrainer:
         return path
 
     def load(self) -> None:
-        ckpt = torch.load(self.out_dir / "checkpoint.pt", weights_only=False)
+        """Continue from the run folder's checkpoint and replay buffer (read by rank 0, sent to all)."""
+        found = None
+        if self.dist.writes:
+            ckpt = torch.load(self.out_dir / "checkpoint.pt", weights_only=False)
+            replay_path = self.out_dir / "replay.npz"
+            replay = dict(np.load(replay_path)) if replay_path.exists() else None
+            found = ckpt, replay
+        ckpt, replay = broadcast_object(self.dist, found)
         self.wm.load_state_dict(ckpt["wm"])
         self.skill.load_state_dict(ckpt["skill"])
         self.wm_opt.load_state_dict(ckpt["wm_opt"])
         self.skill_opt.load_state_dict(ckpt["skill_opt"])
         self.round, self.history, self.elapsed_before_s = ckpt["round"], ckpt["history"], ckpt["elapsed_s"]
-        replay_path = self.out_dir / "replay.npz"
-        replay = np.load(replay_path) if replay_path.exists() else None
-        missing = [] if replay is None else [f for f in Transitions.__dataclass_fields__ if f not in replay.files]
+        missing = [] if replay is None else [f for f in Transitions.__dataclass_fields__ if f not in replay]
         if replay is not None and not missing:
             self.buffer = Transitions(**{f: replay[f] for f in Transitions.__dataclass_fields__})
         elif replay is None:
             self.log("no replay.npz beside the checkpoint: the buffer starts empty and refills from this round")
         else:
-            self.log(f"{replay_path} lacks {', '.join(missing)} (an older format): the buffer starts empty and refills from this round")
+            self.log(f"{self.out_dir / 'replay.npz'} lacks {', '.join(missing)} (an older format): the buffer starts empty and refills from this round")
+        collectors = ckpt.get("collectors") or []
+        resumed = len(collectors) == self.dist.world_size and self.collector.load_state(collectors[self.dist.rank])
+        if not resumed:
+            saved = "of other worlds or another process count" if collectors else "none"
+            self.log(f"the checkpoint's collection state: {saved}; the worlds start afresh at random reference frames")
 
 
 def train(config: SkillTrainConfig, out_dir: Path, resume: bool = False, log=print,
           robot: RobotConfig | None = None) -> SkillTrainer:
-    """Run (or resume) training for `config.rounds` rounds, checkpointing after each."""
-    trainer = SkillTrainer(config, out_dir, robot=robot, log=log)
-    if resume and (out_dir / "checkpoint.pt").exists():
-        trainer.load()
-        log(f"resumed at round {trainer.round} ({trainer.elapsed_before_s / 60:.1f} min trained)")
-    while trainer.round < config.rounds:
-        stats = trainer.run_round()
-        trainer.save()
-        log(json.dumps(stats))
-        sys.stdout.flush()
+    """Run (or resume) training for `config.rounds` rounds, checkpointing after each; under torchrun
+    every process runs it (rank 0 logs and writes)."""
+    dist = setup_distributed(cpu=True)
+    trainer = SkillTrainer(config, out_dir, robot=robot, log=log if dist.writes else (lambda m: None), dist=dist)
+    try:
+        if resume and broadcast_object(dist, (out_dir / "checkpoint.pt").exists() if dist.writes else None):
+            trainer.load()
+            trainer.log(f"resumed at round {trainer.round} ({trainer.elapsed_before_s / 60:.1f} min trained)")
+        while trainer.round < config.rounds:
+            stats = trainer.run_round()
+            trainer.save()
+            trainer.log(json.dumps(stats))
+            sys.stdout.flush()
+    finally:
+        trainer.close()
+    if dist.world_size > 1:
+        torch.distributed.barrier()
+        torch.distributed.destroy_process_group()
     return trainer
