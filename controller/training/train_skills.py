@@ -84,6 +84,15 @@ def default_collect_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) // local_world_size())
 
 
+def minibatch_share(batch: int, dist: Dist) -> tuple[slice, float]:
+    """This process's rows of a minibatch of `batch` rows and the weight of its mean loss: its share
+    of the rows times the process count, so that the gradients DDP averages are the whole
+    minibatch's mean loss's."""
+    ends = np.cumsum([0] + [len(a) for a in np.array_split(np.arange(batch), dist.world_size)])
+    a, b = int(ends[dist.rank]), int(ends[dist.rank + 1])
+    return slice(a, b), (b - a) * dist.world_size / batch
+
+
 PHASES = ("collect", "world_model", "warm_start", "skills")
 """The parts of a round, each with its own random numbers (`SkillTrainer.phase_rng`)."""
 
@@ -168,13 +177,6 @@ class SkillTrainer:
         """Seed torch's generator (the latent samples) for a phase of this round in this process."""
         seq = np.random.default_rng([self.config.seed, self.round, PHASES.index(phase), self.dist.rank])
         torch.manual_seed(int(seq.integers(2**62)))
-
-    def _slice(self, batch: int) -> tuple[slice, float]:
-        """This process's rows of a minibatch of `batch` and the weight of its mean loss (its share of
-        the rows times the process count: the averaged gradients are then the whole minibatch's)."""
-        ends = np.cumsum([0] + [len(a) for a in np.array_split(np.arange(batch), self.dist.world_size)])
-        a, b = int(ends[self.dist.rank]), int(ends[self.dist.rank + 1])
-        return slice(a, b), (b - a) * self.dist.world_size / batch
 
     def _descend(self, objective: nn.Module, opt: torch.optim.Optimizer, params, weight: float, loss_fn, *args) -> list[float]:
         """One update: the objective's loss (and logged terms) on this process's rows, weighted, one
@@ -284,7 +286,7 @@ class SkillTrainer:
             return (loss / h,)
 
         rng = self.phase_rng("world_model")
-        rows, weight = self._slice(c.wm_batch)
+        rows, weight = minibatch_share(c.wm_batch, self.dist)
         losses = []
         for _ in range(c.wm_steps):
             start = torch.tensor(rng.choice(valid, c.wm_batch)[rows])
@@ -320,7 +322,7 @@ class SkillTrainer:
             act = self.limit(raw, torch.tensor(buf.last_targets[pick], dtype=torch.float32))
             return (((act - self.ref.hinges[g]).abs().mean(-1) + c.kl_weight * kl).mean(),)
 
-        rows, weight = self._slice(c.policy_batch)
+        rows, weight = minibatch_share(c.policy_batch, self.dist)
         losses = []
         for _ in range(c.warm_start_steps):
             pick = rng.choice(ok, c.policy_batch)[rows]
@@ -366,7 +368,7 @@ class SkillTrainer:
 
         for p in self.wm.parameters():
             p.requires_grad_(False)
-        rows, weight = self._slice(c.policy_batch)
+        rows, weight = minibatch_share(c.policy_batch, self.dist)
         logs = []
         for _ in range(c.policy_steps):
             pick = rng.choice(ok, c.policy_batch)[rows]
