@@ -1,11 +1,13 @@
-"""Skill training across processes: minibatch shares, an exact resume, and torchrun with two gloo
-processes training a round and resuming it."""
+"""Skill training across processes: minibatch shares, an exact resume, two gloo processes updating
+as one process on the whole minibatch, and torchrun with two processes training a round and
+resuming it."""
 
 import json
 import os
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,17 +54,32 @@ def test_a_resumed_run_goes_on_exactly_as_an_uninterrupted_one(tmp_path):
     assert untimed(straight.history) == untimed(resumed.history)
 
 
+def torchrun_command(*args: str) -> list[str]:
+    return [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1",
+            "--master_port", str(free_port()), *args]
+
+
+def run_quietly(cmd: list[str]) -> str:
+    done = subprocess.run(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout
+
+
+def test_two_processes_update_as_one_process_on_the_whole_minibatch(tmp_path):
+    script = Path(__file__).with_name("two_process_updates.py")
+    words = run_quietly(torchrun_command(str(script), str(tmp_path))).split()
+    difference, change = float(words[words.index("difference") + 1]), float(words[words.index("change") + 1])
+    assert change > 0.1 and difference < 1e-5
+
+
 def test_two_torchrun_processes_train_a_round_and_resume_it(tmp_path):
     run = tmp_path / "run"
 
     def torchrun(rounds: int, *extra: str) -> str:
-        cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1",
-               "--master_port", str(free_port()), "-m", "insactor.cli", "train", "skills", "--clips", "humanoid3d_walk",
-               "--worlds", "2", "--ticks-per-round", "20", "--wm-steps", "2", "--policy-steps", "2",
-               "--warm-start-steps", "2", "--collect-workers", "1", "--rounds", str(rounds), "--out", str(run), *extra]
-        done = subprocess.run(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"), capture_output=True, text=True, timeout=300)
-        assert done.returncode == 0, done.stderr[-3000:]
-        return done.stdout
+        return run_quietly(torchrun_command(
+            "-m", "insactor.cli", "train", "skills", "--clips", "humanoid3d_walk", "--worlds", "2", "--ticks-per-round", "20",
+            "--wm-steps", "2", "--policy-steps", "2", "--warm-start-steps", "2", "--collect-workers", "1",
+            "--rounds", str(rounds), "--out", str(run), *extra))
 
     first = torchrun(1)
     assert [json.loads(line)["processes"] for line in first.splitlines() if line.startswith("{")] == [2]
