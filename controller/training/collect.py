@@ -10,7 +10,8 @@ The worlds can be stepped in worker processes (`workers`): each holds a share of
 `WorldGroup` and does their physics (MuJoCo steps, fall checks, resets, features), while the
 `Collector` keeps the random generator, the policy and the bookkeeping in the calling process and
 calls the policy once a tick on every world together. The transitions are therefore the same,
-bit for bit, for any number of workers.
+bit for bit, for any number of workers. Workers are spawned, so a script that collects with them
+keeps its own work under `if __name__ == "__main__":`.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from insactor.controller.training.config import SkillTrainConfig  # noqa: E402
-from insactor.controller.training.train_skills import minibatch_share, train  # noqa: E402
+from insactor.controller.training.train_skills import default_collect_workers, minibatch_share, train  # noqa: E402
 from insactor.distributed import Dist  # noqa: E402
 
 TINY = dict(clips=("humanoid3d_walk",), worlds=2, ticks_per_round=20, wm_steps=2, wm_batch=16, policy_steps=2,
@@ -38,6 +38,14 @@ def test_minibatch_shares_cover_the_batch_and_weigh_to_its_mean():
         assert sum(w / processes for _, w in shares) == pytest.approx(1.0)
         assert [w for _, w in shares] == pytest.approx([n * processes / 10 for n in rows_per_process])
     assert minibatch_share(10, Dist(0, 1, torch.device("cpu"))) == (slice(0, 10), 1.0)
+
+
+def test_collect_workers_default_to_the_cpus_shared_by_the_processes_on_the_machine(monkeypatch):
+    cpus = len(os.sched_getaffinity(0))
+    monkeypatch.delenv("LOCAL_WORLD_SIZE", raising=False)
+    assert default_collect_workers() == cpus
+    monkeypatch.setenv("LOCAL_WORLD_SIZE", str(cpus + 1))
+    assert default_collect_workers() == 1
 
 
 def test_a_resumed_run_goes_on_exactly_as_an_uninterrupted_one(tmp_path):
