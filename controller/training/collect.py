@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import multiprocessing
 import multiprocessing.connection
+import signal
 import traceback
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -164,7 +165,9 @@ class _InProcess:
 
 
 def _serve(conn, *args) -> None:
-    """A worker process: builds its WorldGroup, then runs the calls it is sent until told to stop."""
+    """A worker process: builds its WorldGroup, then runs the calls it is sent until told to stop
+    or its caller is gone. Ctrl-C is the caller's to handle (it closes its workers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         group = WorldGroup(*args)
         conn.send(("ok", None))
@@ -172,7 +175,10 @@ def _serve(conn, *args) -> None:
         conn.send(("error", traceback.format_exc()))
         return
     while True:
-        call = conn.recv()
+        try:
+            call = conn.recv()
+        except EOFError:
+            return
         if call is None:
             return
         method, params = call
