@@ -94,6 +94,7 @@ CASES = [
     ("train-skills-rounds-zero", ["train", "skills", "--out", "{dir}/run", "--rounds", "0"], "--rounds"),
     ("train-skills-kl-nan", ["train", "skills", "--out", "{dir}/run", "--kl-weight", "nan"], "--kl-weight"),
     ("train-skills-threads-zero", ["train", "skills", "--out", "{dir}/run", "--threads", "0"], "--threads"),
+    ("train-skills-collect-workers-zero", ["train", "skills", "--out", "{dir}/run", "--collect-workers", "0"], "--collect-workers"),
     ("train-planner-lr-inf", ["train", "planner", "--lr", "inf"], "--lr"),
     ("train-planner-batch-zero", ["train", "planner", "--batch-size", "0"], "--batch-size"),
     ("report-episodes-zero", ["report", "{dir}/report", "--episodes", "0"], "--episodes"),
