@@ -20,6 +20,8 @@ from typing import Any, Mapping
 from insactor.errors import ConfigError
 
 BUS_KINDS = ("dynamixel", "can")
+KEY_POINT_MATCHES = ("pose", "position", "orientation", "limb")
+"""What a retargeting key point matches (`[[retarget.key_points]]`, docs/configuration.md)."""
 
 
 @dataclass(frozen=True)
@@ -75,10 +77,50 @@ class SafetyConfig:
 
 
 @dataclass(frozen=True)
+class KeyPointConfig:
+    """One key point of retargeting: a point on a body of the planner's character and the point on a
+    robot body that follows it. `match` says what follows: "pose" (position and orientation),
+    "position", "orientation", or "limb" (the robot's segment from `robot_from`'s origin to the
+    point turns as the character's `character_from` body turns from its standing pose). Weights
+    scale the position (per m) and orientation (per rad) residuals of the inverse kinematics."""
+
+    character_body: str
+    robot_body: str
+    match: str
+    character_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    robot_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    position_weight: float = 1.0
+    orientation_weight: float = 0.0
+    character_from: str | None = None
+    robot_from: str | None = None
+
+
+@dataclass(frozen=True)
+class RetargetConfig:
+    """How plans of the planner's character (the robot config `character_path`) become this robot's
+    (`[retarget]`, planners/retarget.py): the key points, the scale (`scale`, or the leg-length rule:
+    the robot's standing height of `robot_hip_body` over the character's of `character_hip_body`),
+    when a character foot is in contact, how much of its tilt the robot's foot takes in the air, and
+    the inverse kinematics' iterations and damping."""
+
+    character_path: Path
+    key_points: tuple[KeyPointConfig, ...]
+    scale: float | None = None
+    character_hip_body: str | None = None
+    robot_hip_body: str | None = None
+    contact_max_speed_m_s: float = 0.3
+    foot_tilt_scale: float = 1.0
+    blend_frames: int = 4
+    ik_iterations: int = 8
+    ik_damping: float = 1e-4
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """A whole robot: MJCF path, rates, joints in canonical order, buses, fall thresholds, the safety
     layer's figures, the real robot's IMU settings (the raw `[imu]` table, read by `hal.imu`; empty: none)
-    and the standing pose's hinge angles (`[standing_pose_rad]`, by joint name; a joint left out stands at 0)."""
+    the standing pose's hinge angles (`[standing_pose_rad]`, by joint name; a joint left out stands at 0)
+    and the retargeting of the planner's plans (`[retarget]`; None for the planner's own character)."""
 
     name: str
     path: Path
@@ -95,6 +137,8 @@ class RobotConfig:
     safety: SafetyConfig = SafetyConfig()
     imu: Mapping[str, Any] = field(default_factory=dict)
     standing_pose_rad: Mapping[str, float] = field(default_factory=dict)
+    retarget: RetargetConfig | None = None
+    """How the planner's plans become this robot's (`[retarget]`); None: the robot is the planner's character."""
     software_in_the_loop: bool = False
     """A software-in-the-loop example: its limits need not be what its servos can do, and it never
     drives real servos (only emulated buses: hal.rig)."""
@@ -262,7 +306,7 @@ def _parse_joint(path: Path, raw: Any, index: int, buses: Mapping[str, BusConfig
 def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     """Validate a raw TOML mapping as a robot config read from `path`."""
     top = _Reader(path, raw, "")
-    top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu", "standing_pose_rad"})
+    top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu", "standing_pose_rad", "retarget"})
     robot = _Reader(path, top.get("robot", ..., dict), "robot.")
     robot.unknown_keys({"name", "mjcf", "mjcf_package", "mjcf_extra", "root_body", "torso_body", "imu_body", "foot_bodies",
                         "control_hz", "physics_substeps", "software_in_the_loop"})
@@ -325,6 +369,7 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         safety=safety,
         imu=dict(top.get("imu", {}, dict)),
         standing_pose_rad=standing,
+        retarget=_parse_retarget(_Reader(path, top.get("retarget"), "retarget.")) if "retarget" in raw else None,
         software_in_the_loop=robot.get("software_in_the_loop", False, bool),
     )
 
@@ -389,3 +434,90 @@ def _parse_safety(r: _Reader) -> SafetyConfig:
     if config.watchdog_damp_s <= config.watchdog_hold_s:
         raise r.fail("watchdog_damp_s", f"must be > watchdog_hold_s ({config.watchdog_hold_s:g}), got {config.watchdog_damp_s:g}")
     return config
+
+
+_KEY_POINT_KEYS = {f.name for f in dataclasses.fields(KeyPointConfig)}
+
+
+def _parse_retarget(r: _Reader) -> RetargetConfig:
+    """The `[retarget]` table (body names are checked against the models by planners.retarget)."""
+    if not isinstance(r.table, dict):
+        raise ConfigError(r.path, "retarget", f"expected a table, got {r.table!r}")
+    d = RetargetConfig(Path(), ())
+    r.unknown_keys({"character", "key_points", "scale", "character_hip_body", "robot_hip_body", "contact_max_speed_m_s",
+                    "foot_tilt_scale", "blend_frames", "ik_iterations", "ik_damping"})
+    character = r.get("character", ..., str)
+    character_path = (r.path.parent / character).resolve()
+    if not character_path.is_file():
+        raise r.fail("character", f"no such robot config {str(character_path)!r}")
+    scale = r.number("scale", None, positive=True) if "scale" in r.table else None
+    hips = (r.get("character_hip_body", None, str), r.get("robot_hip_body", None, str))
+    if scale is None and None in hips:
+        missing = "character_hip_body" if hips[0] is None else "robot_hip_body"
+        raise r.fail(missing, "missing (without `scale`, the scale is the ratio of the two hip bodies' standing heights)")
+    if scale is not None and hips != (None, None):
+        raise r.fail("scale", "give either scale or the hip bodies, not both")
+    raw_points = r.get("key_points", ..., list)
+    if not raw_points:
+        raise r.fail("key_points", "must list at least one key point")
+    points = tuple(_parse_key_point(r.path, p, i) for i, p in enumerate(raw_points))
+    blend = r.get("blend_frames", d.blend_frames, int)
+    if blend < 0:
+        raise r.fail("blend_frames", f"must be >= 0, got {blend}")
+    tilt = r.number("foot_tilt_scale", d.foot_tilt_scale, minimum=0.0)
+    if tilt > 1:
+        raise r.fail("foot_tilt_scale", f"must be <= 1, got {tilt!r}")
+    iterations = r.get("ik_iterations", d.ik_iterations, int)
+    if iterations < 1:
+        raise r.fail("ik_iterations", f"must be >= 1, got {iterations}")
+    return RetargetConfig(
+        character_path=character_path,
+        key_points=points,
+        scale=scale,
+        character_hip_body=hips[0],
+        robot_hip_body=hips[1],
+        contact_max_speed_m_s=r.number("contact_max_speed_m_s", d.contact_max_speed_m_s, positive=True),
+        foot_tilt_scale=tilt,
+        blend_frames=blend,
+        ik_iterations=iterations,
+        ik_damping=r.number("ik_damping", d.ik_damping, positive=True),
+    )
+
+
+def _parse_key_point(path: Path, raw: Any, index: int) -> KeyPointConfig:
+    """One `[[retarget.key_points]]` table."""
+    if not isinstance(raw, dict):
+        raise ConfigError(path, f"retarget.key_points[{index}]", f"expected a table, got {raw!r}")
+    r = _Reader(path, raw, f"retarget.key_points[{index}].")
+    r.unknown_keys(_KEY_POINT_KEYS)
+    d = KeyPointConfig("", "", "")
+    match = r.get("match", ..., str)
+    if match not in KEY_POINT_MATCHES:
+        raise r.fail("match", f"must be one of {', '.join(KEY_POINT_MATCHES)}, got {match!r}")
+    limb = (r.get("character_from", None, str), r.get("robot_from", None, str))
+    if match == "limb" and None in limb:
+        raise r.fail("character_from" if limb[0] is None else "robot_from", "missing (a limb key point needs both ends' bodies)")
+    if match != "limb" and limb != (None, None):
+        raise r.fail("character_from" if limb[0] is not None else "robot_from", f"only a limb key point has it (match is {match!r})")
+    position_default = 0.0 if match == "orientation" else d.position_weight
+    orientation_default = 1.0 if match in ("pose", "orientation") else d.orientation_weight
+    point = KeyPointConfig(
+        character_body=r.get("character_body", ..., str),
+        robot_body=r.get("robot_body", ..., str),
+        match=match,
+        character_offset_m=r.vector("character_offset_m", 3) if "character_offset_m" in raw else d.character_offset_m,  # type: ignore[arg-type]
+        robot_offset_m=r.vector("robot_offset_m", 3) if "robot_offset_m" in raw else d.robot_offset_m,  # type: ignore[arg-type]
+        position_weight=r.number("position_weight", position_default, minimum=0.0),
+        orientation_weight=r.number("orientation_weight", orientation_default, minimum=0.0),
+        character_from=limb[0],
+        robot_from=limb[1],
+    )
+    if match in ("pose", "position", "limb") and point.position_weight == 0:
+        raise r.fail("position_weight", f"must be > 0 for a {match} key point, got 0.0")
+    if match in ("pose", "orientation") and point.orientation_weight == 0:
+        raise r.fail("orientation_weight", f"must be > 0 for a {match} key point, got 0.0")
+    if match in ("position", "limb") and point.orientation_weight != 0:
+        raise r.fail("orientation_weight", f"a {match} key point matches no orientation, got {point.orientation_weight!r}")
+    if match == "orientation" and point.position_weight != 0:
+        raise r.fail("position_weight", f"an orientation key point matches no position, got {point.position_weight!r}")
+    return point

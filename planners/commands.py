@@ -18,10 +18,11 @@ import numpy as np
 
 from insactor.argtypes import finite_float, nonnegative_float, output_dir, output_file, positive_float, positive_int, seed, waypoint
 from insactor.errors import UserError
+from insactor.robot import RobotConfig
 
 
 def add_plan(sub: argparse._SubParsersAction) -> None:
-    """Add `plan "TEXT" [--waypoint X,Y ...] [--history FILE] [--seed N] [--out plan.npz] [--json]`."""
+    """Add `plan "TEXT" [--waypoint X,Y ...] [--history FILE] [--seed N] [--robot FILE] [--out plan.npz] [--render plan.mp4] [--json]`."""
     p = sub.add_parser("plan", help="plan a motion from an instruction with the diffusion planner")
     p.add_argument("text", help='the instruction, e.g. "a person walks forward"')
     p.add_argument("--waypoint", type=waypoint, action="append", default=[], metavar="X,Y", help="world x,y in m; repeat for several (replanned one after another); write --waypoint=-1,3 when x is negative")
@@ -30,14 +31,19 @@ def add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=positive_int, help="DDIM steps (default: the model's)")
     p.add_argument("--guidance", type=nonnegative_float, help="classifier-free guidance scale (default: the model's, its waypoint_guidance with a waypoint)")
     p.add_argument("--model", type=Path, help="planner manifest or its folder (default: models/planner)")
-    p.add_argument("--out", type=output_file, metavar="plan.npz", help="write states, fps, history_frames, text")
-    p.add_argument("--render", type=output_file, metavar="plan.mp4", help="write a video of the plan played back kinematically")
+    p.add_argument("--robot", type=Path, metavar="FILE",
+                   help="a robot config with a [retarget] table (e.g. configs/robots/op3.toml): the plan is retargeted to it too")
+    p.add_argument("--out", type=output_file, metavar="plan.npz",
+                   help="write states, fps, history_frames, text (with --robot also robot_states, robot_qpos)")
+    p.add_argument("--render", type=output_file, metavar="plan.mp4",
+                   help="write a video of the plan played back kinematically (with --robot: the character and the robot side by side)")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.set_defaults(func=run_plan)
 
 
-def render_plan(states: np.ndarray, fps: float, path: Path) -> None:
-    """Play the plan back kinematically on the humanoid (each frame set as the MuJoCo state) into an MP4."""
+def render_plan(states: np.ndarray, fps: float, path: Path, robot_states: tuple[RobotConfig, np.ndarray] | None = None) -> None:
+    """Play the plan back kinematically on the humanoid (each frame set as the MuJoCo state) into an
+    MP4; with `robot_states` (a robot and its retargeted states), the robot plays beside it."""
     import mujoco
 
     from insactor.robot import load_robot
@@ -45,15 +51,17 @@ def render_plan(states: np.ndarray, fps: float, path: Path) -> None:
     from insactor.sim.render import VideoWriter
     from insactor.sim.state import set_state
 
-    robot = load_robot()
-    model = build_model(robot)
-    index = model_index(model, robot)
-    data = mujoco.MjData(model)
-    video = VideoWriter(model, path, fps)
+    panes = [(load_robot(), states)] + ([robot_states] if robot_states is not None else [])
+    worlds = []
+    for robot, pane_states in panes:
+        model = build_model(robot)
+        worlds.append((model, model_index(model, robot), mujoco.MjData(model), pane_states))
+    video = VideoWriter([w[0] for w in worlds], path, fps)
     try:
-        for state in states:
-            set_state(model, data, index, state)
-            video.capture(data)
+        for frame in range(len(states)):
+            for model, index, data, pane_states in worlds:
+                set_state(model, data, index, pane_states[frame])
+            video.capture(*(w[2] for w in worlds))
     finally:
         video.close()
 
@@ -69,20 +77,54 @@ def _read_history(path: Path) -> np.ndarray:
     return np.asarray(states, dtype=float)
 
 
+def _retargeter(path: Path, planner_layout):
+    """The retargeter of the robot config at `path`; UserError unless it retargets the planner's character."""
+    from insactor.planners.retarget import Retargeter
+    from insactor.robot import load_robot
+
+    robot = load_robot(path)
+    if robot.retarget is None:
+        raise UserError(f"--robot {path}: the config has no [retarget] table, so plans cannot be retargeted to it")
+    retargeter = Retargeter(robot)
+    if retargeter.character_layout != planner_layout:
+        raise UserError(f"--robot {path}: it retargets {retargeter.character.name}'s plans, the planner plans for other bodies")
+    return retargeter
+
+
+def robot_summary(retargeter, retargeted) -> dict:
+    """The JSON figures of a retargeted plan: where its root ends, the scale, the key points' residual
+    (m and rad, largest), the smallest joint-limit margin, how often a hinge sat on a limit, the time."""
+    states = retargeted.states
+    return {
+        "name": retargeter.robot.name,
+        "frames": len(states),
+        "final_root_xy": [round(float(states[-1, 0]), 4), round(float(states[-1, 1]), 4)],
+        "scale": round(retargeter.scale, 4),
+        "key_point_error_m_max": round(float(np.nanmax(retargeted.position_error_m)), 4),
+        "key_point_error_rad_max": round(float(np.nanmax(retargeted.orientation_error_rad)), 4),
+        "limit_margin_rad_min": round(float(retargeted.limit_margin_rad.min()), 4),
+        "at_limit_fraction": round(float(retargeted.at_limit.mean()), 4),
+        "retarget_ms": round(retargeted.latency_ms, 2),
+    }
+
+
 def run_plan(args: argparse.Namespace) -> int:
-    """Plan, print a summary (and JSON), write the plan file."""
+    """Plan, retarget with --robot, print a summary (and JSON), write the plan file and the video."""
     from insactor.planners.sampler import Planner, PlanRequest
 
     planner = Planner(args.model)
+    retargeter = _retargeter(args.robot, planner.layout) if args.robot else None
     history = _read_history(args.history) if args.history else None
     plan = planner.plan(
         PlanRequest(args.text, tuple(args.waypoint), history, seed=args.seed, ddim_steps=args.steps, guidance=args.guidance)
     )
+    retargeted = retargeter.retarget(plan.states, plan.fps) if retargeter is not None else None
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(args.out, states=plan.states, fps=plan.fps, history_frames=plan.history_frames, text=plan.text)
+        robot_arrays = {"robot_states": retargeted.states, "robot_qpos": retargeted.qpos} if retargeted is not None else {}
+        np.savez(args.out, states=plan.states, fps=plan.fps, history_frames=plan.history_frames, text=plan.text, **robot_arrays)
     if args.render:
-        render_plan(plan.states, plan.fps, args.render)
+        render_plan(plan.states, plan.fps, args.render, (retargeter.robot, retargeted.states) if retargeted is not None else None)
     m = planner.manifest
     weights = f", {m.quantization.weights} weights" if m.quantization else ""
     model = f"{planner.manifest_path} ({m.corpus_hash[:15]}, {m.training.steps} steps{weights})"
@@ -97,6 +139,14 @@ def run_plan(args: argparse.Namespace) -> int:
         f"{plan.ddim_steps} DDIM steps, {plan.latency_ms:.0f} ms" + (f", written to {args.out}" if args.out else "")
         + (f", rendered to {args.render}" if args.render else "")
     )
+    robot = robot_summary(retargeter, retargeted) if retargeted is not None else None
+    if robot is not None:
+        rx, ry = robot["final_root_xy"]
+        print(
+            f"{robot['name']}: retargeted at scale {robot['scale']:g}, root ends at ({rx:.2f}, {ry:.2f}) m, key points within "
+            f"{robot['key_point_error_m_max'] * 1e3:.0f} mm, joints {robot['limit_margin_rad_min']:.2f} rad from their limits at the "
+            f"closest, {robot['retarget_ms']:.0f} ms"
+        )
     if args.json:
         print(
             json.dumps(
@@ -116,6 +166,7 @@ def run_plan(args: argparse.Namespace) -> int:
                     "guidance": plan.guidance,
                     "sampler": asdict(plan.sampler),
                     "seed": args.seed,
+                    "robot": robot,
                 }
             )
         )

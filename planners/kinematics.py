@@ -1,9 +1,10 @@
 """Kinematic plausibility of state sequences: root speed, heading steps, foot skating, floor penetration.
 
 Computed from the states alone (no simulation), the same way for plans and for the real clips,
-so the two can be compared. Feet are the humanoid's foot boxes (MJCF: centre (0.045, 0, -0.0225)
-in the foot frame, half-sizes (0.0885, 0.045, 0.0275)); a foot is in contact while its lowest
-corner is below CONTACT_HEIGHT_M.
+so the two can be compared. Feet are boxes in their bodies' frames (`FootBoxes`): by default the
+humanoid's (MJCF: centre (0.045, 0, -0.0225) in the foot frame, half-sizes (0.0885, 0.045,
+0.0275)); another robot's come from its model (`model_foot_boxes`). A foot is in contact while
+its lowest corner is below its `FootBoxes.contact_height_m` (CONTACT_HEIGHT_M for the humanoid).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from itertools import product
 
+import mujoco
 import numpy as np
 
 from insactor.sim.rotations import heading_angle, quat_normalize, quat_to_mat, rotate, yaw_quat
@@ -41,46 +43,90 @@ class KinematicStats:
         return {k: round(v, 4) for k, v in asdict(self).items()}
 
 
+_BOX_SIGNS = np.array(list(product((-1, 1), repeat=3)), dtype=float)
+
+
+def box_corners_m(centre_m: np.ndarray, half_m: np.ndarray) -> np.ndarray:
+    """(8, 3) corners of a box, in the order `foot_corners` gives them."""
+    return np.asarray(centre_m, dtype=float) + np.asarray(half_m, dtype=float) * _BOX_SIGNS
+
+
 def foot_box_corners_m() -> np.ndarray:
-    """(8, 3) corners of the foot box in the foot frame, in the order `foot_corners` gives them."""
-    return np.array([FOOT_BOX_CENTRE_M + FOOT_BOX_HALF_M * np.array(s) for s in product((-1, 1), repeat=3)])
+    """(8, 3) corners of the humanoid's foot box in the foot frame, in the order `foot_corners` gives them."""
+    return box_corners_m(FOOT_BOX_CENTRE_M, FOOT_BOX_HALF_M)
 
 
-def foot_corners(states: np.ndarray, layout: StateLayout) -> np.ndarray:
-    """World positions (T, 2, 8, 3) of the 8 corners of each foot box (quaternions taken at unit length)."""
+@dataclass(frozen=True)
+class FootBoxes:
+    """The feet of a character: their body names, the 8 corners (F, 8, 3) of each foot's box in its
+    body's frame, in metres, and the height below which a foot's lowest corner is in contact."""
+
+    bodies: tuple[str, ...]
+    corners_m: np.ndarray
+    contact_height_m: float = CONTACT_HEIGHT_M
+
+
+HUMANOID_FEET = FootBoxes(FOOT_BODIES, np.stack([foot_box_corners_m()] * len(FOOT_BODIES)))
+"""The humanoid's feet, the default of every function here."""
+
+
+def model_foot_boxes(model: mujoco.MjModel, bodies: tuple[str, ...]) -> FootBoxes:
+    """The feet `bodies` of a compiled model: for each, the box in its frame around the bounding
+    boxes of its colliding geoms (MuJoCo's `geom_aabb`)."""
+    colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    corners = []
+    for name in bodies:
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+        geoms = np.flatnonzero((model.geom_bodyid == body) & colliding)
+        if len(geoms) == 0:
+            raise ValueError(f"foot body {name!r} has no colliding geom")
+        points = []
+        for g in geoms:
+            rot = quat_to_mat(model.geom_quat[g])
+            points.append(model.geom_pos[g] + box_corners_m(model.geom_aabb[g, :3], model.geom_aabb[g, 3:]) @ rot.T)
+        points = np.concatenate(points)
+        low, high = points.min(axis=0), points.max(axis=0)
+        corners.append(box_corners_m((low + high) / 2, (high - low) / 2))
+    return FootBoxes(tuple(bodies), np.stack(corners))
+
+
+def foot_corners(states: np.ndarray, layout: StateLayout, feet: FootBoxes = HUMANOID_FEET) -> np.ndarray:
+    """World positions (T, F, 8, 3) of the 8 corners of each foot box (quaternions taken at unit length)."""
     parts = layout.split(states)
-    ids = [layout.body_names.index(n) for n in FOOT_BODIES]
+    ids = [layout.body_names.index(n) for n in feet.bodies]
     pos = parts["body_pos"][:, ids]
     rot = quat_to_mat(quat_normalize(parts["body_quat"][:, ids]))
-    corners = foot_box_corners_m()
-    local = pos[:, :, None, :] + np.einsum("tfij,cj->tfci", rot, corners)
-    yaw = yaw_quat(heading_angle(quat_normalize(parts["root_quat"])))[:, None, None, :].repeat(len(ids), axis=1).repeat(len(corners), axis=2)
+    corners = feet.corners_m
+    local = pos[:, :, None, :] + np.einsum("tfij,fcj->tfci", rot, corners)
+    yaw = yaw_quat(heading_angle(quat_normalize(parts["root_quat"])))[:, None, None, :].repeat(len(ids), axis=1).repeat(corners.shape[1], axis=2)
     world = rotate(yaw, local)
     world[..., :2] += parts["root_pos"][:, None, None, :2]
     return world
 
 
-def lowest_corner_steps(states: np.ndarray, layout: StateLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def lowest_corner_steps(states: np.ndarray, layout: StateLayout,
+                        feet: FootBoxes = HUMANOID_FEET) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per frame pair and foot, the foot's lowest corner at the first frame: its world position there
-    and at the next frame (T-1, 2, 3 each), and whether it is below CONTACT_HEIGHT_M in both (T-1, 2)."""
-    corners = foot_corners(states, layout)
+    and at the next frame (T-1, F, 3 each), and whether it is below the feet's contact height in both (T-1, F)."""
+    corners = foot_corners(states, layout, feet)
     low_idx = np.argmin(corners[:-1, ..., 2], axis=-1)[..., None, None]
     now = np.take_along_axis(corners[:-1], low_idx, axis=2)[:, :, 0]
     nxt = np.take_along_axis(corners[1:], low_idx, axis=2)[:, :, 0]
-    return now, nxt, (now[..., 2] < CONTACT_HEIGHT_M) & (nxt[..., 2] < CONTACT_HEIGHT_M)
+    height = feet.contact_height_m
+    return now, nxt, (now[..., 2] < height) & (nxt[..., 2] < height)
 
 
-def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float) -> KinematicStats:
-    """The figures of one (T, dim) sequence at `fps`.
+def kinematic_stats(states: np.ndarray, layout: StateLayout, fps: float, feet: FootBoxes = HUMANOID_FEET) -> KinematicStats:
+    """The figures of one (T, dim) sequence at `fps`, for its `feet`.
 
     Skating is the horizontal speed of each foot's lowest corner (the point it stands or pivots
-    on) over frame pairs where that corner is below CONTACT_HEIGHT_M in both frames.
+    on) over frame pairs where that corner is below the feet's contact height in both frames.
     """
     states = np.asarray(states, dtype=float)
     root_speed = np.linalg.norm(np.diff(states[:, :2], axis=0), axis=-1) * fps
     heading_step = np.abs(np.diff(np.unwrap(heading_angle(states[:, layout.root_quat]))))
-    low = foot_corners(states, layout)[..., 2].min(axis=-1)
-    now, nxt, contact = lowest_corner_steps(states, layout)
+    low = foot_corners(states, layout, feet)[..., 2].min(axis=-1)
+    now, nxt, contact = lowest_corner_steps(states, layout, feet)
     speed = np.linalg.norm((nxt - now)[..., :2], axis=-1) * fps
     pen = np.maximum(-low, 0.0)
     return KinematicStats(

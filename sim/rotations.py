@@ -45,25 +45,29 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
 
 
 def mat_to_quat(m: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w >= 0) of rotation matrices (..., 3, 3)."""
+    """Unit quaternions (w >= 0) of rotation matrices (..., 3, 3), vectorised over the leading axes.
+
+    Each matrix takes the largest of the four candidates (4w^2, 4x^2, 4y^2, 4z^2 from the trace and
+    the diagonal) as the component it divides by, so no division comes near zero."""
     m = np.asarray(m, dtype=float)
-    flat = m.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for i, r in enumerate(flat):
-        t = np.trace(r)
-        if t > 0:
-            s = 2.0 * np.sqrt(t + 1.0)
-            out[i] = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
-        else:
-            k = int(np.argmax(np.diag(r)))
-            i1, i2 = (k + 1) % 3, (k + 2) % 3
-            s = 2.0 * np.sqrt(1.0 + r[k, k] - r[i1, i1] - r[i2, i2])
-            q = np.empty(4)
-            q[0] = (r[i2, i1] - r[i1, i2]) / s
-            q[1 + k] = 0.25 * s
-            q[1 + i1] = (r[i1, k] + r[k, i1]) / s
-            q[1 + i2] = (r[i2, k] + r[k, i2]) / s
-            out[i] = q
+    r = m.reshape(-1, 3, 3)
+    d0, d1, d2 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    big = np.stack([d0 + d1 + d2, d0 - d1 - d2, d1 - d0 - d2, d2 - d0 - d1], axis=-1)
+    k = np.argmax(big, axis=-1)
+    s = 2.0 * np.sqrt(np.maximum(1.0 + np.take_along_axis(big, k[:, None], axis=-1)[:, 0], 1e-300))
+    zy, yz = r[:, 2, 1], r[:, 1, 2]
+    xz, zx = r[:, 0, 2], r[:, 2, 0]
+    yx, xy = r[:, 1, 0], r[:, 0, 1]
+    candidates = np.stack(
+        [
+            np.stack([0.25 * s, (zy - yz) / s, (xz - zx) / s, (yx - xy) / s], axis=-1),
+            np.stack([(zy - yz) / s, 0.25 * s, (xy + yx) / s, (xz + zx) / s], axis=-1),
+            np.stack([(xz - zx) / s, (xy + yx) / s, 0.25 * s, (yz + zy) / s], axis=-1),
+            np.stack([(yx - xy) / s, (xz + zx) / s, (yz + zy) / s, 0.25 * s], axis=-1),
+        ],
+        axis=1,
+    )
+    out = np.take_along_axis(candidates, k[:, None, None], axis=1)[:, 0]
     return quat_normalize(out).reshape(m.shape[:-2] + (4,))
 
 
