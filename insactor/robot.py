@@ -100,8 +100,8 @@ class RetargetConfig:
     """How plans of the planner's character (the robot config `character_path`) become this robot's
     (`[retarget]`, planners/retarget.py): the key points, the scale (`scale`, or the leg-length rule:
     the robot's standing height of `robot_hip_body` over the character's of `character_hip_body`),
-    when a character foot is in contact, how much of its tilt the robot's foot takes in the air, and
-    the inverse kinematics' iterations and damping."""
+    when a character foot is in contact (and how short a lift is no step), how much of its tilt the
+    robot's foot takes in the air, and the inverse kinematics' iterations and damping."""
 
     character_path: Path
     key_points: tuple[KeyPointConfig, ...]
@@ -110,7 +110,8 @@ class RetargetConfig:
     robot_hip_body: str | None = None
     contact_max_speed_m_s: float = 0.3
     foot_tilt_scale: float = 1.0
-    blend_frames: int = 4
+    min_step_frames: int = 3
+    blend_frames: int = 3
     ik_iterations: int = 8
     ik_damping: float = 1e-4
 
@@ -445,7 +446,7 @@ def _parse_retarget(r: _Reader) -> RetargetConfig:
         raise ConfigError(r.path, "retarget", f"expected a table, got {r.table!r}")
     d = RetargetConfig(Path(), ())
     r.unknown_keys({"character", "key_points", "scale", "character_hip_body", "robot_hip_body", "contact_max_speed_m_s",
-                    "foot_tilt_scale", "blend_frames", "ik_iterations", "ik_damping"})
+                    "foot_tilt_scale", "min_step_frames", "blend_frames", "ik_iterations", "ik_damping"})
     character = r.get("character", ..., str)
     character_path = (r.path.parent / character).resolve()
     if not character_path.is_file():
@@ -467,6 +468,9 @@ def _parse_retarget(r: _Reader) -> RetargetConfig:
     tilt = r.number("foot_tilt_scale", d.foot_tilt_scale, minimum=0.0)
     if tilt > 1:
         raise r.fail("foot_tilt_scale", f"must be <= 1, got {tilt!r}")
+    min_step = r.get("min_step_frames", d.min_step_frames, int)
+    if min_step < 1:
+        raise r.fail("min_step_frames", f"must be >= 1, got {min_step}")
     iterations = r.get("ik_iterations", d.ik_iterations, int)
     if iterations < 1:
         raise r.fail("ik_iterations", f"must be >= 1, got {iterations}")
@@ -478,6 +482,7 @@ def _parse_retarget(r: _Reader) -> RetargetConfig:
         robot_hip_body=hips[1],
         contact_max_speed_m_s=r.number("contact_max_speed_m_s", d.contact_max_speed_m_s, positive=True),
         foot_tilt_scale=tilt,
+        min_step_frames=min_step,
         blend_frames=blend,
         ik_iterations=iterations,
         ik_damping=r.number("ik_damping", d.ik_damping, positive=True),

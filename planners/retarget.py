@@ -379,29 +379,32 @@ class Retargeter:
         return pos, rot, contact
 
     def _foot_targets(self, pos: np.ndarray, rot: np.ndarray, contact: np.ndarray, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """A foot key point's targets: tilted by `foot_tilt_scale` of the character foot's tilt, held
-        flat and still through each contact and eased in and out of it, raised out of the floor."""
+        """A foot key point's targets: tilted by `foot_tilt_scale` of the character foot's tilt; held
+        flat and still through each contact where the character's foot stands on average, turned
+        by its mean heading; lowered onto the floor and flattened over the `blend_frames` frames
+        either side, and moved to where it will stand over twice as many (smoothstep: so it
+        is nearly there before it comes down, and in a short gap between two contacts it moves
+        from one to the other); raised out of the floor."""
         kp = self.key_points[i]
         standing_rot = self.standing.rot[0, kp.robot_body]
         standing_height = self.standing.pos[0, kp.robot_body, 2] + (standing_rot @ np.asarray(kp.config.robot_offset_m))[2]
         yaw = heading_angle(mat_to_quat(rot @ standing_rot.T))
-        weight, held_pos, held_yaw = np.zeros(len(pos)), pos.copy(), yaw.copy()
-        blend = self.config.blend_frames
-        frames = np.arange(len(pos))
-        for start, stop in _runs(contact):
-            mean_yaw = float(np.arctan2(np.sin(yaw[start:stop]).mean(), np.cos(yaw[start:stop]).mean()))
-            mean_xy = pos[start:stop, :2].mean(axis=0)
-            distance = np.maximum(np.maximum(start - frames, frames - (stop - 1)), 0)
-            w = np.clip(1.0 - distance / (blend + 1), 0.0, 1.0)
-            nearer = w > weight
-            weight[nearer] = w[nearer]
-            held_pos[nearer, :2], held_pos[nearer, 2], held_yaw[nearer] = mean_xy, standing_height, mean_yaw
-        out_pos = (1 - weight[:, None]) * pos + weight[:, None] * held_pos
+        runs = _merge_short_lifts(_runs(contact), self.config.min_step_frames)
+        lower, anchors = _foot_placement(runs, len(pos), self.config.blend_frames)
+        held_xy = np.array([pos[a:b, :2].mean(axis=0) for a, b in runs]).reshape(-1, 2)
+        held_yaw = np.array([np.arctan2(np.sin(yaw[a:b]).mean(), np.cos(yaw[a:b]).mean()) for a, b in runs])
+        out_pos = pos.copy()
+        turn = np.zeros(len(pos))
+        for run, weight in anchors:
+            out_pos[:, :2] += weight[:, None] * (held_xy[run] - pos[:, :2])
+            turn += weight * np.angle(np.exp(1j * (held_yaw[run] - yaw)))
+        out_pos[:, 2] += lower * (standing_height - pos[:, 2])
         flat_now = _yaw_matrix(yaw) @ standing_rot
         untilt = _rotvec_of(flat_now @ np.swapaxes(rot, -1, -2)) * (1.0 - self.config.foot_tilt_scale)
         tilted = _rotation_of_rotvec(untilt) @ rot
-        flat_held = _yaw_matrix(held_yaw) @ standing_rot
-        out_rot = _rotation_of_rotvec(_rotvec_of(flat_held @ np.swapaxes(tilted, -1, -2)) * weight[:, None]) @ tilted
+        turned = _yaw_matrix(turn) @ tilted
+        flat_held = _yaw_matrix(yaw + turn) @ standing_rot
+        out_rot = _rotation_of_rotvec(_rotvec_of(flat_held @ np.swapaxes(turned, -1, -2)) * lower[:, None]) @ turned
         body_origin = out_pos - out_rot @ np.asarray(kp.config.robot_offset_m)
         lowest = (body_origin[:, None, :] + np.einsum("tij,cj->tci", out_rot, self._foot_box_of[i]))[..., 2].min(axis=1)
         out_pos[:, 2] += np.maximum(-lowest, 0.0)
@@ -541,6 +544,49 @@ class Retargeter:
         root_pos, root_quat = poses.pos[:, 0], quat[:, 0]
         local = world_to_heading(root_pos, root_quat, poses.pos, quat, linvel, angvel)
         return self.layout.join(root_pos, root_quat, *local)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    """3x^2 - 2x^3 of x in [0, 1]: 0 and 1 at the ends, flat at both."""
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _foot_placement(runs: list[tuple[int, int]], n: int, blend: int) -> tuple[np.ndarray, list[tuple[int, np.ndarray]]]:
+    """How a foot's targets follow its contacts (`runs`, (start, stop) each) over `n` frames: the
+    weight (n,) of lowering it onto the floor (1 in contact, falling to 0 over `blend` frames either
+    side, or by the middle of a shorter gap between two contacts), and per contact the weight (n,)
+    of putting it where it stands then (1 in contact and for `blend` frames either side, then
+    falling to 0 over `blend` more; across a gap too short for both, moving it from the one
+    contact's place to the next's, smoothstep)."""
+    frames = np.arange(n)
+    lower = np.zeros(n)
+    anchors = []
+    reach = 2 * blend + 1
+    for k, (start, stop) in enumerate(runs):
+        distance = np.maximum(np.maximum(start - frames, frames - (stop - 1)), 0).astype(float)
+        ramp = np.full(n, float(blend + 1))
+        weight = np.clip(1.0 - (distance - blend) / (blend + 1), 0.0, 1.0)
+        for gap in (np.arange(runs[k - 1][1], start) if k > 0 else None, np.arange(stop, runs[k + 1][0]) if k + 1 < len(runs) else None):
+            if gap is None:
+                continue
+            ramp[gap] = min(blend + 1, (len(gap) + 1) / 2)
+            if len(gap) <= 2 * reach:
+                towards = _smoothstep((gap - gap[0] + 1) / (len(gap) + 1))
+                weight[gap] = towards if gap[-1] < start else 1.0 - towards
+        lower = np.maximum(lower, np.clip(1.0 - distance / ramp, 0.0, 1.0))
+        anchors.append((k, weight))
+    return lower, anchors
+
+
+def _merge_short_lifts(runs: list[tuple[int, int]], min_gap: int) -> list[tuple[int, int]]:
+    """The contact runs with every gap shorter than `min_gap` frames closed (a lift that short is no step)."""
+    merged: list[tuple[int, int]] = []
+    for start, stop in runs:
+        if merged and start - merged[-1][1] < min_gap:
+            merged[-1] = (merged[-1][0], stop)
+        else:
+            merged.append((start, stop))
+    return merged
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
