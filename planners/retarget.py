@@ -120,7 +120,8 @@ class KinematicTree:
             order = [np.flatnonzero(self.hinge_body == b) for b in bodies]
             slots = [(np.array([i for i, o in enumerate(order) if len(o) > s]),
                       np.array([o[s] for o in order if len(o) > s], dtype=int)) for s in range(max(len(o) for o in order))]
-            self._levels.append((bodies, self.parent[bodies], slots))
+            turned = not np.allclose(self.local_rot[bodies], np.eye(3), atol=1e-12)
+            self._levels.append((bodies, self.parent[bodies], slots, turned))
 
     @property
     def n_hinges(self) -> int:
@@ -135,10 +136,10 @@ class KinematicTree:
         pos, rot = np.empty((n, b, 3)), np.empty((n, b, 3, 3))
         axes, anchors = np.empty((n, self.n_hinges, 3)), np.empty((n, self.n_hinges, 3))
         pos[:, 0], rot[:, 0] = root_pos, root_rot
-        for bodies, parents, slots in self._levels:
+        for bodies, parents, slots, turned in self._levels:
             parent_rot = rot[:, parents]
             pos[:, bodies] = pos[:, parents] + (parent_rot @ self.local_pos[bodies][..., None])[..., 0]
-            frame = parent_rot @ self.local_rot[bodies]
+            frame = parent_rot @ self.local_rot[bodies] if turned else parent_rot
             for members, hinge in slots:
                 axes[:, hinge] = (frame[:, members] @ self.axis[hinge][..., None])[..., 0]
                 anchors[:, hinge] = pos[:, bodies[members]]

@@ -89,3 +89,27 @@ def test_render_to_a_missing_folder_is_a_user_error(tmp_path):
     result = _insactor("sim", "--seconds", "0.5", "--render", str(tmp_path / "no" / "x.mp4"))
     assert result.returncode == 2
     assert "does not exist" in result.stderr
+
+
+def test_a_video_of_two_worlds_puts_them_side_by_side(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    import mujoco
+
+    from insactor.errors import UserError
+    from insactor.robot import load_robot
+    from insactor.sim.model import build_model
+    from insactor.sim.render import VideoWriter
+
+    model = build_model(load_robot())
+    try:
+        video = VideoWriter([model, model], tmp_path / "two.mp4", fps=30, width=64, height=48)
+    except UserError as exc:
+        pytest.skip(f"no offscreen GL on this machine: {exc}")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    assert video.image(data, data).shape == (48, 128, 3)
+    video.capture(data, data)
+    video.close()
+    import imageio_ffmpeg
+
+    assert next(imageio_ffmpeg.read_frames(str(tmp_path / "two.mp4")))["size"] == (128, 48)

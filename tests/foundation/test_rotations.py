@@ -45,3 +45,11 @@ def test_continuous_angles_do_not_flip_near_the_singularity():
     recovered = hinge_angles_continuous(hinge_chain_matrix(path, axes), axes)
     np.testing.assert_allclose(hinge_chain_matrix(recovered, axes), hinge_chain_matrix(path, axes), atol=1e-9)
     assert np.abs(np.diff(recovered, axis=0)).max() < 0.2
+
+
+def test_mat_to_quat_inverts_quat_to_mat_on_a_batch_through_every_branch():
+    half_turns = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 0.6, 0.8, 0]], float)
+    rng = np.random.default_rng(1)
+    q = quat_normalize(np.concatenate([half_turns, rng.standard_normal((60, 4))]))
+    batch = quat_to_mat(q).reshape(8, 8, 3, 3)
+    np.testing.assert_allclose(np.abs(np.sum(mat_to_quat(batch).reshape(-1, 4) * q, axis=1)), 1.0, atol=1e-12)

@@ -64,3 +64,25 @@ def test_bad_waypoint_is_a_usage_error(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["plan", "walk", "--waypoint", "1;2"])
     assert exc.value.code == 2 and "expected X,Y in metres" in capsys.readouterr().err
+
+
+def test_plan_with_a_robot_retargets_it_and_writes_both(tiny_model, capsys, tmp_path):
+    rc = main(["plan", "walk", "--model", str(tiny_model), "--robot", "configs/robots/op3.toml", "--json",
+               "--out", str(tmp_path / "p.npz")])
+    out = capsys.readouterr().out.strip().splitlines()
+    robot = json.loads(out[-1])["robot"]
+    assert rc == 0 and out[-2].startswith("robotis_op3: retargeted at scale 0.2454")
+    assert robot["name"] == "robotis_op3" and robot["frames"] == 32 and robot["limit_margin_rad_min"] >= 0
+    with np.load(tmp_path / "p.npz") as data:
+        assert data["states"].shape == (32, 176) and data["robot_states"].shape == (32, 280) and data["robot_qpos"].shape == (32, 27)
+
+
+def test_plan_without_a_robot_has_no_robot_summary(tiny_model, capsys):
+    main(["plan", "walk", "--model", str(tiny_model), "--json"])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["robot"] is None
+
+
+def test_plan_for_a_robot_without_a_retarget_table_is_one_line_exit_2(tiny_model, capsys):
+    assert main(["plan", "walk", "--model", str(tiny_model), "--robot", "configs/robots/humanoid.toml"]) == 2
+    err = capsys.readouterr().err
+    assert "configs/robots/humanoid.toml: the config has no [retarget] table" in err and err.count("\n") == 1
