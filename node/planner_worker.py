@@ -27,6 +27,7 @@ from insactor.errors import UserError
 from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanJob, PlanResult
 from insactor.node.plan_parts import plan_parts, planned_posture, states_from_joints
+from insactor.sim.rotations import heading_angle
 
 READY_TIMEOUT_S = 120.0
 """How long starting a worker may take (spawn, imports, model and text encoder load)."""
@@ -54,17 +55,28 @@ class PlannerSpec:
 
 
 class PlanService:
-    """A loaded planner plus the robot's MuJoCo model: does the whole job of one PlanJob."""
+    """A loaded planner plus the robot's MuJoCo model: does the whole job of one PlanJob. A robot
+    that is not the planner's character (its config has `[retarget]` and other bodies) gets the
+    planner's plans retargeted (`planners/retarget.py`): planned without history from where the
+    robot stands, its waypoints scaled into the character's plan, and resampled to the robot's
+    control rate; such a plan has no history frames (frame 0 is the tick after the request)."""
 
     def __init__(self, planner: PlannerLike, robot_path: Path | None = None):
         from insactor.robot import load_robot
         from insactor.sim.model import build_model, model_index
 
         robot = load_robot(robot_path)
+        self.robot = robot
         self.fall = robot.fall
         self.planner = planner
         self.model = build_model(robot)
         self.index = model_index(self.model, robot)
+        self.retargeter = None
+        planner_layout = getattr(planner, "layout", None)
+        if robot.retarget is not None and planner_layout is not None and planner_layout != self.index.layout.state:
+            from insactor.planners.retarget import Retargeter
+
+            self.retargeter = Retargeter(robot, self.model)
 
     def run(self, job: PlanJob) -> PlanResult:
         """History states, the plan, its parts; a planning UserError becomes `error`."""
@@ -72,17 +84,26 @@ class PlanService:
 
         t0 = time.perf_counter()
         history = states_from_joints(self.model, self.index, job.history_qpos, job.history_qvel)
-        request = PlanRequest(job.text, job.waypoints_xy, history, seed=job.seed, ddim_steps=job.ddim_steps)
+        if self.retargeter is None:
+            request = PlanRequest(job.text, job.waypoints_xy, history, seed=job.seed, ddim_steps=job.ddim_steps)
+        else:
+            root_xy, root_yaw = history[-1, :2], float(heading_angle(history[-1, 3:7]))
+            waypoints = self.retargeter.plan_waypoints(job.waypoints_xy, root_xy, root_yaw)
+            request = PlanRequest(job.text, waypoints, None, seed=job.seed, ddim_steps=job.ddim_steps)
         try:
             plan = self.planner.plan(request)
         except UserError as exc:
             return PlanResult(job.plan_id, job.request_tick, job.reason, job.text, job.waypoints_xy, None, None, 0, (), (),
                               (time.perf_counter() - t0) * 1e3, error=str(exc))
         states = np.asarray(plan.states, dtype=float)
+        history_frames, errors = plan.history_frames, tuple(plan.waypoint_errors_m)
+        if self.retargeter is not None:
+            states = self.retargeter.onto_robot(states, plan.fps, root_xy, root_yaw, self.robot.control_hz).states
+            history_frames, errors = 0, tuple(e * self.retargeter.scale for e in errors)
         return PlanResult(
             plan_id=job.plan_id, request_tick=job.request_tick, reason=job.reason, text=plan.text,
             waypoints_xy=job.waypoints_xy, states=states, targets=PlanTargets(plan_parts(self.model, self.index, states)),
-            history_frames=plan.history_frames, waypoint_errors_m=tuple(plan.waypoint_errors_m),
+            history_frames=history_frames, waypoint_errors_m=errors,
             unknown_words=tuple(plan.unknown_words), planner_ms=(time.perf_counter() - t0) * 1e3,
             posture=planned_posture(self.index, states, self.fall),
         )

@@ -26,8 +26,10 @@ table (`insactor.robot.RetargetConfig`) says how its plans map onto that robot. 
 3. **Inverse kinematics.** Damped least squares (Levenberg-Marquardt) on the robot's kinematic tree,
    read from its MuJoCo model, for all frames at once: the root's six degrees of freedom and every
    hinge, the key points' position and orientation residuals weighted by `position_weight` (per m)
-   and `orientation_weight` (per rad), `ik_iterations` steps from the standing pose (the root at its
-   key point's target), each step clipped to the joints' `range_rad`.
+   and `orientation_weight` (per rad), at most `ik_iterations` steps from the standing pose (the
+   root at its key point's target), each clipped to the joints' `range_rad`. The hinges fall into
+   blocks no key point couples (legs, arms, head): a step solves each block and the root's 6 x 6
+   Schur complement. A frame whose step moves nothing by more than IK_CONVERGED takes no more.
 4. **States.** Body poses from the solved joints, in the robot's own state layout (sim/state.py);
    velocities by central finite differences (one-sided at the ends).
 
@@ -45,9 +47,10 @@ import numpy as np
 
 from insactor.errors import ConfigError, UserError
 from insactor.planners.kinematics import CONTACT_HEIGHT_M, lowest_corner_steps, model_foot_boxes
+from insactor.planners.motion import move_on_floor, resample
 from insactor.robot import KeyPointConfig, RobotConfig, load_robot
 from insactor.sim.model import ModelIndex, build_model, model_index
-from insactor.sim.rotations import axis_angle_to_quat, heading_angle, mat_to_quat, quat_conj, quat_mul, quat_to_mat, quat_to_rotvec, yaw_quat
+from insactor.sim.rotations import axis_angle_to_quat, heading_angle, mat_to_quat, quat_conj, quat_mul, quat_to_mat, quat_to_rotvec, rotate, yaw_quat
 from insactor.sim.standing import standing_qpos, standing_state
 from insactor.sim.state import StateLayout, heading_to_world, world_to_heading
 
@@ -55,6 +58,8 @@ ROOT_DOF = 6
 """The root's degrees of freedom in the inverse kinematics: translation, then rotation (world frame)."""
 LIMIT_TOLERANCE_RAD = 1e-9
 """A hinge this close to a limit counts as having hit it."""
+IK_CONVERGED = 1e-5
+"""A frame whose IK step moves no coordinate by more than this (m or rad) is solved: later steps leave it."""
 
 
 @dataclass(frozen=True)
@@ -420,14 +425,18 @@ class Retargeter:
         hinges = np.tile(self.standing_qpos[self.index.layout.hinge_qpos], (n, 1))
         root_pos, root_rot = self._initial_root(target_pos, target_rot)
         eye = np.eye(ROOT_DOF + self.tree.n_hinges) * self.config.ik_damping
+        active = np.arange(n)
         for _ in range(self.config.ik_iterations):
-            poses, axes, anchors = self.tree.forward(root_pos, root_rot, hinges)
-            jac, err = self._residuals(poses, axes, anchors, root_pos, target_pos, target_rot)
+            poses, axes, anchors = self.tree.forward(root_pos[active], root_rot[active], hinges[active])
+            jac, err = self._residuals(poses, axes, anchors, root_pos[active], target_pos[active], target_rot[active])
             jac_t = np.swapaxes(jac, 1, 2)
             step = self._solve_normal(jac_t @ jac + eye, jac_t @ err[..., None])
-            root_pos = root_pos + step[:, :3]
-            root_rot = _rotation_of_rotvec(step[:, 3:6]) @ root_rot
-            hinges = np.clip(hinges + step[:, ROOT_DOF:], self.lower_rad, self.upper_rad)
+            root_pos[active] += step[:, :3]
+            root_rot[active] = _rotation_of_rotvec(step[:, 3:6]) @ root_rot[active]
+            hinges[active] = np.clip(hinges[active] + step[:, ROOT_DOF:], self.lower_rad, self.upper_rad)
+            active = active[np.abs(step).max(axis=1) > IK_CONVERGED]
+            if len(active) == 0:
+                break
         return root_pos, root_rot, hinges
 
     def _solve_normal(self, a: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -528,6 +537,33 @@ class Retargeter:
         qpos = np.concatenate([root_pos, robot_states[:, self.layout.root_quat], hinges], axis=1)
         margin = np.minimum(hinges - self.lower_rad, self.upper_rad - hinges)
         return RetargetedPlan(robot_states, qpos, fps, contact, pos_err, rot_err, margin, (time.perf_counter() - t0) * 1e3)
+
+    def plan_waypoints(self, waypoints_xy: tuple[tuple[float, float], ...], root_xy: np.ndarray,
+                       root_yaw: float) -> tuple[tuple[float, float], ...]:
+        """World waypoints of a robot standing at `root_xy` (m) facing `root_yaw` (rad) as the
+        character's waypoints for a plan that starts at the floor origin facing +x (`onto_robot`)."""
+        turn = yaw_quat(np.asarray(-root_yaw))
+        local = [rotate(turn, np.array([w[0] - root_xy[0], w[1] - root_xy[1], 0.0])) / self.scale for w in waypoints_xy]
+        return tuple((float(w[0]), float(w[1])) for w in local)
+
+    def onto_robot(self, states: np.ndarray, fps: float, root_xy: np.ndarray, root_yaw: float, rate_hz: float) -> RetargetedPlan:
+        """A character plan that starts at the floor origin facing +x (one planned without history),
+        retargeted, turned by `root_yaw` (rad) and moved to `root_xy` (m), where the robot stands,
+        and resampled to `rate_hz` frames a second (the robot's control rate)."""
+        plan = self.retarget(states, fps, origin_xy=np.zeros(2))
+        t0 = time.perf_counter()
+        moved = move_on_floor(plan.states, self.layout, root_yaw, root_xy)
+        step = fps / rate_hz
+        times = np.arange(0.0, len(moved) - 1 + 1e-9, step) if len(moved) > 1 else np.zeros(1)
+        nearest = np.minimum(np.rint(times).astype(int), len(moved) - 1)
+        hinge = self.index.layout.hinge_qpos
+        if len(moved) > 1:
+            moved = resample(moved, self.layout, times, np.ones(len(times)))
+        hinges = np.stack([np.interp(times, np.arange(len(plan.qpos)), q) for q in plan.qpos[:, hinge].T], axis=1)
+        margin = np.minimum(hinges - self.lower_rad, self.upper_rad - hinges)
+        return RetargetedPlan(moved, np.concatenate([moved[:, self.layout.root_pos], moved[:, self.layout.root_quat], hinges], axis=1),
+                              rate_hz, plan.contact[nearest], plan.position_error_m[nearest], plan.orientation_error_rad[nearest], margin,
+                              plan.latency_ms + (time.perf_counter() - t0) * 1e3)
 
     def states_of(self, poses: _Poses, fps: float) -> np.ndarray:
         """States (T, dim) in the robot's layout of world body poses over frames: velocities by

@@ -98,8 +98,8 @@ def test_a_foot_in_contact_stays_still_and_flat_on_the_floor(retargeter, retarge
         sole = box[box[:, 2] == box[:, 2].min()]
         sole = poses.pos[:, body, None] + np.einsum("tij,cj->tci", poses.rot[:, body], sole)
         both = held[:-1, f] & held[1:, f]
-        assert np.abs(sole[held[:, f]][..., 2]).max() < 1e-6, "the sole of a held foot flat on the floor"
-        assert np.abs(np.diff(sole, axis=0)[both]).max() < 1e-6, "a held foot does not move"
+        assert np.abs(sole[held[:, f]][..., 2]).max() < 1e-5, "the sole of a held foot flat on the floor"
+        assert np.abs(np.diff(sole, axis=0)[both]).max() < 1e-5, "a held foot does not move"
 
 
 def test_the_op3_skates_less_than_the_humanoid_walk_it_copies_for_its_size(retargeter, walk, retargeted_walk):
@@ -107,7 +107,7 @@ def test_the_op3_skates_less_than_the_humanoid_walk_it_copies_for_its_size(retar
     human = kinematic_stats(states, retargeter.character_layout, fps)
     robot = kinematic_stats(retargeted_walk.states, retargeter.layout, fps, retargeter.robot_feet)
     assert robot.foot_skate_m_s / retargeter.scale < human.foot_skate_m_s
-    assert robot.penetration_max_m < 1e-6
+    assert robot.penetration_max_m < 1e-5
     assert robot.contact_fraction == pytest.approx(human.contact_fraction, abs=0.1)
 
 
