@@ -8,7 +8,9 @@ units: equal numbers mean the robot skates as much for its size); the share of f
 foot in contact. For the robot alone: the smallest distance of a hinge to a limit, how often IK
 left a hinge on a limit (of all hinge-frames, and of frames with any), the key points' residuals
 after IK (position in mm and orientation in deg, p50/p95/max per key point), and the time per plan
-(wall clock, p50/p99; with `--goals`, the 196-frame waypoint plans). Waypoint goals are drawn
+(wall clock, p50/p99; with `--goals`, the 196-frame waypoint plans, each retargeted right after
+it is planned so the two are timed under the same load, with the retargeting's CPU time and its
+median ratio to the planner's time). Waypoint goals are drawn
 uniformly in a 6 x 6 m square around the start, seed k for goal k, as in planner_quality.py.
 Prints one JSON object.
 Usage: python benchmarks/retarget_quality.py [--robot configs/robots/op3.toml] [--goals 200] [--model models/planner]
@@ -79,9 +81,9 @@ def robot_summary(retargeter: Retargeter, plans: list[RetargetedPlan]) -> dict:
     }
 
 
-def compare(retargeter: Retargeter, sequences: list[np.ndarray], fps: float) -> dict:
-    """The character's sequences and their retargeted copies, measured."""
-    plans = [retargeter.retarget(s, fps) for s in sequences]
+def compare(retargeter: Retargeter, sequences: list[np.ndarray], fps: float, plans: list[RetargetedPlan] | None = None) -> dict:
+    """The character's sequences and their retargeted copies (`plans`, or retargeted here), measured."""
+    plans = plans if plans is not None else [retargeter.retarget(s, fps) for s in sequences]
     character = [kinematic_stats(s, retargeter.character_layout, fps) for s in sequences]
     robot = [kinematic_stats(p.states, retargeter.layout, fps, retargeter.robot_feet) for p in plans]
     return {
@@ -127,10 +129,17 @@ def main() -> None:
 
         planner = Planner(args.model)
         goals = np.random.default_rng(args.seed).uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(args.goals, 2))
-        plans = [planner.plan(PlanRequest(args.text, waypoints_xy=(tuple(g),), seed=k)) for k, g in enumerate(goals)]
+        plans, retargeted, cpu_ms = [], [], []
+        for k, g in enumerate(goals):  # each plan retargeted at once, so both are timed under the same load
+            plans.append(planner.plan(PlanRequest(args.text, waypoints_xy=(tuple(g),), seed=k)))
+            cpu = time.process_time()
+            retargeted.append(retargeter.retarget(plans[-1].states, planner.manifest.fps))
+            cpu_ms.append((time.process_time() - cpu) * 1e3)
         result["waypoint_plans"] = {"count": len(plans), "text": args.text,
-                                    **compare(retargeter, [p.states for p in plans], planner.manifest.fps)}
+                                    **compare(retargeter, [p.states for p in plans], planner.manifest.fps, retargeted)}
+        result["waypoint_plans"]["robot"]["retarget_cpu_ms"] = percentile_summary(cpu_ms, digits=1, percentiles=(50, 99))
         result["planner_ms"] = percentile_summary([p.latency_ms for p in plans], digits=1, percentiles=(50, 99))
+        result["retarget_over_planner_p50"] = round(float(np.median([r.latency_ms / p.latency_ms for r, p in zip(retargeted, plans)])), 3)
     print(json.dumps(result))
 
 

@@ -81,7 +81,8 @@ class KeyPointConfig:
     """One key point of retargeting: a point on a body of the planner's character and the point on a
     robot body that follows it. `match` says what follows: "pose" (position and orientation),
     "position", "orientation", or "limb" (the robot's segment from `robot_from`'s origin to the
-    point turns as the character's `character_from` body turns from its standing pose). Weights
+    point points along the character's from `character_from`'s origin to its point plus the
+    difference of their standing directions). Weights
     scale the position (per m) and orientation (per rad) residuals of the inverse kinematics."""
 
     character_body: str

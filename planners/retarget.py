@@ -13,7 +13,10 @@ table (`insactor.robot.RetargetConfig`) says how its plans map onto that robot. 
    in the character body's frame, and its orientation offset are those of the two standing poses,
    so the character's standing pose maps onto the robot's exactly. A "limb" key point (arms)
    matches a direction instead: the robot's segment from `robot_from`'s origin to the point keeps
-   its own length and turns as the character's `character_from` body turns from its standing pose.
+   its own length and points along the character's segment from `character_from`'s origin to its
+   point plus the difference of the two segments' standing directions (unit vectors in the
+   heading frame, less than 60 deg apart so that the sum never vanishes). A twist of the
+   character's arm about itself does not swing the robot's.
 2. **Feet.** The key points on the robot's `foot_bodies` follow the character's feet, which are in
    contact while the lowest corner of their box is below `kinematics.CONTACT_HEIGHT_M` and moves
    slower than `contact_max_speed_m_s`. In the air the robot's foot tilts (turns away from flat)
@@ -205,8 +208,11 @@ class _KeyPoint:
     """pose/position: the robot point's offset from the scaled character point, in the character body's frame."""
     rotation_from_character: np.ndarray
     """pose/orientation: the robot body's rotation relative to the character body's, standing."""
-    segment_in_character_m: np.ndarray
-    """limb: the robot's standing segment, in the character `character_from` body's standing frame."""
+    segment_length_m: float
+    """limb: the length of the robot's segment."""
+    direction_offset: np.ndarray
+    """limb: the robot segment's standing direction less the character segment's (unit vectors,
+    in the heading frame; shorter than 1)."""
 
     @property
     def positional(self) -> bool:
@@ -329,10 +335,17 @@ class Retargeter:
         c_rot, r_rot = character.rot[0, cb], self.standing.rot[0, rb]
         c_point = character.pos[0, cb] + c_rot @ np.asarray(k.character_offset_m)
         r_point = self.standing.pos[0, rb] + r_rot @ np.asarray(k.robot_offset_m)
-        segment = np.zeros(3)
+        length, offset = 0.0, np.zeros(3)
         if k.match == "limb":
-            segment = character.rot[0, cf].T @ (r_point - self.standing.pos[0, rf])
-        return _KeyPoint(k, cb, rb, cf, rf, c_rot.T @ (r_point - self.scale * c_point), c_rot.T @ r_rot, segment)
+            robot_segment = r_point - self.standing.pos[0, rf]
+            character_segment = c_point - character.pos[0, cf]
+            length = float(np.linalg.norm(robot_segment))
+            offset = robot_segment / length - character_segment / np.linalg.norm(character_segment)
+            if np.linalg.norm(offset) >= 1.0:
+                apart = np.degrees(2 * np.arcsin(min(np.linalg.norm(offset) / 2, 1.0)))
+                raise ConfigError(self.robot.path, field + "robot_from", f"{k.robot_from!r}: the robot's segment points {apart:.0f} deg "
+                                  "from the character's standing; a limb needs less than 60")
+        return _KeyPoint(k, cb, rb, cf, rf, c_rot.T @ (r_point - self.scale * c_point), c_rot.T @ r_rot, length, offset)
 
     def _check_feet(self) -> None:
         """Each robot foot has one pose key point on it, on a foot of the character."""
@@ -371,12 +384,15 @@ class Retargeter:
         origin[:2] = states[0, self.character_layout.root_pos][:2] if origin_xy is None else origin_xy
         n, k = len(states), len(self.key_points)
         pos, rot = np.zeros((n, k, 3)), np.tile(np.eye(3), (n, k, 1, 1))
+        heading = yaw_quat(heading_angle(states[:, self.character_layout.root_quat]))
         for i, kp in enumerate(self.key_points):
             c_rot = poses.rot[:, kp.character_body]
-            if kp.config.match == "limb":
-                pos[:, i] = poses.rot[:, kp.character_from] @ kp.segment_in_character_m
-                continue
             point = poses.pos[:, kp.character_body] + c_rot @ np.asarray(kp.config.character_offset_m)
+            if kp.config.match == "limb":
+                segment = point - poses.pos[:, kp.character_from]
+                direction = segment / np.linalg.norm(segment, axis=-1, keepdims=True) + rotate(heading, kp.direction_offset)
+                pos[:, i] = kp.segment_length_m * direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+                continue
             pos[:, i] = origin + self.scale * (point - origin) + c_rot @ kp.offset_in_character_m
             rot[:, i] = c_rot @ kp.rotation_from_character
         contact = self.contact(states, fps)

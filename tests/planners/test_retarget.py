@@ -192,3 +192,34 @@ def test_a_key_point_on_no_such_body_is_refused_when_the_retargeter_is_built(tmp
     with pytest.raises(ConfigError) as err:
         Retargeter(load_robot(path))
     assert str(err.value).startswith(f"{path}: {message}")
+
+
+def _character_with(retargeter: Retargeter, **hinges_rad: float) -> np.ndarray:
+    """The humanoid's standing state with some hinges set, as MuJoCo poses it."""
+    from insactor.sim.state import state_from_data
+
+    model, index = retargeter.character_model, retargeter.character_index
+    data = mujoco.MjData(model)
+    qpos = standing_qpos(retargeter.character)
+    for name, angle in hinges_rad.items():
+        qpos[index.layout.hinge_qpos.start + retargeter.character.joint_names.index(name)] = angle
+    data.qpos[: len(qpos)] = qpos
+    mujoco.mj_forward(model, data)
+    return state_from_data(model, data, index)
+
+
+def test_a_twist_of_the_humanoids_arm_about_itself_leaves_the_op3s_arm_where_it_is(retargeter):
+    arms = [retargeter.robot.joint_names.index(n) for n in ("l_sho_pitch", "l_sho_roll", "l_el")]
+    standing = retargeter.retarget(_character_with(retargeter)[None], 30.0).qpos[0, 7:]
+    twisted = retargeter.retarget(_character_with(retargeter, left_shoulder_yaw=0.8)[None], 30.0).qpos[0, 7:]
+    np.testing.assert_allclose(twisted[arms], standing[arms], atol=1e-6)
+
+
+def test_the_humanoid_raising_its_arm_forward_raises_the_op3s_forward(retargeter):
+    layout = retargeter.layout
+    elbow, shoulder = layout.body_names.index("l_el_link"), layout.body_names.index("l_sho_pitch_link")
+    down = layout.split(retargeter.retarget(_character_with(retargeter)[None], 30.0).states[0])["body_pos"]
+    raised = retargeter.retarget(_character_with(retargeter, left_shoulder_pitch=-1.5)[None], 30.0).states[0]
+    up = layout.split(raised)["body_pos"]
+    assert up[elbow, 0] - up[shoulder, 0] > down[elbow, 0] - down[shoulder, 0] + 0.02, "forward"
+    assert up[elbow, 2] > up[shoulder, 2] > down[elbow, 2], "from below the shoulder to above it"
