@@ -152,12 +152,16 @@ class DynamixelHal(Hal):
         return 0 if firmware is None else firmware
 
     def _ping(self, bus: _Bus, servo_id: int) -> tuple[int, int]:
-        result = COMM_SUCCESS
+        """(model number, error) of a ping; a status packet without a model number (model 0: a late
+        reply to an earlier instruction, such as one sent before the port was last closed) is
+        discarded and the ping sent again."""
+        cause = ""
         for _ in range(UNICAST_TRIES):
             model_number, result, error = self._serial(bus, lambda: bus.ph.ping(bus.port, servo_id))
-            if result == COMM_SUCCESS:
+            if result == COMM_SUCCESS and model_number != 0:
                 return model_number, error
-        raise bus.fault(servo_id, f"no answer to ping ({bus.ph.getTxRxResult(result)}, {UNICAST_TRIES} tries)")
+            cause = "a status packet without a model number" if result == COMM_SUCCESS else bus.ph.getTxRxResult(result)
+        raise bus.fault(servo_id, f"no answer to ping ({cause}, {UNICAST_TRIES} tries)")
 
     def _arm(self, hold_rad: np.ndarray) -> None:
         for bus in self.buses:

@@ -43,8 +43,10 @@ class LowLatencyPortHandler(PortHandler):
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_timer_ms + 2.0
 
     def clearPort(self):  # noqa: N802 (SDK method name)
-        """Discard unread bytes (the SDK calls this before every instruction): buffer and port."""
+        """Discard unread bytes (the SDK calls this before every instruction): the buffer and the
+        port's input queue, so a late reply to an earlier instruction is never taken for this one's."""
         self._rx.clear()
+        self.ser.reset_input_buffer()
         super().clearPort()
 
     def closePort(self):  # noqa: N802 (SDK method name)
