@@ -7,6 +7,7 @@ the bus emulators' plant, evaluation and skill-training collection all advance a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import mujoco
 import numpy as np
@@ -78,20 +79,25 @@ class World:
         self.advance(self.substeps)
         mujoco.mj_forward(self.model, self.data)
 
-    def advance(self, substeps: int) -> None:
+    def advance(self, substeps: int, before_substep: Callable[[], None] | None = None) -> None:
         """`substeps` of mj_step on the targets and gains set now; the box is thrown first when it is
-        due. In a gantry the root is put back after each substep and the forward pass redone."""
+        due; `before_substep` (e.g. servo physics setting joint torques) runs before each substep. In
+        a gantry the root is put back after each substep and the forward pass redone at the end."""
         if self.thrower is not None:
             self.thrower.maybe_throw(self.data)
-        if self._held_root is None:
+        if self._held_root is None and before_substep is None:
             mujoco.mj_step(self.model, self.data, nstep=substeps)
             return
         root_qpos, root_qvel = self.layout.root_qpos, self.layout.root_qvel
         for _ in range(substeps):
+            if before_substep is not None:
+                before_substep()
             mujoco.mj_step(self.model, self.data)
-            self.data.qpos[root_qpos] = self._held_root
-            self.data.qvel[root_qvel] = 0.0
-        mujoco.mj_forward(self.model, self.data)
+            if self._held_root is not None:
+                self.data.qpos[root_qpos] = self._held_root
+                self.data.qvel[root_qvel] = 0.0
+        if self._held_root is not None:
+            mujoco.mj_forward(self.model, self.data)
 
     def hold_root(self) -> None:
         """Hold the root where it is now (a gantry) until `release_root()`."""

@@ -70,15 +70,13 @@ class MujocoPlant:
         """Advance the world by `substeps` of mj_step (the box thrown first when it is due), running
         the `before_substep` callables before each."""
         with self.lock:
-            if self.before_substep:
-                for _ in range(substeps):
-                    for drive in self.before_substep:
-                        drive()
-                    self.world.advance(1)
-            else:
-                self.world.advance(substeps)
+            self.world.advance(substeps, self._before_substep if self.before_substep else None)
         for listener in self.after_step:
             listener()
+
+    def _before_substep(self) -> None:
+        for drive in self.before_substep:
+            drive()
 
     def hold_root(self) -> None:
         """Hold the root where it is now (a gantry) until `release_root()`."""

@@ -6,10 +6,11 @@ from __future__ import annotations
 import os
 import threading
 import tty
+from abc import ABC, abstractmethod
 from typing import Self
 
 
-class PtyDevice:
+class PtyDevice(ABC):
     """A raw pseudo-terminal served by `_serve` in a daemon thread; `port` is the path for the host."""
 
     def __init__(self, thread_name: str):
@@ -38,5 +39,6 @@ class PtyDevice:
             self._master_open = False
             os.close(self._master)
 
+    @abstractmethod
     def _serve(self) -> None:
-        raise NotImplementedError
+        """Answer the host on the pty's master side until `_stop` is set."""
