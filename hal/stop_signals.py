@@ -39,13 +39,17 @@ class StopSignals:
             self.received = name
 
     def __enter__(self) -> StopSignals:
+        global _active
         self._previous = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
+        _active = self
         return self
 
     def __exit__(self, *exc) -> None:
+        global _active
         for s, handler in self._previous.items():
             signal.signal(s, handler)
         self._previous = {}
+        _active = None
 
     @contextlib.contextmanager
     def interruptible(self) -> Iterator[None]:
@@ -58,8 +62,35 @@ class StopSignals:
         finally:
             self._interruptible = False
 
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Within the block a stop signal is only recorded, also inside an interruptible block (for a
+        step that must not be cut half-way, like writing a child's start-up data); an interruptible
+        block raises StopRequested on leaving it."""
+        interruptible, self._interruptible = self._interruptible, False
+        try:
+            yield
+        finally:
+            self._interruptible = interruptible
+        if interruptible and self.received is not None:
+            raise StopRequested(self.received)
+
     def _handle(self, signum: int, _frame) -> None:
         self.request(signal.Signals(signum).name)
         if self._interruptible:
             self._interruptible = False
             raise StopRequested(self.received)
+
+
+_active: StopSignals | None = None
+"""The entered StopSignals of this process, if any (signal handlers are process-wide)."""
+
+
+@contextlib.contextmanager
+def stop_held() -> Iterator[None]:
+    """The entered StopSignals' `held()` block, or a plain block when none is entered."""
+    if _active is None:
+        yield
+    else:
+        with _active.held():
+            yield

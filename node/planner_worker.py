@@ -15,6 +15,7 @@ import dataclasses
 import multiprocessing
 import os
 import queue
+import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from insactor.errors import UserError
+from insactor.hal.stop_signals import stop_held
 from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanJob, PlanResult
 from insactor.node.plan_parts import plan_parts, planned_posture, states_from_joints
@@ -131,7 +133,10 @@ class StartFailure:
 
 def serve(conn, spec: PlannerSpec) -> None:
     """Child process main: lower priority, build, say ready (or why not), then answer jobs until a
-    None job or a closed pipe."""
+    None job or a closed pipe. A terminal's Ctrl-C (or a hang-up) reaches the whole process group;
+    the loop's process owns the stop and closes this worker, so the child ignores both."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     lower_priority()
     try:
         service = spec.build()
@@ -169,11 +174,13 @@ class ProcessPlanner:
 
     def start(self, wait: bool = True) -> None:
         """Start the child; with `wait`, block until its planner is loaded (jobs sent before that
-        wait in the pipe)."""
+        wait in the pipe). A stop signal arriving while the child is spawned is handled once it has
+        its start-up data (a signal that interrupted the write would leave it a truncated pickle)."""
         self.conn, child = self._ctx.Pipe()
         self.process = self._ctx.Process(target=serve, args=(child, self.spec), daemon=True, name="insactor-planner")
-        self.process.start()
-        child.close()
+        with stop_held():
+            self.process.start()
+            child.close()
         if wait:
             if not self.conn.poll(READY_TIMEOUT_S):
                 raise UserError(f"planner worker did not start within {READY_TIMEOUT_S:g} s")

@@ -158,3 +158,20 @@ def test_jobs_for_a_worker_that_does_not_read_never_block_the_loop(robot):
     finally:
         os.kill(planner.pid, signal.SIGCONT)
         planner.close()
+
+
+def test_a_ctrl_c_that_reaches_the_worker_leaves_it_planning(robot):
+    from insactor.node.messages import PlanJob
+    from insactor.sim.model import robot_layout
+
+    planner = ProcessPlanner()
+    planner.start()
+    history = np.tile(standing_qpos(robot), (49, 1)), np.zeros((49, robot_layout(robot).nv))
+    try:
+        os.kill(planner.pid, signal.SIGINT)
+        os.kill(planner.pid, signal.SIGHUP)
+        planner.submit(PlanJob(1, "a person walks forward", (), *history, request_tick=0, seed=1, reason="instruction", ddim_steps=2))
+        assert planner.wait(60.0)
+        assert ([r.plan_id for r in planner.poll()], planner.alive()) == ([1], True)
+    finally:
+        planner.close()
