@@ -157,12 +157,16 @@ def _central_difference(x: np.ndarray, dt_s: float, loop: bool) -> np.ndarray:
 
 
 def import_clip(name: str, robot: RobotConfig | None = None, path: Path | None = None) -> Clip:
-    """Import one DeepMimic clip (by name from pybullet_data, or from `path`) at the robot's control rate."""
+    """Import one DeepMimic clip (by name from pybullet_data, or from `path`) at the robot's control
+    rate; for a robot with a `[retarget]` table (not the clips' character), the character's clip
+    retargeted onto it (planners/retarget.py)."""
     robot = robot or load_robot()
     if path is None:
         if name not in CLIP_FILES:
             raise UserError(f"unknown clip {name!r}; known clips: {', '.join(CLIP_FILES)}")
         path = motions_dir() / CLIP_FILES[name]
+    if robot.retarget is not None:
+        return _retargeted_clip(name, robot, path)
     frames, loop = read_deepmimic(path)
     model = _cached_model(robot)
     _check_clip_joints(model, robot)
@@ -186,6 +190,16 @@ def import_clip(name: str, robot: RobotConfig | None = None, path: Path | None =
         mujoco.mj_kinematics(model, data)
         lowest = min(lowest, _lowest_point(model, data))
     qpos[:, 2] -= lowest
+    return Clip(name=name, fps=fps, qpos=qpos, qvel=_qvel_of(qpos, fps, robot), loop=loop,
+                source_fps=1.0 / float(np.median(frames[:-1, 0])))
+
+
+def _qvel_of(qpos: np.ndarray, fps: float, robot: RobotConfig) -> np.ndarray:
+    """Joint velocities (T, nv) of a clip's coordinates at `fps`, by central finite differences
+    (one-sided at the ends): the root's world-frame linear and body-frame angular velocity, the hinges'."""
+    model = _cached_model(robot)
+    index = model_index(model, robot)
+    n = len(qpos)
     qvel = np.zeros((n, model.nv))
     dt_s = 1.0 / fps
     root_jnt = int(model.body_jntadr[index.root_body])
@@ -198,9 +212,18 @@ def import_clip(name: str, robot: RobotConfig | None = None, path: Path | None =
     span[0] = span[-1] = 1.0
     local = quat_to_rotvec(quat_mul(quat_conj(prv), nxt))
     qvel[:, va + 3 : va + 6] = local / (span[:, None] * dt_s)
-    hinge_q, hinge_v = index.qpos_adr, index.qvel_adr
-    qvel[:, hinge_v] = _central_difference(qpos[:, hinge_q], dt_s, loop=False)
-    return Clip(name=name, fps=fps, qpos=qpos, qvel=qvel, loop=loop, source_fps=1.0 / float(np.median(frames[:-1, 0])))
+    qvel[:, index.qvel_adr] = _central_difference(qpos[:, index.qpos_adr], dt_s, loop=False)
+    return qvel
+
+
+def _retargeted_clip(name: str, robot: RobotConfig, path: Path) -> Clip:
+    """The clip of the robot's `[retarget]` character, retargeted onto `robot` at its control rate."""
+    retargeter = _cached_retargeter(robot)
+    character_clip = import_clip(name, retargeter.character, path)
+    plan = retargeter.resampled(retargeter.retarget(clip_states(character_clip, retargeter.character), character_clip.fps),
+                                robot.control_hz)
+    return Clip(name=name, fps=robot.control_hz, qpos=plan.qpos, qvel=_qvel_of(plan.qpos, robot.control_hz, robot),
+                loop=character_clip.loop, source_fps=character_clip.source_fps)
 
 
 def _check_clip_joints(model: mujoco.MjModel, robot: RobotConfig) -> None:
@@ -216,6 +239,7 @@ def _check_clip_joints(model: mujoco.MjModel, robot: RobotConfig) -> None:
 
 
 _MODELS: dict[Path, mujoco.MjModel] = {}
+_RETARGETERS: dict[Path, object] = {}
 
 
 def _cached_model(robot: RobotConfig) -> mujoco.MjModel:
@@ -223,6 +247,15 @@ def _cached_model(robot: RobotConfig) -> mujoco.MjModel:
     if robot.path not in _MODELS:
         _MODELS[robot.path] = build_model(robot)
     return _MODELS[robot.path]
+
+
+def _cached_retargeter(robot: RobotConfig):
+    """One planners.retarget.Retargeter per robot config file (it compiles both characters' models)."""
+    from insactor.planners.retarget import Retargeter
+
+    if robot.path not in _RETARGETERS:
+        _RETARGETERS[robot.path] = Retargeter(robot, _cached_model(robot))
+    return _RETARGETERS[robot.path]
 
 
 def load_clips(robot: RobotConfig | None = None) -> dict[str, Clip]:

@@ -98,13 +98,21 @@ def _value(v: Any) -> str:
     return repr(v)
 
 
+def _is_table_array(value: Any) -> bool:
+    return isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
+
+
 def to_toml(config: dict[str, Any], header: str) -> str:
-    """TOML text of a robot config ([robot], [fall], [safety], [imu], [standing_pose_rad], [buses.NAME] tables,
-    [[joints]] array)."""
+    """TOML text of a robot config ([robot], [fall], [safety], [imu], [standing_pose_rad], [retarget] with
+    its [[retarget.key_points]], [buses.NAME] tables, [[joints]] array)."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
-    for table in ("robot", "fall", "safety", "imu", "standing_pose_rad"):
+    for table in ("robot", "fall", "safety", "imu", "standing_pose_rad", "retarget"):
         if table in config:
-            lines += ["", f"[{table}]"] + [f"{k} = {_value(v)}" for k, v in config[table].items()]
+            scalars = {k: v for k, v in config[table].items() if not _is_table_array(v)}
+            lines += ["", f"[{table}]"] + [f"{k} = {_value(v)}" for k, v in scalars.items()]
+            for key in [k for k in config[table] if k not in scalars]:
+                for item in config[table][key]:
+                    lines += ["", f"[[{table}.{key}]]"] + [f"{k} = {_value(v)}" for k, v in item.items()]
     for name, bus in config["buses"].items():
         lines += ["", f"[buses.{name}]"] + [f"{k} = {_value(v)}" for k, v in bus.items()]
     for j in config["joints"]:

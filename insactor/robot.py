@@ -13,6 +13,7 @@ import importlib.util
 import math
 import tomllib
 from dataclasses import dataclass, field
+from enum import Enum
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -117,6 +118,17 @@ class RetargetConfig:
     ik_damping: float = 1e-4
 
 
+class KdActs(str, Enum):
+    """Where the joints' kd acts in MuJoCo. ACTUATOR: in the position actuator, whose torque limit
+    caps kp * error - kd * velocity as a whole (an ideal PD). MOTOR: as the hinge's damping, like a
+    servo motor's back-EMF, outside the torque limit that caps kp * error: an X-series servo's
+    P-only position loop on its motor line (hal/dynamixel/servo_model.py), whose torque falls with
+    speed and whose speed under load cannot pass kd's share of the torque."""
+
+    ACTUATOR = "actuator"
+    MOTOR = "motor"
+
+
 @dataclass(frozen=True)
 class RobotConfig:
     """A whole robot: MJCF path, rates, joints in canonical order, buses, fall thresholds, the safety
@@ -141,6 +153,8 @@ class RobotConfig:
     standing_pose_rad: Mapping[str, float] = field(default_factory=dict)
     retarget: RetargetConfig | None = None
     """How the planner's plans become this robot's (`[retarget]`); None: the robot is the planner's character."""
+    kd_acts: KdActs = KdActs.ACTUATOR
+    """Where the joints' kd acts in MuJoCo (`[robot] kd_acts`)."""
     software_in_the_loop: bool = False
     """A software-in-the-loop example: its limits need not be what its servos can do, and it never
     drives real servos (only emulated buses: hal.rig)."""
@@ -312,7 +326,7 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu", "standing_pose_rad", "retarget"})
     robot = TableReader(path, top.get("robot", ..., dict), "robot.")
     robot.unknown_keys({"name", "mjcf", "mjcf_package", "mjcf_extra", "root_body", "torso_body", "imu_body", "foot_bodies",
-                        "control_hz", "physics_substeps", "software_in_the_loop"})
+                        "control_hz", "physics_substeps", "kd_acts", "software_in_the_loop"})
     mjcf_path = _mjcf_path(robot)
     feet = robot.get("foot_bodies", ["left_foot", "right_foot"], list)
     if not feet or not all(isinstance(f, str) for f in feet):
@@ -373,8 +387,17 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         imu=dict(top.get("imu", {}, dict)),
         standing_pose_rad=standing,
         retarget=_parse_retarget(TableReader(path, top.get("retarget"), "retarget.")) if "retarget" in raw else None,
+        kd_acts=_kd_acts(robot),
         software_in_the_loop=robot.get("software_in_the_loop", False, bool),
     )
+
+
+def _kd_acts(robot: TableReader) -> KdActs:
+    value = robot.get("kd_acts", KdActs.ACTUATOR.value, str)
+    try:
+        return KdActs(value)
+    except ValueError:
+        raise robot.fail("kd_acts", f"expected one of {', '.join(k.value for k in KdActs)}, got {value!r}") from None
 
 
 def _mjcf_path(robot: TableReader) -> Path:

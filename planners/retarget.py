@@ -569,15 +569,24 @@ class Retargeter:
         plan = self.retarget(states, fps, origin_xy=np.zeros(2))
         t0 = time.perf_counter()
         moved = move_on_floor(plan.states, self.layout, root_yaw, root_xy)
-        step = fps / rate_hz
-        times = np.arange(0.0, len(moved) - 1 + 1e-9, step) if len(moved) > 1 else np.zeros(1)
-        nearest = np.minimum(np.rint(times).astype(int), len(moved) - 1)
+        root = np.concatenate([moved[:, self.layout.root_pos], moved[:, self.layout.root_quat]], axis=1)
+        plan = dataclasses.replace(plan, states=moved, qpos=np.concatenate([root, plan.qpos[:, root.shape[1]:]], axis=1))
+        resampled = self.resampled(plan, rate_hz)
+        return dataclasses.replace(resampled, latency_ms=resampled.latency_ms + (time.perf_counter() - t0) * 1e3)
+
+    def resampled(self, plan: RetargetedPlan, rate_hz: float) -> RetargetedPlan:
+        """The robot plan at `rate_hz` frames a second: states interpolated (sim/state.py's
+        resampling), hinges linearly, the per-frame figures of the nearest frame."""
+        t0 = time.perf_counter()
+        step = plan.fps / rate_hz
+        n = len(plan.states)
+        times = np.arange(0.0, n - 1 + 1e-9, step) if n > 1 else np.zeros(1)
+        nearest = np.minimum(np.rint(times).astype(int), n - 1)
+        states = resample(plan.states, self.layout, times, np.ones(len(times))) if n > 1 else plan.states
         hinge = self.index.layout.hinge_qpos
-        if len(moved) > 1:
-            moved = resample(moved, self.layout, times, np.ones(len(times)))
-        hinges = np.stack([np.interp(times, np.arange(len(plan.qpos)), q) for q in plan.qpos[:, hinge].T], axis=1)
+        hinges = np.stack([np.interp(times, np.arange(n), q) for q in plan.qpos[:, hinge].T], axis=1)
         margin = np.minimum(hinges - self.lower_rad, self.upper_rad - hinges)
-        return RetargetedPlan(moved, np.concatenate([moved[:, self.layout.root_pos], moved[:, self.layout.root_quat], hinges], axis=1),
+        return RetargetedPlan(states, np.concatenate([states[:, self.layout.root_pos], states[:, self.layout.root_quat], hinges], axis=1),
                               rate_hz, plan.contact[nearest], plan.position_error_m[nearest], plan.orientation_error_rad[nearest], margin,
                               plan.latency_ms + (time.perf_counter() - t0) * 1e3)
 

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from insactor.errors import ConfigError
-from insactor.robot import RobotConfig
+from insactor.robot import KdActs, RobotConfig
 from insactor.sim.layout import FREE_JOINT_QPOS, FREE_JOINT_QVEL, RobotLayout
 
 IMU_SITE = "imu"
@@ -57,6 +57,7 @@ def build_spec(robot: RobotConfig) -> mujoco.MjSpec:
     spec.compiler.degree = False
     spec.option.timestep = robot.physics_dt_s
     _remove_own_joints(spec)
+    motor_kd = robot.kd_acts is KdActs.MOTOR
     for i, j in enumerate(robot.joints):
         body = spec.body(j.body)
         if body is None:
@@ -68,11 +69,11 @@ def build_spec(robot: RobotConfig) -> mujoco.MjSpec:
             range=list(j.range_rad),
             armature=j.armature,
             frictionloss=j.frictionloss_nm,
-            damping=[0.0, 0.0, 0.0],  # kd (the actuator's) is the damping; none from an MJCF default class
+            damping=[j.kd if motor_kd else 0.0, 0.0, 0.0],  # the config's kd, none from an MJCF default class
         )
         hinge.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         actuator = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        actuator.set_to_position(kp=j.kp, kv=j.kd)
+        actuator.set_to_position(kp=j.kp, kv=0.0 if motor_kd else j.kd)
         actuator.gear = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         actuator.ctrlrange = list(j.range_rad)
         actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE

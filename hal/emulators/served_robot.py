@@ -51,9 +51,12 @@ class ServedRobot:
             self.imu.stop()
 
     def config_text(self) -> str:
-        """The robot config's TOML with the buses' and the IMU's ports replaced (and its MJCF path absolute, found without its package)."""
+        """The robot config's TOML with the buses' and the IMU's ports replaced (and its MJCF path, found
+        without its package, and its retargeting character's config path absolute)."""
         raw = tomllib.loads(self.robot.path.read_text())
         raw["robot"]["mjcf"] = str(self.robot.mjcf_path)
+        if self.robot.retarget is not None:
+            raw["retarget"]["character"] = str(self.robot.retarget.character_path)
         for key in ("mjcf_package", "mjcf_extra"):
             raw["robot"].pop(key, None)
         for name, port in self.ports.items():

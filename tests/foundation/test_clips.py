@@ -6,7 +6,7 @@ import pytest
 
 from insactor.datasets.deepmimic import CLIP_FILES, clip_states, import_clip, load_clips
 from insactor.errors import UserError
-from insactor.robot import load_robot
+from insactor.robot import builtin_robot_path, load_robot
 from insactor.sim.model import build_model, model_index
 from insactor.sim.state import set_state
 
@@ -94,3 +94,45 @@ def test_unknown_clip_is_a_user_error_listing_the_known_ones():
 
 def test_clip_table_names_the_20_pybullet_files():
     assert len(CLIP_FILES) == 20
+
+
+@pytest.fixture(scope="module")
+def op3():
+    return load_robot(builtin_robot_path("op3"))
+
+
+@pytest.fixture(scope="module")
+def op3_clips(op3):
+    return load_clips(op3)
+
+
+def test_a_robot_with_a_retarget_table_gets_every_clip_retargeted_at_its_own_rate(clips, op3, op3_clips):
+    nq = model_index(build_model(op3), op3).layout.nq
+    assert {c.fps for c in op3_clips.values()} == {op3.control_hz}
+    assert {c.qpos.shape[1] for c in op3_clips.values()} == {nq}
+    for name, clip in op3_clips.items():
+        assert abs(clip.duration_s - clips[name].duration_s) < 1.0 / op3.control_hz, name
+        assert clip.loop == clips[name].loop, name
+
+
+def test_retargeted_clips_keep_the_op3s_hinges_inside_its_ranges(op3, op3_clips):
+    lo = np.array([j.range_rad[0] for j in op3.joints])
+    hi = np.array([j.range_rad[1] for j in op3.joints])
+    for clip in op3_clips.values():
+        assert np.all(clip.qpos[:, 7:] >= lo) and np.all(clip.qpos[:, 7:] <= hi), clip.name
+
+
+def test_the_retargeted_walk_covers_the_humanoids_distance_scaled_to_the_op3(clips, op3, op3_clips):
+    from insactor.planners.retarget import Retargeter
+
+    scale = Retargeter(op3).scale
+    humanoid, op3_walk = clips["humanoid3d_walk"], op3_clips["humanoid3d_walk"]
+    distance_m = np.linalg.norm(op3_walk.qpos[-1, :2] - op3_walk.qpos[0, :2])
+    assert distance_m == pytest.approx(scale * np.linalg.norm(humanoid.qpos[-1, :2] - humanoid.qpos[0, :2]), rel=0.05)
+
+
+def test_retargeted_velocities_integrate_back_to_the_angles(op3_clips):
+    clip = op3_clips["walker_turn_left0"]
+    dt_s = 1.0 / clip.fps
+    integrated = clip.qpos[0, 7:] + np.cumsum(clip.qvel[:-1, 6:] + clip.qvel[1:, 6:], axis=0) * dt_s / 2
+    assert np.abs(integrated[-1] - clip.qpos[-1, 7:]).max() < 0.05

@@ -81,13 +81,36 @@ def test_menageries_joints_and_actuators_are_replaced_by_the_configs(op3, model)
     for j, joint in zip(hinges, op3.joints):
         assert model.jnt_limited[j] and tuple(model.jnt_range[j]) == joint.range_rad
     dofs = model.jnt_dofadr[1:]
-    assert set(model.dof_damping[dofs]) == {0.0}  # not Menagerie's 1.084: that is the actuators' kd here
+    assert set(model.dof_damping[dofs]) == {1.084}  # kd acts as the motor's damping, outside the torque limit
     assert set(model.dof_frictionloss[dofs]) == {0.03} and set(model.dof_armature[dofs]) == {0.045}
     assert set(model.actuator_gainprm[:, 0]) == {21.1}
-    assert {tuple(b) for b in model.actuator_biasprm[:, :3]} == {(0.0, -21.1, -1.084)}
+    assert {tuple(b) for b in model.actuator_biasprm[:, :3]} == {(0.0, -21.1, 0.0)}
     assert {tuple(f) for f in model.actuator_forcerange} == {(-3.8, 3.8)}
     assert model.nexclude == 2  # Menagerie's hip yaw - hip pitch contact excludes stay
     assert model.nkey == 0
+
+
+def _knee_torque_at_speed(op3, velocity_rad_s: float, kp: float, kd: float) -> float:
+    """The left knee's torque (N m) in a world where it turns at `velocity_rad_s` with its target 1 rad ahead."""
+    world = World(op3)
+    knee = op3.joint_names.index("l_knee")
+    world.data.qvel[world.index.qvel_adr[knee]] = velocity_rad_s
+    world.joints.set_gains(kp, kd)
+    targets = world.joints.positions_rad()
+    targets[knee] += 1.0
+    world.joints.set_targets(targets)
+    mujoco.mj_forward(world.model, world.data)
+    return float(world.joints.joint_torques_nm()[knee])
+
+
+def test_the_torque_limit_caps_the_op3s_pull_and_its_motor_damping_acts_beyond_it(op3):
+    assert _knee_torque_at_speed(op3, 0.0, 21.1, 1.084) == pytest.approx(3.8)
+    assert _knee_torque_at_speed(op3, 2.0, 21.1, 1.084) == pytest.approx(3.8 - 1.084 * 2.0)
+
+
+def test_the_op3s_damped_state_brakes_and_its_torque_off_leaves_the_joint_free(op3):
+    assert _knee_torque_at_speed(op3, 2.0, 0.0, 1.084) == pytest.approx(-1.084 * 2.0)
+    assert _knee_torque_at_speed(op3, 2.0, 0.0, 0.0) == 0.0
 
 
 def test_the_config_lists_the_hinges_in_menageries_tree_order(op3):

@@ -36,7 +36,7 @@ def test_it_is_the_sims_op3_joint_for_joint(op3_dxl):
     assert [tuple(getattr(j, f) for f in SIM_FIELDS) for j in op3_dxl.joints] == [
         tuple(getattr(j, f) for f in SIM_FIELDS) for j in sim.joints]
     same = ("name", "mjcf_path", "root_body", "torso_body", "imu_body", "foot_bodies", "control_hz", "physics_substeps",
-            "fall", "safety", "standing_pose_rad")
+            "fall", "safety", "standing_pose_rad", "retarget", "kd_acts")
     assert [getattr(op3_dxl, f) for f in same] == [getattr(sim, f) for f in same]
 
 
@@ -97,7 +97,7 @@ def test_on_the_emulated_bus_it_connects_20_servos_arms_and_holds_the_standing_p
     np.testing.assert_allclose(measured, standing, atol=0.05)
 
 
-def test_the_config_of_insactor_emulate_keeps_the_standing_pose_and_finds_the_mjcf_without_its_package(op3_dxl, tmp_path):
+def test_the_config_of_insactor_emulate_keeps_the_standing_pose_and_the_retargeting_and_finds_the_mjcf_without_its_package(op3_dxl, tmp_path):
     served = ServedRobot(op3_dxl)
     try:
         path = tmp_path / "emulated.toml"
@@ -107,5 +107,5 @@ def test_the_config_of_insactor_emulate_keeps_the_standing_pose_and_finds_the_mj
         for chain in served.chains.values():
             chain.stop()
     assert "mjcf_package" not in path.read_text()
-    assert (emulated.mjcf_path, emulated.standing_pose_rad) == (op3_dxl.mjcf_path, op3_dxl.standing_pose_rad)
+    assert (emulated.mjcf_path, emulated.standing_pose_rad, emulated.retarget) == (op3_dxl.mjcf_path, op3_dxl.standing_pose_rad, op3_dxl.retarget)
     assert emulated.buses["main"].settings["port"] == served.ports["main"]
