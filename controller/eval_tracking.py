@@ -19,9 +19,12 @@ from insactor.controller.skill_features import body_pos_heading, current_feature
 from insactor.controller.skill_model import SkillModel
 from insactor.sim.perturb import PerturbConfig
 from insactor.sim.rotations import heading_angle
+from insactor.sim.standing import size_scale
 from insactor.sim.world import World
 
 SUCCESS_ERROR_M = 0.5
+"""An episode succeeds when the bodies' mean error never passes this (the character's metres; times
+`sim.standing.size_scale` for another robot)."""
 EPISODE_TICKS = 196
 
 
@@ -64,7 +67,7 @@ def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetPa
     yaw_error = heading_angle(world.data.qpos[3:7]) - parts.yaw[end]
     return EpisodeResult(
         reference=ref.name, start_frame=start, ticks=ticks, fell=fell, fell_at_s=fell_at_s,
-        success=bool(not fell and max(mean_errors) < SUCCESS_ERROR_M),
+        success=bool(not fell and max(mean_errors) < SUCCESS_ERROR_M * size_scale(world.robot)),
         mpjpe_mm=float(np.mean(local_errors) * 1000.0), max_mean_error_m=float(max(mean_errors)),
         root_error_m=float(np.linalg.norm(world.data.qpos[:2] - parts.xy[end])),
         heading_error_deg=float(np.degrees(abs((yaw_error + np.pi) % (2 * np.pi) - np.pi))),

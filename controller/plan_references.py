@@ -6,10 +6,14 @@ clip and start wherever the planner puts frame 0. Training plans use training ca
 from the standing pose (as the node's first plan does) and half of them walk to a waypoint drawn
 uniformly in a square around the start (the paper's waypoint task). Errands are the corpus's walks
 that start and stop standing (planners.errands): what waypoint plans are trained to look like.
+For a robot that is not the planner's character (a `[retarget]` table) every plan is planned from
+the character's standing pose and retargeted onto the robot (planners/retarget.py) at its control
+rate; waypoints are drawn in the character's square, which the retargeting scales.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -19,13 +23,15 @@ from insactor.controller.reference import ReferenceMotion, reference_from_states
 from insactor.datasets.deepmimic import clip_states, import_clip
 from insactor.planners.corpus import WALKER_CLIPS, CorpusConfig, load_captions
 from insactor.planners.errands import draw_errand
+from insactor.planners.retarget import Retargeter
 from insactor.planners.sampler import Planner, PlanRequest, SamplerConfig
 from insactor.robot import RobotConfig
-from insactor.sim.model import model_index
+from insactor.sim.model import build_model, model_index
 from insactor.sim.standing import standing_state
 from insactor.sim.state import StateLayout
 
 WAYPOINT_SQUARE_M = 6.0
+"""The side of the square training plans' waypoints are drawn in (the character's metres)."""
 
 
 def caption_texts(clips: list[str], count: int, heldout: bool) -> list[str]:
@@ -48,14 +54,45 @@ def training_caption_clips(clips: list[str], count: int) -> list[str]:
     return [clips[k % len(clips)] for k in range(count)]
 
 
+class _RobotPlans:
+    """The planner's plans as the robot's states: the character's own, or retargeted onto the robot."""
+
+    def __init__(self, robot: RobotConfig, model: mujoco.MjModel, planner: Planner):
+        self.robot = robot
+        self.planner = planner
+        self.retargeter = Retargeter(robot, model) if robot.retarget is not None else None
+
+    def states(self, request: PlanRequest) -> np.ndarray:
+        """The plan's states (T, robot state dim) at the robot's control rate; a retargeted plan is
+        planned without history and starts at the origin facing +x."""
+        if self.retargeter is None:
+            return self.planner.plan(request).states
+        plan = self.planner.plan(dataclasses.replace(request, history=None))
+        return self.retargeter.onto_robot(plan.states, plan.fps, np.zeros(2), 0.0, self.robot.control_hz).states
+
+
+def _character_errands(character: RobotConfig, count: int, seed: int) -> list[tuple[str, np.ndarray]]:
+    """`count` (name, states) errands of the planner's character, drawn as its corpus draws them."""
+    cfg = CorpusConfig()
+    model = build_model(character)
+    walkers = {n: np.asarray(clip_states(import_clip(n, character), character), dtype=float) for n in WALKER_CLIPS}
+    standing = standing_state(character, model)
+    layout = model_index(model, character).layout.state
+    rng = np.random.default_rng([seed, 2])
+    errands = []
+    for k in range(count):
+        errand = draw_errand(walkers, standing, layout, cfg.plan_frames, character.control_hz, cfg.errands, rng)
+        errands.append((f"errand:{k}:" + "+".join(errand.order), errand.states))
+    return errands
+
+
 def evaluation_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], count: int, seed: int,
                      planner_path: Path | None) -> list[ReferenceMotion]:
     """`count` plans of training captions and held-out paraphrases, no waypoint, no history."""
-    planner = Planner(planner_path)
+    plans = _RobotPlans(robot, model, Planner(planner_path))
     refs = []
     for k, text in enumerate(caption_texts(clips, count, heldout=True)):
-        plan = planner.plan(PlanRequest(text=text, seed=seed + k))
-        refs.append(reference_from_states(f"plan:{text}", plan.states, robot, model=model))
+        refs.append(reference_from_states(f"plan:{text}", plans.states(PlanRequest(text=text, seed=seed + k)), robot, model=model))
     return refs
 
 
@@ -63,27 +100,25 @@ def training_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], 
                    planner_path: Path | None = None, root_from_feet: bool = True) -> list[ReferenceMotion]:
     """`count` plans of training captions from the standing pose; every other one to a waypoint;
     their root path rebuilt from the standing feet, or with `root_from_feet=False` from the root's velocity."""
-    planner = Planner(planner_path, sampler=SamplerConfig(root_from_feet=root_from_feet))
-    start = standing_state(robot, model)[None]
+    plans = _RobotPlans(robot, model, Planner(planner_path, sampler=SamplerConfig(root_from_feet=root_from_feet)))
+    start = standing_state(robot, model)[None] if plans.retargeter is None else None
     rng = np.random.default_rng(seed)
     refs = []
     for k, text in enumerate(caption_texts(clips, count, heldout=False)):
         goal = rng.uniform(-WAYPOINT_SQUARE_M / 2, WAYPOINT_SQUARE_M / 2, size=2)
         waypoints = (tuple(float(v) for v in goal),) if k % 2 else ()
-        plan = planner.plan(PlanRequest(text=text, waypoints_xy=waypoints, history=start, seed=seed + k))
-        refs.append(reference_from_states(f"plan:{text}", plan.states, robot, model=model))
+        states = plans.states(PlanRequest(text=text, waypoints_xy=waypoints, history=start, seed=seed + k))
+        refs.append(reference_from_states(f"plan:{text}", states, robot, model=model))
     return refs
 
 
 def training_errands(robot: RobotConfig, model: mujoco.MjModel, count: int, seed: int) -> list[ReferenceMotion]:
-    """`count` errands drawn as the planner's corpus draws them, from the standing pose."""
-    cfg = CorpusConfig()
-    walkers = {n: np.asarray(clip_states(import_clip(n, robot), robot), dtype=float) for n in WALKER_CLIPS}
-    standing = standing_state(robot, model)
-    layout = model_index(model, robot).layout.state
-    rng = np.random.default_rng([seed, 2])
-    refs = []
-    for k in range(count):
-        errand = draw_errand(walkers, standing, layout, cfg.plan_frames, robot.control_hz, cfg.errands, rng)
-        refs.append(reference_from_states(f"errand:{k}:" + "+".join(errand.order), errand.states, robot, model=model))
-    return refs
+    """`count` errands drawn as the planner's corpus draws them, from the standing pose (the
+    character's, retargeted onto a robot that is not the character)."""
+    if robot.retarget is None:
+        return [reference_from_states(name, states, robot, model=model) for name, states in _character_errands(robot, count, seed)]
+    retargeter = Retargeter(robot, model)
+    character = retargeter.character
+    return [reference_from_states(name, retargeter.onto_robot(states, character.control_hz, np.zeros(2), 0.0, robot.control_hz).states,
+                                  robot, model=model)
+            for name, states in _character_errands(character, count, seed)]

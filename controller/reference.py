@@ -18,6 +18,7 @@ from insactor.sim.layout import RobotLayout
 from insactor.sim.model import build_model, model_index
 from insactor.controller.skill_features import target_features
 from insactor.sim.rotations import heading_angle, quat_conj, quat_mul, quat_normalize, quat_to_mat, rotate, yaw_quat
+from insactor.sim.standing import size_scale
 from insactor.sim.state import heading_to_world, state_from_data, state_to_qpos_qvel
 
 
@@ -150,7 +151,8 @@ class TargetParts:
 
 
 FALL_PELVIS_DROP_M = 0.3
-"""Tracking counts as a fall when the pelvis is this much lower than the reference's pelvis ..."""
+"""Tracking counts as a fall when the pelvis is this much lower than the reference's pelvis (the
+character's metres, times the robot's `sim.standing.size_scale`) ..."""
 
 FALL_TORSO_DEVIATION_RAD = 1.0
 """... or the torso's up axis is this far from the reference torso's up axis."""
@@ -162,7 +164,7 @@ def fell_off_reference(world, ref: ReferenceMotion, frame: int) -> bool:
     Relative, not absolute, so motions that lean far (a kick, a spin) or go low on purpose are
     not falls while the character does the same."""
     index = world.index
-    pelvis_drop = ref.world_body_pos[frame, 0, 2] - world.data.xpos[index.root_body, 2]
+    pelvis_drop = (ref.world_body_pos[frame, 0, 2] - world.data.xpos[index.root_body, 2]) / size_scale(world.robot)
     torso = int(np.nonzero(index.body_ids == index.torso_body)[0][0])
     parts = world.layout.state.split(ref.states[frame])
     heading = yaw_quat(heading_angle(parts["root_quat"]))

@@ -54,7 +54,7 @@ from insactor.planners.motion import move_on_floor, resample
 from insactor.robot import KeyPointConfig, RobotConfig, load_robot
 from insactor.sim.model import ModelIndex, build_model, model_index
 from insactor.sim.rotations import axis_angle_to_quat, heading_angle, mat_to_quat, quat_conj, quat_mul, quat_to_mat, quat_to_rotvec, rotate, yaw_quat
-from insactor.sim.standing import standing_qpos, standing_state
+from insactor.sim.standing import size_scale, standing_qpos, standing_state
 from insactor.sim.state import StateLayout, heading_to_world, world_to_heading
 
 ROOT_DOF = 6
@@ -295,7 +295,7 @@ class Retargeter:
         self.standing_qpos = standing_qpos(robot)
         self.standing = self._robot_poses(self.standing_qpos[None])
         character_standing = world_poses(standing_state(self.character, self.character_model)[None], self.character_layout)
-        self.scale = config.scale if config.scale is not None else self._leg_length_ratio(character_standing)
+        self.scale = size_scale(robot)
         self.key_points = tuple(self._key_point(i, k, character_standing) for i, k in enumerate(config.key_points))
         self._tasks = _Tasks.of(self.key_points, self.tree)
         self._blocks = _hinge_blocks(self.tree, self.key_points)
@@ -319,12 +319,6 @@ class Retargeter:
         if name not in layout.body_names:
             raise ConfigError(self.robot.path, field, f"no body {name!r} of the {owner} ({', '.join(layout.body_names)})")
         return layout.body_names.index(name)
-
-    def _leg_length_ratio(self, character_standing: _Poses) -> float:
-        """The robot's standing height of its hip body over the character's."""
-        c = self._body("character", self.character_layout, self.config.character_hip_body, "retarget.character_hip_body")
-        r = self._body("robot", self.layout, self.config.robot_hip_body, "retarget.robot_hip_body")
-        return float(self.standing.pos[0, r, 2] / character_standing.pos[0, c, 2])
 
     def _key_point(self, i: int, k: KeyPointConfig, character: _Poses) -> _KeyPoint:
         field = f"retarget.key_points[{i}]."

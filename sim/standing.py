@@ -9,7 +9,8 @@ import itertools
 import mujoco
 import numpy as np
 
-from insactor.robot import RobotConfig
+from insactor.errors import ConfigError
+from insactor.robot import RobotConfig, load_robot
 from insactor.sim.model import build_model, model_index
 from insactor.sim.state import state_from_data
 
@@ -50,3 +51,41 @@ def standing_state(robot: RobotConfig, model: mujoco.MjModel | None = None) -> n
     data.qpos[: len(qpos)] = qpos
     mujoco.mj_forward(model, data)
     return state_from_data(model, data, model_index(model, robot))
+
+
+def _standing_body_height_m(robot: RobotConfig, body: str, owner: str, config_path, field: str) -> float:
+    """How high `body`'s origin stands above the floor in `robot`'s standing pose; a body its state
+    layout lacks is a ConfigError on `field` of the config at `config_path`, naming the `owner`."""
+    model = build_model(robot)
+    layout = model_index(model, robot).layout.state
+    if body not in layout.body_names:
+        raise ConfigError(config_path, field, f"no body {body!r} of the {owner} ({', '.join(layout.body_names)})")
+    data = mujoco.MjData(model)
+    qpos = standing_qpos(robot)
+    data.qpos[: len(qpos)] = qpos
+    mujoco.mj_kinematics(model, data)
+    return float(data.xpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body), 2])
+
+
+_SIZE_SCALES: dict = {}
+
+
+def size_scale(robot: RobotConfig) -> float:
+    """The robot's lengths over the planner's character's: for a robot with a `[retarget]` table its
+    `scale`, or else its leg-length ratio (the standing height of `robot_hip_body` over that of the
+    character's `character_hip_body`); 1 for the character itself. Distances that the project states
+    for the character (a fall's pelvis drop, a tracking reset, a goal square and radius) are scaled
+    by it for a robot."""
+    retarget = robot.retarget
+    if retarget is None:
+        return 1.0
+    if retarget.scale is not None:
+        return retarget.scale
+    key = (robot.path, retarget.character_path)
+    if key not in _SIZE_SCALES:
+        character = load_robot(retarget.character_path)
+        character_m = _standing_body_height_m(character, retarget.character_hip_body, "character", robot.path,
+                                              "retarget.character_hip_body")
+        robot_m = _standing_body_height_m(robot, retarget.robot_hip_body, "robot", robot.path, "retarget.robot_hip_body")
+        _SIZE_SCALES[key] = robot_m / character_m
+    return _SIZE_SCALES[key]

@@ -32,6 +32,7 @@ from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
 from insactor.sim.rotations import heading_angle
+from insactor.sim.standing import size_scale
 from insactor.sim.world import World
 
 PolicyFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -87,7 +88,8 @@ class WorldGroup:
     def __init__(self, robot: RobotConfig, refs: list[ReferenceMotion], world_ids: list[int], seed: int,
                  reset_error_m: float):
         self.refs = refs
-        self.reset_error_m = reset_error_m
+        self.reset_error_m = reset_error_m * size_scale(robot)
+        """The stray distance that resets a world, in the robot's metres."""
         self.worlds = [World(robot, None, seed=seed + k) for k in world_ids]
         layout = self.worlds[0].layout
         self.parts = [TargetParts.of(r, layout) for r in refs]

@@ -39,6 +39,8 @@ class SkillTrainConfig:
     lr: float = 3e-4
     noise_rad: float = 0.1
     reset_error_m: float = 0.4
+    """A collection world whose bodies stray this far from the reference on average is reset (the
+    character's metres; times `sim.standing.size_scale` for another robot)."""
     rate_limit: bool = True
     """Train under the robot config's target rate limit (controller.target_rate_limit)."""
     seed: int = 0

@@ -49,6 +49,7 @@ from insactor.robot import RobotConfig, load_robot
 from insactor.sim.layout import FREE_JOINT_QVEL
 from insactor.sim.model import build_model, model_index
 from insactor.sim.rotations import heading_angle
+from insactor.sim.standing import size_scale
 
 class RefTensors:
     """All reference motions flattened into torch tensors indexed by (offset of motion + frame)."""
@@ -126,6 +127,9 @@ class SkillTrainer:
         self.out_dir = out_dir
         self.log = log
         self.robot = robot or load_robot()
+        self.position_scale = 1.0 / size_scale(self.robot)
+        """The position loss counts the robot's errors in the character's metres (the loss weights
+        were chosen for the character), so that a smaller robot weighs them as much."""
         self.model = build_model(self.robot)
         self.index = model_index(self.model, self.robot)
         self.refs = [reference_from_clip(import_clip(c, self.robot), self.robot, model=self.model) for c in config.clips]
@@ -360,7 +364,7 @@ class SkillTrainer:
                 e_rot = (world_rot - self.ref.world_rot[g]).abs().mean((-1, -2, -3))
                 e_hinge = (qs[:, self.fk.sizes.qstate_hinges] - self.ref.hinges[g]).abs().mean(-1)
                 e_vel = (qs[:, self.fk.sizes.qstate_hinge_rates] - self.ref.hinge_vel[g]).abs().mean(-1)
-                step_loss = w["pos"] * e_pos + w["rot"] * e_rot + w["hinge"] * e_hinge + w["vel"] * e_vel
+                step_loss = w["pos"] * self.position_scale * e_pos + w["rot"] * e_rot + w["hinge"] * e_hinge + w["vel"] * e_vel
                 loss = loss + (step_loss + c.kl_weight * kl).mean()
                 pos_err = pos_err + e_pos.mean()
                 kl_sum = kl_sum + kl.mean()

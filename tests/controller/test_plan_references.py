@@ -8,7 +8,7 @@ from insactor.controller.plan_references import caption_texts, training_errands,
 from insactor.sim.standing import standing_state
 from insactor.planners.corpus import load_captions
 from insactor.robot import load_robot
-from insactor.sim.model import build_model
+from insactor.sim.model import build_model, model_index
 
 
 @pytest.fixture(scope="module")
@@ -70,3 +70,39 @@ def test_a_round_scores_failures_by_family_with_a_plan_under_its_captions_clip(t
     expected = 1000.0 * collector.failures_per_ref.sum() / collector.ticks_per_ref.sum()
     assert list(by_family) == ["humanoid3d_walk"] and by_family["humanoid3d_walk"] == round(expected, 2)
     assert collector.ticks_per_ref.sum() == len(trainer.buffer)
+
+
+@pytest.fixture(scope="module")
+def op3_model():
+    from insactor.robot import builtin_robot_path
+
+    op3 = load_robot(builtin_robot_path("op3"))
+    return op3, build_model(op3)
+
+
+def test_the_op3s_training_plans_are_retargeted_and_reach_the_waypoint_scaled_to_its_size(op3_model):
+    from insactor.sim.standing import size_scale
+
+    op3, model = op3_model
+    refs = training_plans(op3, model, ["humanoid3d_walk"], 2, seed=0)
+    layout = model_index(model, op3).layout.state
+    assert {r.states.shape[1] for r in refs} == {layout.dim}
+    goal = np.random.default_rng(0).uniform(-3.0, 3.0, size=(2, 2))[1]
+    character = training_plans(load_robot(), build_model(load_robot()), ["humanoid3d_walk"], 2, seed=0)[1]
+    error_m = np.linalg.norm(refs[1].states[-1, :2] - goal * size_scale(op3))
+    assert error_m < max(0.05, 1.5 * size_scale(op3) * np.linalg.norm(character.states[-1, :2] - goal))
+
+
+def test_the_op3s_errands_start_within_0_1_rad_of_its_standing_pose(op3_model):
+    from insactor.sim.standing import standing_qpos
+
+    op3, model = op3_model
+    refs = training_errands(op3, model, 1, seed=0)
+    assert np.abs(refs[0].qpos[0, 7:] - standing_qpos(op3)[7:]).max() < 0.1  # its feet placed over each contact
+
+
+def test_sizes_stated_for_the_character_scale_to_the_op3_by_its_leg_length(op3_model):
+    from insactor.sim.standing import size_scale
+
+    op3, _ = op3_model
+    assert (size_scale(load_robot()), round(size_scale(op3), 4)) == (1.0, 0.2454)
