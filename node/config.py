@@ -49,6 +49,7 @@ class NodeConfig:
       the goal; the last stays the goal of later plans).
     - `arrive_m`: this close to the last waypoint the character has arrived: plans are dropped and
       it stands there until new input (None: it goes on planning toward the waypoint).
+      Both in the planner's character's metres: a robot's are these times `sim.standing.size_scale`.
     - `planned_posture_window_s`: a fallen-looking pose is no fall while the plan itself has it
       (a crawl, a cartwheel) within this much of the tracked frame (None: the fall test alone).
     - `max_planner_restarts` within `restart_window_s`: planner crashes beyond that -> safe state.

@@ -11,6 +11,7 @@ import numpy as np
 from insactor.node.messages import Instruction, PlanReason
 from insactor.node.part import NodePart
 from insactor.node.plan_scheduler import PlanScheduler
+from insactor.sim.standing import size_scale
 
 
 @dataclass(eq=False)
@@ -57,11 +58,13 @@ class GoalTracker(NodePart):
         self._resume_text = None
 
     def check_position(self, qpos: np.ndarray, t_s: float) -> None:
-        """The root at `qpos[:2]`: the next waypoint reached, the last one arrived at."""
-        if self.waypoints and np.hypot(*(qpos[:2] - self.waypoints[0])) < self.config.waypoint_reach_m:
+        """The root at `qpos[:2]`: the next waypoint reached, the last one arrived at (the distances
+        of the config scaled to the robot: `sim.standing.size_scale`)."""
+        scale = size_scale(self.robot)
+        if self.waypoints and np.hypot(*(qpos[:2] - self.waypoints[0])) < self.config.waypoint_reach_m * scale:
             self._reached()
         if (len(self.waypoints) == 1 and not self.arrived and not self.on_detour and self.config.arrive_m is not None
-                and np.hypot(*(qpos[:2] - self.waypoints[0])) < self.config.arrive_m):
+                and np.hypot(*(qpos[:2] - self.waypoints[0])) < self.config.arrive_m * scale):
             self._arrive(t_s)
 
     def _reached(self) -> None:
