@@ -1,5 +1,6 @@
 """`insactor emulate dynamixel --robot FILE [--config-out FILE]`: serve a robot's Dynamixel chains
-(and its WitMotion IMU, when the config has an `[imu]` table) on pseudo-terminals.
+(and its WitMotion IMU, when the config has an `[imu]` table) on pseudo-terminals; and the
+registration of `insactor calibrate` (hal/calibration.py).
 
 Each Dynamixel bus of the robot becomes one pty, driven by a MuJoCo simulation of the robot that
 steps in real time from the first torque-on (until then the robot is held, as on a stand); the IMU
@@ -24,7 +25,10 @@ from insactor.robot import builtin_robot_path, load_robot
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `emulate` subcommand to an argparse subparsers object."""
+    """Add the `emulate` and `calibrate` subcommands to an argparse subparsers object."""
+    from insactor.hal import calibration
+
+    calibration.register(subparsers)
     p = subparsers.add_parser("emulate", help="serve emulated servo buses driven by MuJoCo")
     p.add_argument("bus", choices=["dynamixel"], help="bus kind to emulate")
     p.add_argument("--robot", default=str(builtin_robot_path("humanoid_dynamixel")), help="robot config (TOML)")

@@ -144,6 +144,12 @@ class RobotConfig:
     software_in_the_loop: bool = False
     """A software-in-the-loop example: its limits need not be what its servos can do, and it never
     drives real servos (only emulated buses: hal.rig)."""
+    offsets_path: Path | None = None
+    """The offsets file whose `[offset_rad]` replaced joints' `offset_rad` (`<stem>.offsets.toml`
+    beside the config, written by `insactor calibrate`); None when the config has none."""
+    calibrated_joints: frozenset[str] = frozenset()
+    """The joints whose offset_rad came from the offsets file (a backend that finds one out of its
+    servo's reach names that file and field)."""
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -179,6 +185,15 @@ class RobotConfig:
         """Length of one physics substep in seconds."""
         return self.control_dt_s / self.physics_substeps
 
+    def unreachable_range(self, index: int, beyond: str) -> ConfigError:
+        """The ConfigError of joint `index` whose range its servo cannot reach (`beyond` says where the
+        range lands): it names the offsets file's field when the joint's offset came from there."""
+        j = self.joints[index]
+        if j.name in self.calibrated_joints:
+            return ConfigError(self.offsets_path, f"offset_rad.{j.name}",
+                               f"{j.offset_rad!r} is out of the servo's reach: range_rad {list(j.range_rad)} {beyond}")
+        return ConfigError(self.path, f"joints[{index}].range_rad", f"{list(j.range_rad)} {beyond}")
+
     def joint(self, name: str) -> JointConfig:
         """The joint called `name`; KeyError when there is none."""
         for j in self.joints:
@@ -193,15 +208,57 @@ def builtin_robot_path(name: str = "humanoid") -> Path:
 
 
 def load_robot(path: str | Path | None = None) -> RobotConfig:
-    """Load and validate a robot config; None loads the built-in humanoid."""
+    """Load and validate a robot config; None loads the built-in humanoid. An offsets file beside it
+    (`offsets_file_of(path)`) replaces the `offset_rad` of the joints it names."""
     path = Path(path) if path is not None else builtin_robot_path()
+    robot = parse_robot(_read_toml(path, "a robot config"), path)
+    offsets = offsets_file_of(path)
+    if not offsets.exists():
+        return robot
+    return with_offsets(robot, read_offsets(offsets, robot), offsets)
+
+
+def _read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The TOML file's table; ConfigError (field `file`) when it is missing, a folder or not TOML."""
     if not path.is_file():
-        raise ConfigError(path, "file", "a folder, not a robot config (TOML)" if path.is_dir() else "no such file")
+        raise ConfigError(path, "file", f"a folder, not {what} (TOML)" if path.is_dir() else "no such file")
     try:
-        raw = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(path, "file", f"not valid TOML ({exc})") from None
-    return parse_robot(raw, path)
+
+
+OFFSETS_SUFFIX = ".offsets.toml"
+
+
+def offsets_file_of(config_path: Path) -> Path:
+    """The offsets file of a robot config: `<stem>.offsets.toml` in the config's folder."""
+    return config_path.with_name(config_path.stem + OFFSETS_SUFFIX)
+
+
+def read_offsets(path: Path, robot: RobotConfig) -> dict[str, float]:
+    """The `[offset_rad]` table of an offsets file (joint name -> motor angle at joint angle 0, rad),
+    validated against the robot; `[recorded_range_rad]` (what calibration recorded, joint name ->
+    [lowest, highest] rad) is checked and not used. ConfigError naming file, field and value."""
+    raw = _read_toml(path, "an offsets file")
+    top = TableReader(path, raw, "")
+    top.unknown_keys({"offset_rad", "recorded_range_rad"})
+    names = set(robot.joint_names)
+    offsets = TableReader(path, top.get("offset_rad", ..., dict), "offset_rad.")
+    recorded = TableReader(path, top.get("recorded_range_rad", {}, dict), "recorded_range_rad.")
+    for table in (offsets, recorded):
+        for name in table.table:
+            if name not in names:
+                raise table.fail(name, f"no joint of that name in {robot.path.name}'s [[joints]]")
+    for name in recorded.table:
+        recorded.vector(name, 2)
+    return {name: offsets.number(name) for name in offsets.table}
+
+
+def with_offsets(robot: RobotConfig, offsets: Mapping[str, float], path: Path) -> RobotConfig:
+    """The robot with `offsets` (joint name -> rad, read from the offsets file `path`) as its joints' offset_rad."""
+    joints = tuple(dataclasses.replace(j, offset_rad=offsets[j.name]) if j.name in offsets else j for j in robot.joints)
+    return dataclasses.replace(robot, joints=joints, offsets_path=path, calibrated_joints=frozenset(offsets))
 
 
 class TableReader:

@@ -185,7 +185,7 @@ def _motor(robot: RobotConfig, index: int, joint: JointConfig, bus: CanBusSettin
             raise fail(key, f"{limit} outside what the {model} can do{through}: motor range {list((lo, hi))} {unit}")
     ends = sorted(joint.direction * reduction * q + joint.offset_rad for q in joint.range_rad)
     if ends[0] < r.p_rad[0] or ends[1] > r.p_rad[1]:
-        raise fail("range_rad", f"{list(joint.range_rad)} maps to motor angles {ends}, outside p_range_rad {list(r.p_rad)}")
+        raise robot.unreachable_range(index, f"maps to motor angles {ends}, outside p_range_rad {list(r.p_rad)}")
     scale = ((1 << P_BITS) - 1) / (r.p_rad[1] - r.p_rad[0])
     code_min = math.ceil((ends[0] - r.p_rad[0]) * scale)
     code_max = math.floor((ends[1] - r.p_rad[0]) * scale)

@@ -42,7 +42,7 @@ from insactor.hal.dynamixel.port import LowLatencyPortHandler
 from insactor.hal.dynamixel.control_table import (BUS_WATCHDOG_UNIT_MS, BY_NAME, FAST_SYNC_READ_MIN_FIRMWARE, MODEL_NUMBERS,
                                                   OPERATING_MODE_POSITION, Register, describe_hardware_error)
 from insactor.hal.imu import opencr
-from insactor.hal.interface import BusReading, Fault, Hal, HalFault, ImuSource, JointState, joint_state
+from insactor.hal.interface import BusReading, Fault, Hal, HalFault, HalState, HalStateError, ImuSource, JointState, joint_state
 from insactor.robot import RobotConfig
 
 PROTOCOL_VERSION = 2.0
@@ -394,6 +394,13 @@ class DynamixelHal(Hal):
                 return
         cause = bus.ph.getTxRxResult(result) if result != COMM_SUCCESS else f"status error {bus_error_name(error)}"
         raise bus.fault(servo_id, f"writing {register} = {value} failed: {cause}")
+
+    def torque_enables(self) -> dict[str, int | None]:
+        """Each joint's Torque Enable (64) as its servo reports it, by joint name (None: no good reply
+        in UNICAST_TRIES tries): what confirms torque off. A lost bus raises HalFault."""
+        if self.state is HalState.DISCONNECTED:
+            raise HalStateError("torque_enables before connect")
+        return {m.name: self._read_byte(bus, m.id, "torque_enable") for bus in self.buses for m in bus.joints}
 
     def _hardware_error(self, bus: _Bus, servo_id: int) -> str:
         status = self._read_byte(bus, servo_id, "hardware_error_status")

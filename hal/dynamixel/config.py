@@ -179,7 +179,7 @@ def _tick_map(robot: RobotConfig, index: int, joint: JointConfig) -> TickMap:
     ends = [zero + (joint.direction * q + joint.offset_rad) * scale for q in joint.range_rad]
     lo, hi = math.ceil(min(ends) - 1e-9), math.floor(max(ends) + 1e-9)
     if lo < 0 or hi > tpr - 1:
-        raise fail("range_rad", f"{list(joint.range_rad)} maps to ticks {lo}..{hi}, outside 0..{tpr - 1} (one revolution in position mode)")
+        raise robot.unreachable_range(index, f"maps to ticks {lo}..{hi}, outside 0..{tpr - 1} (one revolution in position mode)")
     return TickMap(index, joint.name, int(joint.id), model, MODEL_NUMBERS[model], joint.direction,
                    joint.offset_rad, tpr, zero, lo, hi)
 
