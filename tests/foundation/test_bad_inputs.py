@@ -48,6 +48,23 @@ ROBOTS = {
 }
 """Robot configs, each with one fault (the key names it)."""
 
+OFFSETS = {
+    "offsets_unknown_joint": "[offset_rad]\ntail = 0.01\n",
+    "offsets_word": '[offset_rad]\nchest_pitch = "small"\n',
+    "offsets_nan": "[offset_rad]\nchest_pitch = nan\n",
+    "offsets_out_of_reach": "[offset_rad]\nright_shoulder_pitch = -0.01\n",
+    "offsets_unknown_table": "[offset_rad]\nchest_pitch = 0.01\n[gains]\nchest_pitch = 1.0\n",
+}
+"""Offsets files (`KEY.offsets.toml`), each with one fault, beside a copy of the Dynamixel humanoid (`KEY.toml`)."""
+
+YAMLS = {
+    "unknown_joint": "offset:\n  chest_pitch: 0.01\n  tail: 0.02\n",
+    "word": "offset:\n  chest_pitch: small\n",
+    "flow_style": "offset: {chest_pitch: 0.01}\n",
+    "no_offset_map": "init_pose_for_offset_tuner:\n  chest_pitch: 0.0\n",
+}
+"""ROBOTIS offset.yaml files (`KEY.yaml`), each with one fault."""
+
 
 def _mcap_bytes(kind: str) -> bytes:
     magic = b"\x89MCAP0\r\n"
@@ -55,7 +72,8 @@ def _mcap_bytes(kind: str) -> bytes:
 
 
 # (id, argv, what the one line must contain); {file} is a regular file, {dir} a folder, {robot:KEY} a
-# config of ROBOTS, {mcap:KIND} a corrupted log.
+# config of ROBOTS, {offsets:KEY} the Dynamixel humanoid with the offsets file OFFSETS[KEY] ("none":
+# without one), {yaml:KEY} a ROBOTIS offset.yaml of YAMLS, {mcap:KIND} a corrupted log.
 CASES = [
     # numbers: NaN, infinities, signs, zero, huge, words
     ("sim-seconds-nan", ["sim", "--seconds", "nan"], "--seconds"),
@@ -141,6 +159,34 @@ CASES = [
     ("log-summary-magic-only", ["log", "summary", "{mcap:magic_only}"], "magic_only.mcap"),
     ("log-summary-garbage", ["log", "summary", "{mcap:garbage}"], "garbage.mcap"),
     ("log-summary-text", ["log", "summary", "{mcap:text}"], "text.mcap"),
+    # calibration: its options, offsets files, ROBOTIS offset.yaml
+    ("calibrate-without-robot", ["calibrate"], "--robot"),
+    ("calibrate-seconds-nan", ["calibrate", "--robot", "{robot:can_id_300}", "--seconds", "nan"], "--seconds"),
+    ("calibrate-pose-unknown", ["calibrate", "--robot", "{robot:can_id_300}", "--pose", "sitting"], "--pose"),
+    ("calibrate-robot-missing", ["calibrate", "--robot", "{dir}/missing.toml"], "missing.toml"),
+    ("calibrate-can-robot", ["calibrate", "--robot", "{robot:can_id_300}", "--seconds", "1"], "Dynamixel buses only"),
+    ("calibrate-no-terminal", ["calibrate", "--robot", "{offsets:none}"], "--seconds"),
+    ("calibrate-seconds-with-import", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{yaml:word}", "--seconds", "1"],
+     "--seconds"),
+    ("calibrate-export-under-a-file", ["calibrate", "--robot", "{offsets:none}", "--export-robotis", "{file}/offset.yaml"],
+     "--export-robotis"),
+    ("calibrate-offsets-unknown-joint", ["calibrate", "--robot", "{offsets:offsets_unknown_joint}"], "offsets_unknown_joint.offsets.toml: offset_rad.tail"),
+    ("calibrate-offsets-word", ["calibrate", "--robot", "{offsets:offsets_word}"], "offset_rad.chest_pitch: expected float, got 'small'"),
+    ("sim-offsets-nan", ["sim", "--robot", "{offsets:offsets_nan}"], "offset_rad.chest_pitch: must be finite"),
+    ("calibrate-offsets-out-of-reach", ["calibrate", "--robot", "{offsets:offsets_out_of_reach}", "--seconds", "1"],
+     "offsets_out_of_reach.offsets.toml: offset_rad.right_shoulder_pitch: -0.01 is out of the servo's reach"),
+    ("deploy-offsets-out-of-reach", ["deploy", WALK, "--robot", "{offsets:offsets_out_of_reach}", "--emulate", "--arm"],
+     "offset_rad.right_shoulder_pitch"),
+    ("calibrate-offsets-unknown-table", ["calibrate", "--robot", "{offsets:offsets_unknown_table}"], "offsets.toml: gains"),
+    ("calibrate-import-missing", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{dir}/none.yaml"], "none.yaml"),
+    ("calibrate-import-unknown-joint", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{yaml:unknown_joint}"],
+     "unknown_joint.yaml: offset.tail"),
+    ("calibrate-import-word", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{yaml:word}"],
+     "word.yaml: offset.chest_pitch: expected a number (rad), got 'small'"),
+    ("calibrate-import-flow-style", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{yaml:flow_style}"],
+     "flow_style.yaml: line 1"),
+    ("calibrate-import-no-offset-map", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{yaml:no_offset_map}"],
+     "no_offset_map.yaml: offset: missing"),
     # robot configs that must never arm
     ("deploy-two-buses-one-port", ["deploy", WALK, "--robot", "{robot:two_buses_one_port}"], "buses.lower.port"),
     ("deploy-bus-on-the-imu-port", ["deploy", WALK, "--robot", "{robot:bus_on_imu_port}"], "buses.lower.port"),
@@ -171,6 +217,14 @@ def inputs(tmp_path):
         path = tmp_path / f"{key}.toml"
         path.write_text(text)
         values[f"robot:{key}"] = path
+    for key, text in {**OFFSETS, "none": None}.items():
+        (tmp_path / f"{key}.toml").write_text(DYNAMIXEL)
+        if text is not None:
+            (tmp_path / f"{key}.offsets.toml").write_text(text)
+        values[f"offsets:{key}"] = tmp_path / f"{key}.toml"
+    for key, text in YAMLS.items():
+        (tmp_path / f"{key}.yaml").write_text(text)
+        values[f"yaml:{key}"] = tmp_path / f"{key}.yaml"
     for kind in ("empty", "magic_only", "garbage", "text"):
         path = tmp_path / f"{kind}.mcap"
         path.write_bytes(_mcap_bytes(kind))
@@ -205,7 +259,7 @@ def test_bad_input_is_refused_in_one_line_with_exit_2(inputs, capsys, argv, name
 
 def test_the_table_covers_every_command():
     commands = {c[1][0] if c[1][0] not in ("eval", "train", "log") else " ".join(c[1][:2]) for c in CASES}
-    assert commands >= {"sim", "deploy", "plan", "bench", "report", "emulate", "log summary", "eval tracking",
+    assert commands >= {"sim", "deploy", "plan", "bench", "report", "emulate", "calibrate", "log summary", "eval tracking",
                         "eval waypoint", "eval instructions", "eval plans", "train skills", "train planner"}
 
 
