@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 
 from insactor.argtypes import duration_s, output_file
-from insactor.errors import UserError
+from insactor.errors import ConfigError, UserError
 from insactor.hal.dynamixel.backend import DynamixelHal
 from insactor.hal.dynamixel.config import TickMap, dynamixel_buses
 from insactor.hal.interface import ARM_TOLERANCE_RAD, HalFault
@@ -103,11 +103,14 @@ def offsets_toml(robot: RobotConfig, calibration: Calibration, how: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_offsets(robot: RobotConfig, calibration: Calibration, how: str) -> Path:
+def write_offsets(robot: RobotConfig, calibration: Calibration, how: str, refuse: Callable[[str, str], UserError]) -> Path:
     """Write the robot's offsets file after checking every servo reaches its range with those
-    offsets (ConfigError naming the file and `offset_rad.JOINT` otherwise); returns its path."""
+    offsets (else `refuse(joint name, problem)` is raised and nothing written); returns its path."""
     path = offsets_file_of(robot.path)
-    dynamixel_buses(with_offsets(robot, calibration.offsets_rad, path))
+    try:
+        dynamixel_buses(with_offsets(robot, calibration.offsets_rad, path))
+    except ConfigError as exc:
+        raise refuse(exc.field.removeprefix("offset_rad."), exc.problem) from None
     path.write_text(offsets_toml(robot, calibration, how))
     return path
 
@@ -130,7 +133,8 @@ def import_robotis(robot: RobotConfig, path: Path) -> Path:
     maps = _tick_maps(robot)
     offsets = {name: value - robotis_shift_rad(maps[name]) for name, value in read_robotis_offsets(path, robot.joint_names).items()}
     kept = {j.name: j.offset_rad for j in robot.joints if j.name not in offsets}
-    return write_offsets(robot, Calibration({**kept, **offsets}, {}), f"imported from ROBOTIS's {path}")
+    refuse = lambda name, problem: ConfigError(path, f"offset.{name}", problem)  # noqa: E731
+    return write_offsets(robot, Calibration({**kept, **offsets}, {}), f"imported from ROBOTIS's {path}", refuse)
 
 
 def export_robotis(robot: RobotConfig, path: Path, reference_rad: np.ndarray) -> None:
@@ -140,6 +144,10 @@ def export_robotis(robot: RobotConfig, path: Path, reference_rad: np.ndarray) ->
     offsets = {j.name: j.offset_rad + robotis_shift_rad(maps[j.name]) for j in robot.joints}
     pose = {j.name: j.direction * float(reference_rad[i]) for i, j in enumerate(robot.joints)}
     path.write_text(robotis_yaml(offsets, pose, f"ROBOTIS offset.yaml of {robot.path.name}, exported by insactor calibrate"))
+
+
+def _refuse_measured(name: str, problem: str) -> UserError:
+    return UserError(f"joint {name!r}: the measured offset_rad {problem}: nothing written; is the robot held in the reference pose?")
 
 
 def _confirm_torque_off(hal: DynamixelHal) -> None:
@@ -186,7 +194,7 @@ def calibrate_on_bus(robot: RobotConfig, pose: str, seconds: float | None, log: 
                     (", then press Enter" if seconds is None else f" ({seconds:g} s)"))
                 calibration = measure(hal, reference_pose_rad(robot, pose), _until_enter_or(seconds))
             check_ranges(robot, calibration)
-            path = write_offsets(robot, calibration, f"written by insactor calibrate (reference pose: {where})")
+            path = write_offsets(robot, calibration, f"written by insactor calibrate (reference pose: {where})", _refuse_measured)
             for j in robot.joints:
                 lo, hi = calibration.recorded_range_rad[j.name]
                 log(f"{j.name}: offset_rad {calibration.offsets_rad[j.name]:+.4f}, recorded [{lo:+.3f}, {hi:+.3f}] "

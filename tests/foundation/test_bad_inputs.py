@@ -62,6 +62,7 @@ YAMLS = {
     "word": "offset:\n  chest_pitch: small\n",
     "flow_style": "offset: {chest_pitch: 0.01}\n",
     "no_offset_map": "init_pose_for_offset_tuner:\n  chest_pitch: 0.0\n",
+    "out_of_reach": "offset:\n  right_shoulder_pitch: -0.01\n",
 }
 """ROBOTIS offset.yaml files (`KEY.yaml`), each with one fault."""
 
@@ -187,6 +188,8 @@ CASES = [
      "flow_style.yaml: line 1"),
     ("calibrate-import-no-offset-map", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{yaml:no_offset_map}"],
      "no_offset_map.yaml: offset: missing"),
+    ("calibrate-import-out-of-reach", ["calibrate", "--robot", "{offsets:none}", "--import-robotis", "{yaml:out_of_reach}"],
+     "out_of_reach.yaml: offset.right_shoulder_pitch: -0.01 is out of the servo's reach"),
     # robot configs that must never arm
     ("deploy-two-buses-one-port", ["deploy", WALK, "--robot", "{robot:two_buses_one_port}"], "buses.lower.port"),
     ("deploy-bus-on-the-imu-port", ["deploy", WALK, "--robot", "{robot:bus_on_imu_port}"], "buses.lower.port"),

@@ -5,6 +5,8 @@ as shipped (offset_rad 0), with the robot held in the reference pose. Run in thi
 
 import dataclasses
 import math
+import os
+import signal
 import threading
 import tomllib
 
@@ -99,8 +101,8 @@ def opened_hals(monkeypatch):
     return made
 
 
-def _calibrate(bench, capsys, *extra):
-    code = main(["calibrate", "--robot", str(bench.config), "--seconds", "0.3", *extra])
+def _calibrate(bench, capsys, *extra, seconds="0.3"):
+    code = main(["calibrate", "--robot", str(bench.config), "--seconds", seconds, *extra])
     return code, capsys.readouterr()
 
 
@@ -215,3 +217,30 @@ def test_a_robotis_yaml_naming_an_unknown_joint_is_refused(tmp_path, capsys):
     code = main(["calibrate", "--robot", str(builtin_robot_path("op3_dynamixel")), "--import-robotis", str(yaml)])
     assert (code, capsys.readouterr().err) == (
         2, f"insactor: error: {yaml}: offset.r_tail: no joint of that name in the robot config's [[joints]]\n")
+
+
+def test_ctrl_c_while_recording_ends_torque_off_with_the_ports_closed_and_nothing_written(op3, capsys, opened_hals):
+    start = op3.fast_sync_reads()
+
+    def interrupt_after_the_pose_reads():
+        while op3.fast_sync_reads() <= start + calibration.POSE_READS:
+            threading.Event().wait(0.002)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt_after_the_pose_reads, daemon=True).start()
+    code, out = _calibrate(op3, capsys, seconds="5")
+    assert (code, out.err) == (2, "insactor: error: stopped by SIGINT: nothing written\n")
+    assert not offsets_file_of(op3.config).exists()
+    assert op3.torque_seen == {0} and [bus.port.is_open for hal in opened_hals for bus in hal.buses] == [False]
+
+
+def test_an_offset_that_puts_a_range_out_of_the_servos_reach_is_refused_and_nothing_is_written(op3, capsys):
+    op3.set_pose(np.zeros(len(op3.robot.joints)))  # not the standing pose: l_sho_pitch reads 0.534 rad off
+    code, out = _calibrate(op3, capsys)
+    offset = round(op3.injected["l_sho_pitch"] / TICK_RAD) * TICK_RAD + 0.534072
+    lo, hi = (2048 + (q + offset) / TICK_RAD for q in (-3.1241, 3.1241))
+    assert code == 2
+    assert out.err == (f"insactor: error: joint 'l_sho_pitch': the measured offset_rad {offset!r} is out of the servo's reach: "
+                       f"range_rad [-3.1241, 3.1241] maps to ticks {math.ceil(lo)}..{math.floor(hi)}, outside 0..4095 "
+                       "(one revolution in position mode): nothing written; is the robot held in the reference pose?\n")
+    assert not offsets_file_of(op3.config).exists()
