@@ -68,14 +68,14 @@ def measure(hal: DynamixelHal, reference_rad: np.ndarray, done: Callable[[], boo
     joints = hal.robot.joints
     reads = np.array([hal.read().positions_rad for _ in range(POSE_READS)])
     direction = np.array([j.direction for j in joints], dtype=np.float64)
-    offsets = np.array([j.offset_rad for j in joints]) + direction * (np.median(reads, axis=0) - reference_rad)
-    shift_rad = offsets - np.array([j.offset_rad for j in joints])
+    error_rad = np.median(reads, axis=0) - reference_rad  # what the offsets now read wrong, in joint angle
+    offsets = np.array([j.offset_rad for j in joints]) + direction * error_rad
     lowest, highest = reads.min(axis=0), reads.max(axis=0)
     while not done():
         positions = hal.read().positions_rad
         lowest, highest = np.minimum(lowest, positions), np.maximum(highest, positions)
         time.sleep(SAMPLE_PERIOD_S)
-    lowest, highest = lowest - direction * shift_rad, highest - direction * shift_rad
+    lowest, highest = lowest - error_rad, highest - error_rad  # read with the new offsets
     return Calibration({j.name: float(offsets[i]) for i, j in enumerate(joints)},
                        {j.name: (float(lowest[i]), float(highest[i])) for i, j in enumerate(joints)})
 
