@@ -23,6 +23,8 @@ a fault, Ctrl-C or another stop signal) turns torque off again, reads it back an
 from __future__ import annotations
 
 import argparse
+import json
+import re
 import select
 import sys
 import time
@@ -96,11 +98,16 @@ def offsets_toml(robot: RobotConfig, calibration: Calibration, how: str) -> str:
     lines = [f"# Joint offsets of {robot.path.name}, {how}.",
              f"# Loading {robot.path.name} replaces these joints' offset_rad (docs/cli.md, insactor calibrate).",
              "", "[offset_rad]"]
-    lines += [f"{name} = {value!r}" for name, value in calibration.offsets_rad.items()]
+    lines += [f"{_toml_key(name)} = {value!r}" for name, value in calibration.offsets_rad.items()]
     if calibration.recorded_range_rad:
         lines += ["", "[recorded_range_rad]"]
-        lines += [f"{name} = [{lo!r}, {hi!r}]" for name, (lo, hi) in calibration.recorded_range_rad.items()]
+        lines += [f"{_toml_key(name)} = [{lo!r}, {hi!r}]" for name, (lo, hi) in calibration.recorded_range_rad.items()]
     return "\n".join(lines) + "\n"
+
+
+def _toml_key(name: str) -> str:
+    """A joint name as a TOML key: bare when it may be, else quoted."""
+    return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name)
 
 
 def write_offsets(robot: RobotConfig, calibration: Calibration, how: str, refuse: Callable[[str, str], UserError]) -> Path:
@@ -158,6 +165,15 @@ def _confirm_torque_off(hal: DynamixelHal) -> None:
         raise UserError(f"torque off not confirmed on joint {name!r} (Torque Enable reads {value}): nothing measured")
 
 
+def _wait_for_enter(prompt: str) -> bool:
+    """Prompt and wait for a line on stdin; False when stdin closed instead."""
+    try:
+        input(prompt)
+    except EOFError:
+        return False
+    return True
+
+
 def _until_enter_or(seconds: float | None) -> Callable[[], bool]:
     """done(): True once --seconds have passed, or (without them) once a line came on stdin."""
     if seconds is not None:
@@ -166,15 +182,13 @@ def _until_enter_or(seconds: float | None) -> Callable[[], bool]:
     return lambda: bool(select.select([sys.stdin], [], [], 0)[0]) and sys.stdin.readline() is not None
 
 
-def calibrate_on_bus(robot: RobotConfig, pose: str, seconds: float | None, log: Callable[[str], None],
-                     ports: dict[str, str] | None = None) -> Path:
-    """The whole calibration on the robot's buses (`ports` overrides them by bus name); returns the
-    offsets file written. Torque is off and read back before anything is measured and again on the
-    way out, and the ports are closed."""
+def calibrate_on_bus(robot: RobotConfig, pose: str, seconds: float | None, log: Callable[[str], None]) -> Path:
+    """The whole calibration on the robot's buses; returns the offsets file written. Torque is off
+    and read back before anything is measured and again on the way out, and the ports are closed."""
     _tick_maps(robot)
     if seconds is None and not sys.stdin.isatty():
         raise UserError("stdin is not a terminal, so no one can press Enter: pass --seconds S to record for S seconds")
-    hal = DynamixelHal(robot, ports=ports)
+    hal = DynamixelHal(robot)
     connected = False
     stop = StopSignals()
     with stop:
@@ -186,8 +200,8 @@ def calibrate_on_bus(robot: RobotConfig, pose: str, seconds: float | None, log: 
                 _confirm_torque_off(hal)
                 log(f"torque off on {len(robot.joints)} servos (read back)")
                 where = "[standing_pose_rad]" if pose == "standing" else "every joint at 0"
-                if seconds is None:
-                    input(f"hold the robot in the reference pose ({where}), then press Enter: ")
+                if seconds is None and not _wait_for_enter(f"hold the robot in the reference pose ({where}), then press Enter: "):
+                    raise UserError("stdin closed before Enter: nothing written")
                 else:
                     log(f"reading the reference pose ({where})")
                 log("move every joint through its whole range by hand" +

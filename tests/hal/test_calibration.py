@@ -244,3 +244,22 @@ def test_an_offset_that_puts_a_range_out_of_the_servos_reach_is_refused_and_noth
                        f"range_rad [-3.1241, 3.1241] maps to ticks {math.ceil(lo)}..{math.floor(hi)}, outside 0..4095 "
                        "(one revolution in position mode): nothing written; is the robot held in the reference pose?\n")
     assert not offsets_file_of(op3.config).exists()
+
+
+def test_a_bus_lost_while_recording_is_one_line_with_the_ports_closed_and_nothing_written(op3, capsys, opened_hals):
+    start = op3.fast_sync_reads()
+
+    def unplug_after_the_pose_reads():
+        while op3.fast_sync_reads() <= start + calibration.POSE_READS:
+            threading.Event().wait(0.002)
+        op3.served.chains["main"].unplug()
+
+    threading.Thread(target=unplug_after_the_pose_reads, daemon=True).start()
+    code, out = _calibrate(op3, capsys, seconds="5")
+    lines = out.err.splitlines()
+    assert code == 2 and len(lines) == 1
+    assert lines[0].startswith("insactor: error: hardware fault: bus 'main': serial port error")
+    assert lines[0].endswith(": nothing written")
+    assert out.out.splitlines()[-1].startswith("torque off not confirmed: bus 'main': serial port error")
+    assert not offsets_file_of(op3.config).exists()
+    assert op3.torque_seen == {0} and [bus.port.is_open for hal in opened_hals for bus in hal.buses] == [False]
