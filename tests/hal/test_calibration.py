@@ -6,7 +6,10 @@ as shipped (offset_rad 0), with the robot held in the reference pose. Run in thi
 import dataclasses
 import math
 import os
+import pty
 import signal
+import subprocess
+import sys
 import threading
 import tomllib
 
@@ -263,3 +266,18 @@ def test_a_bus_lost_while_recording_is_one_line_with_the_ports_closed_and_nothin
     assert out.out.splitlines()[-1].startswith("torque off not confirmed: bus 'main': serial port error")
     assert not offsets_file_of(op3.config).exists()
     assert op3.torque_seen == {0} and [bus.port.is_open for hal in opened_hals for bus in hal.buses] == [False]
+
+
+def test_on_a_terminal_enter_ends_the_pose_step_and_the_recording(op3):
+    controller, terminal = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "insactor.cli", "calibrate", "--robot", str(op3.config)],
+                            stdin=terminal, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    os.close(terminal)
+    try:
+        os.write(controller, b"\n\n")  # a terminal hands over one line per read: one for each step
+        out, err = proc.communicate(timeout=60)
+    finally:
+        os.close(controller)
+    assert proc.returncode == 0, err
+    assert "hold the robot in the reference pose ([standing_pose_rad]), then press Enter: " in out
+    assert _written(op3) == pytest.approx(op3.injected, abs=1e-12)
