@@ -310,7 +310,8 @@ def run_deploy(args: argparse.Namespace) -> int:
 def _report_connection(safety, robot, log) -> list[str]:
     """Report the connected buses and the pose; the bus kinds."""
     kinds = sorted({b.kind for b in robot.buses.values()})
-    log(f"connected: {len(robot.joints)} servos answered on {len(robot.buses)} {'/'.join(kinds)} buses ({', '.join(robot.buses)})")
+    calibrated = f"; offset_rad of {len(robot.calibrated_joints)} joints from {robot.offsets_path}" if robot.offsets_path else ""
+    log(f"connected: {len(robot.joints)} servos answered on {len(robot.buses)} {'/'.join(kinds)} buses ({', '.join(robot.buses)}){calibrated}")
     log(_pose_line(safety.hal.read(), safety.hal.read_imu(), robot))
     return kinds
 

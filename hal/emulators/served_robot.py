@@ -51,13 +51,17 @@ class ServedRobot:
             self.imu.stop()
 
     def config_text(self) -> str:
-        """The robot config's TOML with the buses' and the IMU's ports replaced (and its MJCF path absolute, found without its package)."""
+        """The robot config's TOML with the buses' and the IMU's ports replaced, its offsets file's
+        offset_rad put in, and its MJCF path absolute (found without its package)."""
         raw = tomllib.loads(self.robot.path.read_text())
         raw["robot"]["mjcf"] = str(self.robot.mjcf_path)
         for key in ("mjcf_package", "mjcf_extra"):
             raw["robot"].pop(key, None)
         for name, port in self.ports.items():
             raw["buses"][name]["port"] = port
+        for joint in raw["joints"]:  # the offsets file's, which the emulated servos have
+            if joint["name"] in self.robot.calibrated_joints:
+                joint["offset_rad"] = self.robot.joint(joint["name"]).offset_rad
         if self.imu is not None:
             raw["imu"]["port"] = self.imu.port
         return to_toml(raw, f"{self.robot.path.name} on the ports of `insactor emulate dynamixel` (generated; valid while it runs).")

@@ -281,3 +281,17 @@ def test_on_a_terminal_enter_ends_the_pose_step_and_the_recording(op3):
     assert proc.returncode == 0, err
     assert "hold the robot in the reference pose ([standing_pose_rad]), then press Enter: " in out
     assert _written(op3) == pytest.approx(op3.injected, abs=1e-12)
+
+
+def test_the_emulators_config_carries_the_offsets_the_emulated_servos_have(tmp_path):
+    config = tmp_path / "op3.toml"
+    config.write_text(builtin_robot_path("op3_dynamixel").read_text())
+    offsets_file_of(config).write_text("[offset_rad]\nl_knee = 0.0123\n")
+    served = ServedRobot(load_robot(config))
+    try:
+        emulated = tmp_path / "emulated.toml"
+        emulated.write_text(served.config_text())
+    finally:
+        for chain in served.chains.values():
+            chain.stop()
+    assert [j.offset_rad for j in load_robot(emulated).joints] == [0.0123 if j.name == "l_knee" else 0.0 for j in served.robot.joints]
