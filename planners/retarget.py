@@ -54,7 +54,7 @@ from insactor.planners.motion import move_on_floor, resample
 from insactor.robot import KeyPointConfig, RobotConfig, load_robot
 from insactor.sim.model import ModelIndex, build_model, model_index
 from insactor.sim.rotations import axis_angle_to_quat, heading_angle, mat_to_quat, quat_conj, quat_mul, quat_to_mat, quat_to_rotvec, rotate, yaw_quat
-from insactor.sim.standing import standing_qpos, standing_state
+from insactor.sim.standing import size_scale, standing_qpos, standing_state
 from insactor.sim.state import StateLayout, heading_to_world, world_to_heading
 
 ROOT_DOF = 6
@@ -295,7 +295,7 @@ class Retargeter:
         self.standing_qpos = standing_qpos(robot)
         self.standing = self._robot_poses(self.standing_qpos[None])
         character_standing = world_poses(standing_state(self.character, self.character_model)[None], self.character_layout)
-        self.scale = config.scale if config.scale is not None else self._leg_length_ratio(character_standing)
+        self.scale = size_scale(robot)
         self.key_points = tuple(self._key_point(i, k, character_standing) for i, k in enumerate(config.key_points))
         self._tasks = _Tasks.of(self.key_points, self.tree)
         self._blocks = _hinge_blocks(self.tree, self.key_points)
@@ -319,12 +319,6 @@ class Retargeter:
         if name not in layout.body_names:
             raise ConfigError(self.robot.path, field, f"no body {name!r} of the {owner} ({', '.join(layout.body_names)})")
         return layout.body_names.index(name)
-
-    def _leg_length_ratio(self, character_standing: _Poses) -> float:
-        """The robot's standing height of its hip body over the character's."""
-        c = self._body("character", self.character_layout, self.config.character_hip_body, "retarget.character_hip_body")
-        r = self._body("robot", self.layout, self.config.robot_hip_body, "retarget.robot_hip_body")
-        return float(self.standing.pos[0, r, 2] / character_standing.pos[0, c, 2])
 
     def _key_point(self, i: int, k: KeyPointConfig, character: _Poses) -> _KeyPoint:
         field = f"retarget.key_points[{i}]."
@@ -569,15 +563,24 @@ class Retargeter:
         plan = self.retarget(states, fps, origin_xy=np.zeros(2))
         t0 = time.perf_counter()
         moved = move_on_floor(plan.states, self.layout, root_yaw, root_xy)
-        step = fps / rate_hz
-        times = np.arange(0.0, len(moved) - 1 + 1e-9, step) if len(moved) > 1 else np.zeros(1)
-        nearest = np.minimum(np.rint(times).astype(int), len(moved) - 1)
+        root = np.concatenate([moved[:, self.layout.root_pos], moved[:, self.layout.root_quat]], axis=1)
+        plan = dataclasses.replace(plan, states=moved, qpos=np.concatenate([root, plan.qpos[:, root.shape[1]:]], axis=1))
+        resampled = self.resampled(plan, rate_hz)
+        return dataclasses.replace(resampled, latency_ms=resampled.latency_ms + (time.perf_counter() - t0) * 1e3)
+
+    def resampled(self, plan: RetargetedPlan, rate_hz: float) -> RetargetedPlan:
+        """The robot plan at `rate_hz` frames a second: states interpolated (sim/state.py's
+        resampling), hinges linearly, the per-frame figures of the nearest frame."""
+        t0 = time.perf_counter()
+        step = plan.fps / rate_hz
+        n = len(plan.states)
+        times = np.arange(0.0, n - 1 + 1e-9, step) if n > 1 else np.zeros(1)
+        nearest = np.minimum(np.rint(times).astype(int), n - 1)
+        states = resample(plan.states, self.layout, times, np.ones(len(times))) if n > 1 else plan.states
         hinge = self.index.layout.hinge_qpos
-        if len(moved) > 1:
-            moved = resample(moved, self.layout, times, np.ones(len(times)))
-        hinges = np.stack([np.interp(times, np.arange(len(plan.qpos)), q) for q in plan.qpos[:, hinge].T], axis=1)
+        hinges = np.stack([np.interp(times, np.arange(n), q) for q in plan.qpos[:, hinge].T], axis=1)
         margin = np.minimum(hinges - self.lower_rad, self.upper_rad - hinges)
-        return RetargetedPlan(moved, np.concatenate([moved[:, self.layout.root_pos], moved[:, self.layout.root_quat], hinges], axis=1),
+        return RetargetedPlan(states, np.concatenate([states[:, self.layout.root_pos], states[:, self.layout.root_quat], hinges], axis=1),
                               rate_hz, plan.contact[nearest], plan.position_error_m[nearest], plan.orientation_error_rad[nearest], margin,
                               plan.latency_ms + (time.perf_counter() - t0) * 1e3)
 
