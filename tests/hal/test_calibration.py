@@ -104,6 +104,12 @@ def opened_hals(monkeypatch):
     return made
 
 
+def _op3_text():
+    """op3_dynamixel.toml to copy elsewhere: its retargeting character's path made absolute."""
+    text = builtin_robot_path("op3_dynamixel").read_text()
+    return text.replace('character = "humanoid.toml"', f'character = "{builtin_robot_path("humanoid")}"')
+
+
 def _calibrate(bench, capsys, *extra, seconds="0.3"):
     code = main(["calibrate", "--robot", str(bench.config), "--seconds", seconds, *extra])
     return code, capsys.readouterr()
@@ -203,7 +209,7 @@ def test_mirrored_servos_and_a_moved_zero_tick_are_calibrated_in_the_configs_con
 
 def test_the_robotis_yaml_round_trips(tmp_path, capsys):
     config = tmp_path / "op3.toml"
-    config.write_text(builtin_robot_path("op3_dynamixel").read_text())
+    config.write_text(_op3_text())
     robot = load_robot(config)
     offsets = {j.name: (i - 10) * 0.0007 for i, j in enumerate(robot.joints)}
     offsets_file_of(config).write_text("[offset_rad]\n" + "".join(f"{k} = {v!r}\n" for k, v in offsets.items()))
@@ -285,7 +291,7 @@ def test_on_a_terminal_enter_ends_the_pose_step_and_the_recording(op3):
 
 def test_the_emulators_config_carries_the_offsets_the_emulated_servos_have(tmp_path):
     config = tmp_path / "op3.toml"
-    config.write_text(builtin_robot_path("op3_dynamixel").read_text())
+    config.write_text(_op3_text())
     offsets_file_of(config).write_text("[offset_rad]\nl_knee = 0.0123\n")
     served = ServedRobot(load_robot(config))
     try:
