@@ -104,7 +104,7 @@ def add_eval_tracking(eval_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planner", type=Path, help="planner manifest for --source plans (default: the committed one)")
     p.add_argument("--clips", nargs="+", help="reference clips (default: the model's training clips)")
     p.add_argument("--seed", type=seed, default=0)
-    p.add_argument("--episode-ticks", type=positive_int, default=196, help="ticks per episode (default: a 6.5 s plan)")
+    p.add_argument("--episode-ticks", type=positive_int, help="ticks per episode (default: a 6.5 s plan at the robot's control rate)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_eval_tracking)
 

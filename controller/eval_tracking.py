@@ -25,7 +25,8 @@ from insactor.sim.world import World
 SUCCESS_ERROR_M = 0.5
 """An episode succeeds when the bodies' mean error never passes this (the character's metres; times
 `sim.standing.size_scale` for another robot)."""
-EPISODE_TICKS = 196
+EPISODE_S = 196 / 30
+"""An episode lasts one plan: 196 frames at the planner's 30 frames a second."""
 
 
 @dataclass(frozen=True)
@@ -75,8 +76,10 @@ def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetPa
 
 
 def evaluate(world: World, model: SkillModel, refs: list[ReferenceMotion], episodes: int, seed: int,
-             episode_ticks: int = EPISODE_TICKS) -> list[EpisodeResult]:
-    """`episodes` episodes, cycling through `refs`, each from a seeded random start frame."""
+             episode_ticks: int | None = None) -> list[EpisodeResult]:
+    """`episodes` episodes, cycling through `refs`, each from a seeded random start frame, each
+    `episode_ticks` long (default: EPISODE_S at the robot's control rate)."""
+    episode_ticks = episode_ticks if episode_ticks is not None else world.robot.ticks_in(EPISODE_S)
     rng = np.random.default_rng(seed)
     parts = [TargetParts.of(r, world.layout) for r in refs]
     results = []
