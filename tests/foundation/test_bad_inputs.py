@@ -16,6 +16,8 @@ from insactor.robot import builtin_robot_path
 
 DYNAMIXEL = builtin_robot_path("humanoid_dynamixel").read_text()
 CAN = builtin_robot_path("humanoid_can").read_text()
+OP3 = builtin_robot_path("op3_dynamixel").read_text().replace(
+    'character = "humanoid.toml"', f'character = "{builtin_robot_path("humanoid")}"')
 WALK = "a person walks forward"
 
 
@@ -45,6 +47,11 @@ ROBOTS = {
     "unknown_servo_model": DYNAMIXEL.replace('model = "XM540-W270"', 'model = "XM999"', 1),
     "safety_unknown_key": DYNAMIXEL.replace("[safety]\n", "[safety]\ntilt = 1.0\n", 1),
     "safety_tilt_zero": DYNAMIXEL.replace("max_tilt_rad = 3.1416", "max_tilt_rad = 0.0", 1),
+    "op3_id_253": OP3.replace("id = 19\n", "id = 253\n", 1),
+    "op3_id_twice": OP3.replace("id = 19\n", "id = 1\n", 1),
+    "op3_baud_250k": OP3.replace("baudrate = 2000000", "baudrate = 250000", 1),
+    "op3_joint_the_model_lacks": OP3.replace('body = "head_pan_link"', 'body = "tail_link"', 1),
+    "op3_kd_acts_unknown": OP3.replace('kd_acts = "motor"', 'kd_acts = "spring"', 1),
 }
 """Robot configs, each with one fault (the key names it)."""
 
@@ -56,6 +63,11 @@ OFFSETS = {
     "offsets_unknown_table": "[offset_rad]\nchest_pitch = 0.01\n[gains]\nchest_pitch = 1.0\n",
 }
 """Offsets files (`KEY.offsets.toml`), each with one fault, beside a copy of the Dynamixel humanoid (`KEY.toml`)."""
+
+OP3_OFFSETS = {
+    "op3_offsets_out_of_reach": "[offset_rad]\nr_sho_pitch = -0.05\n",
+}
+"""Offsets files beside a copy of the OP3's config, each with one fault."""
 
 YAMLS = {
     "unknown_joint": "offset:\n  chest_pitch: 0.01\n  tail: 0.02\n",
@@ -199,6 +211,14 @@ CASES = [
     ("deploy-can-id-is-the-master", ["deploy", WALK, "--robot", "{robot:can_id_is_the_master}", "--emulate"], "is the bus's master_id"),
     ("deploy-can-id-300", ["deploy", WALK, "--robot", "{robot:can_id_300}", "--emulate"], "joints[0].id: 300"),
     ("deploy-can-master-is-a-motor", ["deploy", WALK, "--robot", "{robot:can_master_is_a_motor}", "--emulate"], "master_id"),
+    ("deploy-op3-id-253", ["deploy", WALK, "--robot", "{robot:op3_id_253}", "--emulate", "--arm"], "joints[0].id"),
+    ("deploy-op3-id-twice", ["deploy", WALK, "--robot", "{robot:op3_id_twice}", "--emulate", "--arm"], "id 1 used twice"),
+    ("emulate-op3-baud-250k", ["emulate", "dynamixel", "--robot", "{robot:op3_baud_250k}"], "buses.main.baudrate"),
+    ("sim-op3-joint-the-model-lacks", ["sim", "--robot", "{robot:op3_joint_the_model_lacks}", "--clip", "humanoid3d_walk"],
+     "joints[0].body: no body 'tail_link'"),
+    ("sim-op3-kd-acts-unknown", ["sim", "--robot", "{robot:op3_kd_acts_unknown}"], "robot.kd_acts"),
+    ("emulate-op3-offsets-out-of-reach", ["emulate", "dynamixel", "--robot", "{offsets:op3_offsets_out_of_reach}"],
+     "op3_offsets_out_of_reach.offsets.toml: offset_rad.r_sho_pitch"),
     ("deploy-can-kd-beyond-model", ["deploy", WALK, "--robot", "{robot:can_kd_beyond_model}", "--emulate"], "kd"),
     ("deploy-sil-on-real-ports", ["deploy", WALK, "--robot", str(builtin_robot_path("humanoid_can"))], "software_in_the_loop"),
     ("deploy-robot-without-buses", ["deploy", WALK, "--robot", str(builtin_robot_path("humanoid")), "--emulate"], "humanoid.toml"),
@@ -224,6 +244,10 @@ def inputs(tmp_path):
         (tmp_path / f"{key}.toml").write_text(DYNAMIXEL)
         if text is not None:
             (tmp_path / f"{key}.offsets.toml").write_text(text)
+        values[f"offsets:{key}"] = tmp_path / f"{key}.toml"
+    for key, text in OP3_OFFSETS.items():
+        (tmp_path / f"{key}.toml").write_text(OP3)
+        (tmp_path / f"{key}.offsets.toml").write_text(text)
         values[f"offsets:{key}"] = tmp_path / f"{key}.toml"
     for key, text in YAMLS.items():
         (tmp_path / f"{key}.yaml").write_text(text)
