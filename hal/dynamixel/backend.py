@@ -18,7 +18,8 @@ last instruction that the watchdog has punished faults instead of talking on. Ea
 every joint's data age (held values grow old) and a stale flag (age past `stale_after_ms`).
 
 An OpenCR on a bus (the `[imu]` driver "opencr", `hal/imu/opencr.py`) is pinged at connect (model
-number 0x7400) and read in every cycle right after the servos: one Read of its 20-byte sensor block
+number 0x7400) before the servos, and switches their power on (its Dynamixel power register, 24,
+written 1; ROBOTIS's op3_manager does the same at start-up), and it is read in every cycle right after the servos: one Read of its 20-byte sensor block
 (30..49), retried within the cycle's budget and faulting after `fault_after_cycles` cycles without
 a good reply, as a servo does. The servos' (Fast) Sync Read cannot carry it (one address and length
 for all, and the OpenCR answers no Fast Sync Read); a Bulk Read of the 20 servos and the OpenCR
@@ -50,6 +51,8 @@ ALERT_BIT = 0x80
 PRESENT_BLOCK_ADDRESS = BY_NAME["present_velocity"].address
 PRESENT_BLOCK_BYTES = 8
 UNICAST_TRIES = 3
+SERVO_POWER_ON_S = 0.1
+"""How long the servos get to start after the OpenCR switches their power on (ROBOTIS's op3_manager waits as long)."""
 STATUS_DATA_START = 9
 TIMEOUT_CAUSE = "no status packet (timeout)"
 CORRUPT_CAUSE = "corrupt status packet (bad CRC or truncated)"
@@ -126,6 +129,8 @@ class DynamixelHal(Hal):
         for bus in self.buses:
             bus.lost = None
             self._serial(bus, lambda: self._open(bus))
+            if bus.imu is not None:
+                self._power_servos(bus)
             for m in bus.joints:
                 model_number, error = self._ping(bus, m.id)
                 if model_number != m.model_number:
@@ -134,13 +139,24 @@ class DynamixelHal(Hal):
                                           f"but the config says {m.model} ({m.model_number})")
                 if error & ALERT_BIT:
                     raise bus.fault(m.id, f"hardware error: {self._hardware_error(bus, m.id)}")
-            if bus.imu is not None:
-                model_number, _ = self._ping(bus, bus.imu.config.id)
-                if model_number != opencr.MODEL_NUMBER:
-                    raise bus.fault(bus.imu.config.id, f"model number {model_number} but the config's [imu] says an OpenCR "
-                                                       f"({opencr.MODEL_NUMBER})")
             if bus.fast:
                 bus.fast = all(self._firmware(bus, m.id) >= FAST_SYNC_READ_MIN_FIRMWARE for m in bus.joints)
+
+    def _power_servos(self, bus: _Bus) -> None:
+        """Ping the bus's OpenCR (its model number checked) and switch the servos' power on through
+        it, then give them SERVO_POWER_ON_S to start, as ROBOTIS's op3_manager does; powering a
+        servo leaves its torque off."""
+        device_id = bus.imu.config.id
+        model_number, _ = self._ping(bus, device_id)
+        if model_number != opencr.MODEL_NUMBER:
+            raise bus.fault(device_id, f"model number {model_number} but the config's [imu] says an OpenCR ({opencr.MODEL_NUMBER})")
+        address = opencr.BY_NAME["dynamixel_power"].address
+        for _ in range(UNICAST_TRIES):
+            result, error = self._serial(bus, lambda: bus.ph.write1ByteTxRx(bus.port, device_id, address, 1))
+            if result == COMM_SUCCESS and not error & ~ALERT_BIT:
+                time.sleep(SERVO_POWER_ON_S)
+                return
+        raise bus.fault(device_id, "the OpenCR did not confirm switching the servos' power on")
 
     def _open(self, bus: _Bus) -> None:
         if not bus.port.openPort() or not bus.port.setBaudRate(bus.settings.baudrate):

@@ -213,3 +213,19 @@ def test_a_bad_opencr_table_is_one_config_error_naming_file_field_and_value(op3_
     with pytest.raises(ConfigError) as info:
         opencr_config(dataclasses.replace(op3_dxl, imu=table))
     assert str(info.value) == f"{op3_dxl.path}: {field}: {problem}"
+
+
+def test_connect_switches_the_servos_power_on_through_the_opencr_before_pinging_them(op3_dxl):
+    world = World(op3_dxl)
+    (chain,) = robot_chains(op3_dxl, MujocoPlant(world)).values()
+    chain.servos[OPENCR_ID].write(BY_NAME["dynamixel_power"].address, bytes([0]))
+    chain.start()
+    hal = DynamixelHal(op3_dxl, imu=OpenCrImu(opencr_config(op3_dxl)), ports={"main": chain.port})
+    try:
+        hal.connect()
+        power = chain.servos[OPENCR_ID].value("dynamixel_power")
+        torque = {s.value("torque_enable") for i, s in chain.servos.items() if i != OPENCR_ID}
+    finally:
+        hal.close()
+        chain.stop()
+    assert (power, torque) == (1, {0})
