@@ -153,6 +153,8 @@ class RobotConfig:
     standing_pose_rad: Mapping[str, float] = field(default_factory=dict)
     retarget: RetargetConfig | None = None
     """How the planner's plans become this robot's (`[retarget]`); None: the robot is the planner's character."""
+    write_hz: float | None = None
+    """Targets are written to the robot this often, interpolated between skill ticks (None: once a tick)."""
     kd_acts: KdActs = KdActs.ACTUATOR
     """Where the joints' kd acts in MuJoCo (`[robot] kd_acts`)."""
     software_in_the_loop: bool = False
@@ -174,6 +176,11 @@ class RobotConfig:
     def standing_positions_rad(self) -> tuple[float, ...]:
         """The standing pose's hinge angles in canonical order (0 for a joint the config leaves out)."""
         return tuple(self.standing_pose_rad.get(j.name, 0.0) for j in self.joints)
+
+    @property
+    def writes_per_tick(self) -> int:
+        """Target writes per skill tick at `write_hz` (1: no inner loop)."""
+        return 1 if self.write_hz is None else int(round(self.write_hz / self.control_hz))
 
     @property
     def control_dt_s(self) -> float:
@@ -383,7 +390,7 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
     top.unknown_keys({"robot", "fall", "safety", "buses", "joints", "imu", "standing_pose_rad", "retarget"})
     robot = TableReader(path, top.get("robot", ..., dict), "robot.")
     robot.unknown_keys({"name", "mjcf", "mjcf_package", "mjcf_extra", "root_body", "torso_body", "imu_body", "foot_bodies",
-                        "control_hz", "physics_substeps", "kd_acts", "software_in_the_loop"})
+                        "control_hz", "physics_substeps", "write_hz", "kd_acts", "software_in_the_loop"})
     mjcf_path = _mjcf_path(robot)
     feet = robot.get("foot_bodies", ["left_foot", "right_foot"], list)
     if not feet or not all(isinstance(f, str) for f in feet):
@@ -444,9 +451,23 @@ def parse_robot(raw: Mapping[str, Any], path: Path) -> RobotConfig:
         imu=dict(top.get("imu", {}, dict)),
         standing_pose_rad=standing,
         retarget=_parse_retarget(TableReader(path, top.get("retarget"), "retarget.")) if "retarget" in raw else None,
+        write_hz=_write_hz(robot, substeps),
         kd_acts=_kd_acts(robot),
         software_in_the_loop=robot.get("software_in_the_loop", False, bool),
     )
+
+
+def _write_hz(robot: TableReader, substeps: int) -> float | None:
+    """`write_hz`: a whole multiple of `control_hz` whose ticks per skill tick divide the physics substeps."""
+    if "write_hz" not in robot.table:
+        return None
+    write_hz = robot.number("write_hz", positive=True)
+    control_hz = robot.number("control_hz", 30.0, positive=True)
+    ratio = write_hz / control_hz
+    if ratio < 1 or abs(ratio - round(ratio)) > 1e-9 or substeps % round(ratio):
+        raise robot.fail("write_hz", f"must be a whole multiple of control_hz ({control_hz:g}) whose writes per tick divide "
+                                     f"physics_substeps ({substeps}), got {write_hz:g}")
+    return write_hz
 
 
 def _kd_acts(robot: TableReader) -> KdActs:

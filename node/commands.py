@@ -120,8 +120,8 @@ def node_config(args: argparse.Namespace, robot) -> NodeConfig:
     config = NodeConfig(planner_mode=args.planner_mode, inner_hz=args.inner_hz, seed=args.seed,
                         realtime=bool(args.realtime or args.viewer), recover=FallRecovery(args.recover) if getattr(args, "recover", None) else None,
                         spin_ms=args.spin_ms)
-    config.inner_ratio(robot.control_hz, robot.physics_substeps)
-    config.check_spin(robot.control_hz)
+    config.inner_ratio(robot)
+    config.check_spin(robot)
     return config
 
 

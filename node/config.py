@@ -6,6 +6,7 @@ import enum
 from dataclasses import dataclass, field
 
 from insactor.errors import UserError
+from insactor.robot import RobotConfig
 from insactor.sim.pacing import SPIN_S
 
 PLANNER_MODES = ("process", "thread")
@@ -36,7 +37,7 @@ class NodeConfig:
     """How the node runs.
 
     - `inner_hz`: rate of the inner loop that interpolates PD targets between skill ticks (None:
-      one write per skill tick); a whole multiple of the skill rate.
+      the robot config's `write_hz`, or one write per skill tick); a whole multiple of the skill rate.
     - `plan_budget_s`: headless runs install a requested plan this much simulated time after the
       request (waiting for it if need be), so a headless run does not depend on the machine's speed;
       paced runs install a plan as soon as it arrives.
@@ -104,23 +105,28 @@ class NodeConfig:
         if self.plan_budget_s < 0 or self.replan_lead_s <= 0:
             raise UserError(f"plan_budget_s must be >= 0 and replan_lead_s > 0, got {self.plan_budget_s}, {self.replan_lead_s}")
 
-    def inner_ratio(self, control_hz: float, physics_substeps: int) -> int:
-        """Inner ticks per skill tick (1 without an inner loop); checks it fits the rates."""
+    def write_hz(self, robot: RobotConfig) -> float:
+        """The rate targets are written at: `inner_hz`, else the robot's `write_hz`, else its control rate."""
+        return self.inner_hz or robot.write_hz or robot.control_hz
+
+    def inner_ratio(self, robot: RobotConfig) -> int:
+        """Inner ticks per skill tick (1 without an inner loop); checks it fits the robot's rates
+        (`RobotConfig.write_hz` checks the config's own when it is loaded)."""
         if self.inner_hz is None:
-            return 1
-        ratio = self.inner_hz / control_hz
+            return robot.writes_per_tick
+        ratio = self.inner_hz / robot.control_hz
         if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
-            raise UserError(f"--inner-hz must be a whole multiple of the {control_hz:g} Hz skill rate, got {self.inner_hz:g}")
+            raise UserError(f"--inner-hz must be a whole multiple of the {robot.control_hz:g} Hz skill rate, got {self.inner_hz:g}")
         ratio = int(round(ratio))
-        if physics_substeps % ratio:
+        if robot.physics_substeps % ratio:
             raise UserError(
-                f"--inner-hz {self.inner_hz:g}: {ratio} inner ticks per skill tick do not divide the {physics_substeps} physics substeps"
+                f"--inner-hz {self.inner_hz:g}: {ratio} inner ticks per skill tick do not divide the {robot.physics_substeps} physics substeps"
             )
         return ratio
 
-    def check_spin(self, control_hz: float) -> None:
+    def check_spin(self, robot: RobotConfig) -> None:
         """The spin may take at most half the paced loop's period (the inner loop's, if any): a loop
         that busy-waits nearly always starves the planner and its own pipe threads on a shared core."""
-        hz = self.inner_hz or control_hz
+        hz = self.write_hz(robot)
         if self.spin_ms > 0.5e3 / hz:
             raise UserError(f"--spin-ms {self.spin_ms:g} is more than half the loop period ({1e3 / hz:.2f} ms at {hz:g} Hz)")

@@ -64,7 +64,7 @@ class Node:
         self.stand = stand
         self.on_tick = on_tick
         self.dt_s = robot.control_dt_s
-        self.ratio = config.inner_ratio(robot.control_hz, robot.physics_substeps)
+        self.ratio = config.inner_ratio(robot)
         self.substeps_per_inner = robot.physics_substeps // self.ratio
         self.stats = NodeStats()
         self.records = NodeRecords(telemetry)

@@ -91,7 +91,7 @@ def summary_json(node: Node, stats: NodeStats, controller: str, final_xy: np.nda
         "realtime_factor": sim_seconds / wall_seconds if wall_seconds > 0 else None,
         "control_hz": robot.control_hz,
         "physics_substeps": robot.physics_substeps,
-        "inner_hz": config.inner_hz,
+        "inner_hz": config.write_hz(robot) if node.ratio > 1 else None,
         "ticks": stats.ticks,
         "missed_deadlines": stats.missed_deadlines if realtime else None,
         "loop_late_us": stats.loop_late.summary() if realtime else None,

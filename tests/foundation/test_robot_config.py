@@ -89,8 +89,12 @@ def test_the_humanoid_has_no_tilt_limit_since_it_rolls_and_gets_up_from_the_floo
     ("max_tilt_rad = 3.1416", "max_tilt_rad = 3.1416\nwatchdog_hold_s = 0.5\nwatchdog_damp_s = 0.2",
      "safety.watchdog_damp_s: must be > watchdog_hold_s (0.5), got 0.2"),
     ("max_tilt_rad = 3.1416", "max_tilt_rad = 3.1416\nsoft_start_s = -1.0", "safety.soft_start_s: must be >= 0.0, got -1.0"),
+    ("physics_substeps = 16", "physics_substeps = 16\nwrite_hz = 500", "robot.write_hz: must be a whole multiple of control_hz (30) "
+                                                                         "whose writes per tick divide physics_substeps (16), got 500"),
+    ("physics_substeps = 16", "physics_substeps = 16\nwrite_hz = 90", "robot.write_hz: must be a whole multiple of control_hz (30) "
+                                                                        "whose writes per tick divide physics_substeps (16), got 90"),
 ], ids=["negative-gain", "inverted-range", "unknown-field", "non-unit-axis", "unknown-bus", "watchdog-damps-before-it-holds",
-        "negative-soft-start"])
+        "negative-soft-start", "write-rate-not-a-multiple", "write-ticks-do-not-divide-the-substeps"])
 def test_a_field_that_breaks_a_rule_is_rejected_naming_the_file_and_the_field(tmp_path, old, new, message):
     path = _write_variant(tmp_path, old, new)
     with pytest.raises(ConfigError) as err:

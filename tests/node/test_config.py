@@ -4,6 +4,7 @@ import pytest
 
 from insactor.errors import UserError
 from insactor.node.config import NodeConfig
+from insactor.robot import builtin_robot_path, load_robot
 
 
 @pytest.mark.parametrize("settings, message", [
@@ -26,9 +27,16 @@ def test_arriving_and_the_planned_posture_can_be_switched_off():
 
 def test_a_spin_of_more_than_half_the_inner_period_is_refused():
     with pytest.raises(UserError) as exc:
-        NodeConfig(inner_hz=480.0, spin_ms=2.0).check_spin(30.0)
+        NodeConfig(inner_hz=480.0, spin_ms=2.0).check_spin(load_robot())
     assert str(exc.value) == "--spin-ms 2 is more than half the loop period (2.08 ms at 480 Hz)"
 
 
 def test_the_same_spin_is_accepted_under_the_skill_rate_alone():
-    NodeConfig(spin_ms=2.0).check_spin(30.0)
+    config = NodeConfig(spin_ms=2.0)
+    config.check_spin(load_robot())
+    assert (config.write_hz(load_robot()), config.inner_ratio(load_robot())) == (30.0, 1)
+
+
+def test_the_op3_writes_its_targets_at_robotis_8_ms_cycle_two_writes_a_skill_tick():
+    op3 = load_robot(builtin_robot_path("op3"))
+    assert (NodeConfig().write_hz(op3), NodeConfig().inner_ratio(op3), NodeConfig(inner_hz=62.5).inner_ratio(op3)) == (125.0, 2, 1)

@@ -40,7 +40,8 @@ def test_an_op3_plan_starts_where_the_op3_stands_in_its_layout_at_its_control_ra
     result = op3_service.run(_standing_job("a person walks forward", (0.5, -0.2), np.pi / 2))
     assert result.error is None and result.history_frames == 0
     planner_frames = op3_service.planner.manifest.plan_frames
-    assert result.states.shape == ((planner_frames - 1) * 50 // 30 + 1, op3_service.index.layout.state.dim)
+    control_hz = op3_service.robot.control_hz
+    assert result.states.shape == (int((planner_frames - 1) * control_hz / 30) + 1, op3_service.index.layout.state.dim)
     assert result.targets.parts.hinges.shape[1] == 20
     np.testing.assert_allclose(result.states[0, :2], (0.5, -0.2), atol=0.01)
 
