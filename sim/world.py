@@ -49,6 +49,7 @@ class World:
         self.substeps = robot.physics_substeps
         self.joints = MujocoJoints(robot, self.model, self.data, self.index)
         self._held_root: np.ndarray | None = None
+        self._last_targets_rad: np.ndarray | None = None
         mujoco.mj_forward(self.model, self.data)
 
     def reset_to_qpos(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
@@ -56,6 +57,7 @@ class World:
         self.data.qpos[: len(qpos)] = qpos
         self.data.qvel[: len(qvel)] = qvel
         self.data.time = 0.0
+        self._last_targets_rad = None
         if self.thrower is not None:
             self.thrower.restart()
         mujoco.mj_forward(self.model, self.data)
@@ -68,15 +70,27 @@ class World:
         """Put the robot at a character state (sim/state.py layout)."""
         set_state(self.model, self.data, self.index, state)
         self.data.time = 0.0
+        self._last_targets_rad = None
         if self.thrower is not None:
             self.thrower.restart()
 
     def step(self, targets_rad: np.ndarray) -> None:
         """Run one control tick: PD position targets (config joint order, clipped to limits), substeps.
+        A robot that writes targets more than once a tick (`writes_per_tick`, its `write_hz`) gets
+        them interpolated from the last tick's, as the node's inner loop writes them (none after a reset).
 
         Kinematics and sensors are recomputed at the end, so body poses match the new joint state."""
-        self.joints.set_targets(targets_rad)
-        self.advance(self.substeps)
+        writes = self.robot.writes_per_tick
+        start = self._last_targets_rad
+        if writes == 1 or start is None:
+            self.joints.set_targets(targets_rad)
+            self.advance(self.substeps)
+        else:
+            for j in range(1, writes + 1):
+                self.joints.set_targets(start + j / writes * (targets_rad - start))
+                self.advance(self.substeps // writes)
+        if writes > 1:
+            self._last_targets_rad = np.array(targets_rad, dtype=float)
         mujoco.mj_forward(self.model, self.data)
 
     def advance(self, substeps: int, before_substep: Callable[[], None] | None = None) -> None:

@@ -195,3 +195,17 @@ def test_held_for_3_s_the_standing_pose_stands_leaning_back_by_the_servos_sag(op
     assert status.torso_tilt_rad == pytest.approx(sag_rad, abs=0.003)
     assert status.torso_tilt_rad < 0.07
     np.testing.assert_allclose(world.root_xy(), [0.0, 0.0], atol=0.01)
+
+
+def test_a_tick_of_the_op3_writes_its_targets_twice_interpolated_from_the_last_ticks(op3):
+    world = World(op3)
+    world.reset_standing()
+    knee = op3.joint_names.index("l_knee")
+    start = world.joints.positions_rad()
+    world.step(start)
+    seen = []
+    world.advance = lambda substeps, before_substep=None: seen.append((substeps, float(world.data.ctrl[world.index.actuator_ids[knee]])))
+    targets = start.copy()
+    targets[knee] += 0.2
+    world.step(targets)
+    assert seen == [(4, pytest.approx(start[knee] + 0.1)), (4, pytest.approx(start[knee] + 0.2))]
