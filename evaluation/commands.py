@@ -49,6 +49,10 @@ def add_eval_waypoint(eval_sub: argparse._SubParsersAction) -> None:
     arrive.add_argument("--arrive-m", type=positive_float, help="stop and stand this close to the goal (default: the node's)")
     arrive.add_argument("--no-arrive", action="store_true", help="never stop: keep planning toward the goal")
     p.add_argument("--skills", type=Path, help="full skill model folder for the latent rows (default: the committed one)")
+    p.add_argument("--no-latent-skills", type=Path,
+                   help="no-latent skill model folder for the DReCon-like row (default: the committed one)")
+    p.add_argument("--robot", type=Path, help="robot config (default: the humanoid); the goal square and the success radius "
+                                              "scale to its size; another robot than the planner's character needs --no-fidelity")
     p.add_argument("--absolute-falls", action="store_true",
                    help="count every fallen-looking pose as a fall, also one the plan calls for (a crawl)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
@@ -67,6 +71,10 @@ def waypoint_config(args: argparse.Namespace):
         node_settings["planned_posture_window_s"] = None
     if args.skills is not None:
         node_settings["full_skills_folder"] = str(args.skills)
+    if args.no_latent_skills is not None:
+        node_settings["no_latent_skills_folder"] = str(args.no_latent_skills)
+    if args.robot is not None:
+        node_settings["robot_path"] = str(args.robot)
     return WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed, perturb=args.perturb, **node_settings)
 
 
@@ -75,12 +83,16 @@ def run_eval_waypoint(args: argparse.Namespace) -> int:
     from insactor.evaluation.tables import waypoint_table
     from insactor.evaluation.waypoint import run_waypoint
 
-    config = waypoint_config(args)
-    if config.full_skills_folder is not None:
-        from insactor.controller.skill_model import SkillModel
-        from insactor.robot import load_robot
+    from insactor.controller.commands import committed_skill_folder
+    from insactor.controller.skill_model import SkillModel
 
-        SkillModel(Path(config.full_skills_folder), load_robot())
+    config = waypoint_config(args)
+    robot = config.robot
+    if robot.retarget is not None and not args.no_fidelity:
+        raise UserError(f"--robot {args.robot}: the fidelity figures score motions of the planner's character, not of "
+                        f"{robot.name}: pass --no-fidelity")
+    for folder, variant in ((config.full_skills_folder, "full"), (config.no_latent_skills_folder, "no-latent")):
+        SkillModel(Path(folder) if folder is not None else committed_skill_folder(variant), robot)
     scorer = None if args.no_fidelity else _scorer(args, config.ticks)
     summary, _ = run_waypoint(config, args.workers, scorer)
     _emit(summary, waypoint_table(summary), args.json)

@@ -23,6 +23,7 @@ from insactor.node.session import NodeOptions, build_node
 from insactor.node.telemetry import NullTelemetry
 from insactor.robot import RobotConfig, load_robot
 from insactor.sim.perturb import PerturbConfig
+from insactor.sim.standing import size_scale
 from insactor.sim.state import state_from_data
 from insactor.sim.world import World
 
@@ -30,7 +31,8 @@ PLANNERS = ("diffusion", "unconditional", "retrieval")
 """diffusion: the committed planner; unconditional: it without the instruction; retrieval: no planner (evaluation/planners_for_eval.py)."""
 
 SUCCESS_RADIUS_M = 0.5
-"""The paper's waypoint success: final pelvis within this of the goal."""
+"""The paper's waypoint success: final pelvis within this of the goal (the character's metres; a
+robot's is this times `sim.standing.size_scale`)."""
 
 FILM_SIZE_PX = (240, 320)
 """Height, width of a filmstrip frame."""
@@ -40,8 +42,9 @@ FILM_SIZE_PX = (240, 320)
 class EpisodeSpec:
     """What one episode runs (`repeat`: which of the evaluation's seeds it belongs to): `text` is the instruction (and the caption it is scored against),
     `clip` the clip that caption describes; the node is given `goal_xy` as its waypoint only when
-    `use_waypoint` (success is scored against `goal_xy` either way); `full_skills_folder` replaces
-    the committed full skill model (a folder with skill.onnx and manifest.json)."""
+    `use_waypoint` (success is scored against `goal_xy` either way); `full_skills_folder` and
+    `no_latent_skills_folder` replace the committed skill models of those variants (folders with
+    skill.onnx and manifest.json); `robot_path` is the robot config (None: the humanoid)."""
 
     variant: str
     index: int
@@ -52,6 +55,8 @@ class EpisodeSpec:
     ticks: int
     skills: str = "full"
     full_skills_folder: str | None = None
+    no_latent_skills_folder: str | None = None
+    robot_path: str | None = None
     planner: str = "diffusion"
     goal_xy: tuple[float, float] | None = None
     use_waypoint: bool = False
@@ -193,11 +198,16 @@ def lie_still(world: World, recorder: EpisodeRecorder, ticks: int) -> None:
         recorder.record_unplanned()
 
 
-def came_within_radius(states: np.ndarray, goal_xy: tuple[float, float] | None) -> bool | None:
-    """Whether the pelvis came within the success radius of the goal at any tick (None without a goal)."""
+def success_radius_m(robot: RobotConfig) -> float:
+    """The waypoint success radius on `robot` (SUCCESS_RADIUS_M scaled to its size)."""
+    return SUCCESS_RADIUS_M * size_scale(robot)
+
+
+def came_within_radius(states: np.ndarray, goal_xy: tuple[float, float] | None, radius_m: float) -> bool | None:
+    """Whether the pelvis came within `radius_m` of the goal at any tick (None without a goal)."""
     if goal_xy is None:
         return None
-    return bool(np.min(np.hypot(states[:, 0] - goal_xy[0], states[:, 1] - goal_xy[1])) < SUCCESS_RADIUS_M)
+    return bool(np.min(np.hypot(states[:, 0] - goal_xy[0], states[:, 1] - goal_xy[1])) < radius_m)
 
 
 def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
@@ -211,7 +221,7 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
                         planned_posture_window_s=spec.planned_posture_window_s)
     started = time.perf_counter()
     planner = resources.planner(spec.planner)
-    skill = resources.skill(spec.skills, spec.full_skills_folder if spec.skills == "full" else None)
+    skill = resources.skill(spec.skills, spec.full_skills_folder if spec.skills == "full" else spec.no_latent_skills_folder)
     backend = simulated(world)
     node = build_node(robot, backend, options, config, skill, NullTelemetry(),
                       planner=planner, log=lambda _m: None)
@@ -229,7 +239,8 @@ def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
     error = None if spec.goal_xy is None else float(np.hypot(final[0] - spec.goal_xy[0], final[1] - spec.goal_xy[1]))
     return EpisodeResult(
         spec=spec, fell=stats.fell_at_s is not None, fell_at_s=stats.fell_at_s, final_xy=final, goal_error_m=error,
-        success=None if error is None else error < SUCCESS_RADIUS_M, goal_reached=came_within_radius(states, spec.goal_xy),
+        success=None if error is None else error < success_radius_m(robot),
+        goal_reached=came_within_radius(states, spec.goal_xy, success_radius_m(robot)),
         states=states, root_error_m=np.asarray(recorder.root_error_m),
         mpjpe_m=np.asarray(recorder.mpjpe_m), plans_installed=stats.plans_installed,
         wall_s=time.perf_counter() - started, frames=recorder.frames,

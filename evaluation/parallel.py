@@ -13,8 +13,10 @@ import time
 from typing import Iterable, TextIO
 
 from insactor.evaluation.episodes import EpisodeResult, EpisodeSpec, Resources, run_episode
+from insactor.robot import load_robot
 
-_resources: Resources | None = None
+_resources: dict[str | None, Resources] = {}
+"""This process's loaded models, per robot config path."""
 
 
 def default_workers() -> int:
@@ -49,10 +51,9 @@ class ProgressBar:
 
 
 def _worker_episode(spec: EpisodeSpec) -> EpisodeResult:
-    global _resources
-    if _resources is None:
-        _resources = Resources()
-    return run_episode(spec, _resources)
+    if spec.robot_path not in _resources:
+        _resources[spec.robot_path] = Resources(load_robot(spec.robot_path))
+    return run_episode(spec, _resources[spec.robot_path])
 
 
 def run_episodes(specs: Iterable[EpisodeSpec], workers: int, label: str = "episodes",

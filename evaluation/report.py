@@ -20,7 +20,7 @@ from insactor.evaluation.episodes import EpisodeResult, EpisodeSpec, Resources, 
 from insactor.evaluation.instructions import InstructionsConfig, run_instructions
 from insactor.evaluation.plots import plot_filmstrip, plot_lateness, plot_tracking_error, plot_waypoint_goals
 from insactor.evaluation.tables import families_table, instructions_table, waypoint_table
-from insactor.evaluation.waypoint import SQUARE_HALF_M, VARIANTS, WaypointConfig, run_waypoint
+from insactor.evaluation.waypoint import VARIANTS, WaypointConfig, run_waypoint
 from insactor.hashing import SHA256_PREFIX, file_sha256
 
 FILM_TEXTS = ("a person walks forward", "walk like a zombie", "someone does a cartwheel")
@@ -107,7 +107,7 @@ def write_report(out_dir: Path, config: ReportConfig, command: str, log=print) -
     walls["filmstrip"] = time.perf_counter() - t0
     for name, data in (("waypoint", waypoint), ("instructions", instructions), ("bench", bench)):
         (out_dir / f"{name}.json").write_text(json.dumps(data, indent=1))
-    plot_waypoint_goals(waypoint["per_episode"], [v.name for v in VARIANTS], SQUARE_HALF_M, waypoint["success_radius_m"],
+    plot_waypoint_goals(waypoint["per_episode"], [v.name for v in VARIANTS], waypoint["square_half_m"], waypoint["success_radius_m"],
                         out_dir / "waypoint_goals.png")
     plot_lateness(bench["loop_late_histogram"], bench["node_paced"]["loop_late_us"], 1e6 / 30.0, out_dir / "loop_lateness.png")
     plot_tracking_error(tracking_series(waypoint_results), 1 / 30.0, out_dir / "tracking_error.png")

@@ -1,8 +1,10 @@
 """`insactor eval waypoint`: the paper's waypoint heading protocol (Table 3) through the whole node in physics.
 
 Each episode starts standing at the origin facing +x; the goal is drawn uniformly in the 6 x 6 m
-square centred on the origin; the node runs one plan's length (196 ticks, 6.5 s) headless; success
-is the final pelvis within 0.5 m of the goal. Rows (as Table 3): language + waypoint, waypoint only
+square centred on the origin; the node runs one plan's length (6.5 s: 196 ticks on the humanoid)
+headless; success is the final pelvis within 0.5 m of the goal. On another robot (`--robot`) the
+square and the radius scale by its leg-length ratio (`sim.standing.size_scale`: the OP3's 0.245
+makes them 1.47 x 1.47 m and 0.12 m). Rows (as Table 3): language + waypoint, waypoint only
 (the planner's unconditional model), language only (no waypoint given; success still scored
 against the goal), and the DReCon-like row (the no-latent skill model tracking the same plans).
 Within a seed every row sees the same goals and captions (held-out paraphrases); each seed draws
@@ -16,12 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from insactor.evaluation.captions import heldout_round_robin
-from insactor.evaluation.episodes import EpisodeResult, EpisodeSpec
+from insactor.controller.eval_tracking import EPISODE_S
+from insactor.evaluation.episodes import EpisodeResult, EpisodeSpec, success_radius_m
 from insactor.evaluation.intervals import interval95
 from insactor.node.config import NodeConfig
+from insactor.robot import RobotConfig, load_robot
+from insactor.sim.standing import size_scale
 
 SQUARE_HALF_M = 3.0
-"""Goals are uniform in [-3, 3] x [-3, 3] m."""
+"""Goals are uniform in [-3, 3] x [-3, 3] m (the character's metres)."""
 
 
 @dataclass(frozen=True)
@@ -53,22 +58,39 @@ PAPER_TABLE3 = {
 
 @dataclass(frozen=True)
 class WaypointConfig:
-    """How many episodes (per row and seed), seeds, and whether boxes are thrown."""
+    """How many episodes (per row and seed), seeds, whether boxes are thrown, the robot config
+    (None: the humanoid) and the skill models that replace the committed ones."""
 
     episodes: int = 30
     seeds: int = 3
     seed: int = 0
     perturb: bool = False
-    ticks: int = 196
+    robot_path: str | None = None
     goal_replan_s: float | None = NodeConfig.goal_replan_s
     arrive_m: float | None = NodeConfig.arrive_m
     planned_posture_window_s: float | None = NodeConfig.planned_posture_window_s
     full_skills_folder: str | None = None
+    no_latent_skills_folder: str | None = None
+
+    @property
+    def robot(self) -> RobotConfig:
+        """The robot the episodes run on."""
+        return load_robot(self.robot_path)
+
+    @property
+    def ticks(self) -> int:
+        """One plan's length (EPISODE_S) at the robot's control rate."""
+        return self.robot.ticks_in(EPISODE_S)
+
+    @property
+    def square_half_m(self) -> float:
+        """Half the goal square's side on the robot."""
+        return SQUARE_HALF_M * size_scale(self.robot)
 
 
-def goals(seed: int, count: int) -> np.ndarray:
-    """`count` goals (m) uniform in the square, for one seed."""
-    return np.random.default_rng(seed).uniform(-SQUARE_HALF_M, SQUARE_HALF_M, size=(count, 2))
+def goals(seed: int, count: int, half_m: float = SQUARE_HALF_M) -> np.ndarray:
+    """`count` goals (m) uniform in the square of half side `half_m`, for one seed."""
+    return np.random.default_rng(seed).uniform(-half_m, half_m, size=(count, 2))
 
 
 def waypoint_specs(config: WaypointConfig) -> list[EpisodeSpec]:
@@ -78,7 +100,7 @@ def waypoint_specs(config: WaypointConfig) -> list[EpisodeSpec]:
     for k in range(config.seeds):
         seed = config.seed + 1000 * k
         order = np.random.default_rng(seed).permutation(len(captions))
-        targets = goals(seed, config.episodes)
+        targets = goals(seed, config.episodes, config.square_half_m)
         for variant in VARIANTS:
             for e in range(config.episodes):
                 caption = captions[order[e % len(order)]]
@@ -87,7 +109,8 @@ def waypoint_specs(config: WaypointConfig) -> list[EpisodeSpec]:
                     skills=variant.skills, planner=variant.planner, goal_xy=(float(targets[e, 0]), float(targets[e, 1])),
                     use_waypoint=variant.waypoint, perturb=config.perturb, goal_replan_s=config.goal_replan_s,
                     arrive_m=config.arrive_m, planned_posture_window_s=config.planned_posture_window_s,
-                    full_skills_folder=config.full_skills_folder,
+                    full_skills_folder=config.full_skills_folder, no_latent_skills_folder=config.no_latent_skills_folder,
+                    robot_path=config.robot_path,
                 ))
     return specs
 
@@ -123,7 +146,9 @@ def summarize_waypoint(config: WaypointConfig, results: list[EpisodeResult], sco
     return {
         "protocol": "waypoint", "episodes": config.episodes, "seeds": config.seeds, "seed": config.seed, "perturb": config.perturb,
         "ticks": config.ticks, "goal_replan_s": config.goal_replan_s, "arrive_m": config.arrive_m,
-        "planned_posture_window_s": config.planned_posture_window_s, "full_skills_folder": config.full_skills_folder, "success_radius_m": 0.5, "square_half_m": SQUARE_HALF_M,
+        "planned_posture_window_s": config.planned_posture_window_s, "full_skills_folder": config.full_skills_folder,
+        "no_latent_skills_folder": config.no_latent_skills_folder, "robot": config.robot.name,
+        "success_radius_m": success_radius_m(config.robot), "square_half_m": config.square_half_m,
         "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
         "per_episode": [episode_json(r) for r in results],
     }

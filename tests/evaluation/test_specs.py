@@ -21,6 +21,18 @@ def test_waypoint_specs_pair_every_row_on_the_same_goals_and_captions_within_a_s
     assert not first & second
 
 
+def test_on_the_op3_the_goals_are_the_humanoids_scaled_by_its_leg_length_and_an_episode_lasts_one_plan():
+    from insactor.robot import builtin_robot_path, load_robot
+    from insactor.sim.standing import size_scale
+
+    op3_path = str(builtin_robot_path("op3"))
+    op3 = waypoint_specs(WaypointConfig(episodes=3, seeds=1, robot_path=op3_path))
+    humanoid = waypoint_specs(WaypointConfig(episodes=3, seeds=1))
+    scale = size_scale(load_robot(op3_path))
+    np.testing.assert_allclose([s.goal_xy for s in op3], np.array([s.goal_xy for s in humanoid]) * scale, rtol=1e-12)
+    assert ({s.robot_path for s in op3}, {s.ticks for s in op3}, {s.ticks for s in humanoid}) == ({op3_path}, {408}, {196})
+
+
 def test_waypoint_rows_are_the_papers_table_3():
     specs = waypoint_specs(WaypointConfig(episodes=1, seeds=1))
     rows = {s.variant: (s.use_waypoint, s.planner, s.skills) for s in specs}
