@@ -44,7 +44,8 @@ class EpisodeSpec:
     `clip` the clip that caption describes; the node is given `goal_xy` as its waypoint only when
     `use_waypoint` (success is scored against `goal_xy` either way); `full_skills_folder` and
     `no_latent_skills_folder` replace the committed skill models of those variants (folders with
-    skill.onnx and manifest.json); `robot_path` is the robot config (None: the humanoid)."""
+    skill.onnx and manifest.json; `skills` "open-loop" runs no model: the plan tracked by PD);
+    `robot_path` is the robot config (None: the humanoid)."""
 
     variant: str
     index: int
@@ -108,8 +109,12 @@ class Resources:
 
     def skill(self, variant: str, folder: str | None = None):
         """The skill model in `folder`, or the committed one of `variant` (full | no-latent), bound
-        for one character per call as the node runs it."""
+        for one character per call as the node runs it; "open-loop": the plan tracked by PD alone."""
         key = (variant, folder)
+        if variant == "open-loop" and key not in self._skills:
+            from insactor.node.plan_pd import PlanPdBaseline
+
+            self._skills[key] = PlanPdBaseline(self.robot)
         if key not in self._skills:
             from insactor.controller.commands import committed_skill_folder
             from insactor.controller.skill_model import SkillModel

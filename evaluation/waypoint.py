@@ -6,7 +6,9 @@ headless; success is the final pelvis within 0.5 m of the goal. On another robot
 square and the radius scale by its leg-length ratio (`sim.standing.size_scale`: the OP3's 0.245
 makes them 1.47 x 1.47 m and 0.12 m). Rows (as Table 3): language + waypoint, waypoint only
 (the planner's unconditional model), language only (no waypoint given; success still scored
-against the goal), and the DReCon-like row (the no-latent skill model tracking the same plans).
+against the goal), and the DReCon-like row (the no-latent skill model tracking the same plans);
+then a baseline the paper does not have: the same plans tracked open loop by PD alone
+(`node.plan_pd.PlanPdBaseline`, no skill model).
 Within a seed every row sees the same goals and captions (held-out paraphrases); each seed draws
 new ones. Figures are means over seeds with 95% t intervals.
 """
@@ -45,6 +47,7 @@ VARIANTS = (
     WaypointVariant("waypoint only", False, True, "full", "unconditional"),
     WaypointVariant("language only", True, False, "full", "diffusion"),
     WaypointVariant("no-latent (DReCon-like)", True, True, "no-latent", "diffusion"),
+    WaypointVariant("open-loop PD (no skills)", True, True, "open-loop", "diffusion"),
 )
 
 PAPER_TABLE3 = {
@@ -140,7 +143,7 @@ def summarize_waypoint(config: WaypointConfig, results: list[EpisodeResult], sco
             "name": variant.name, "language": variant.language, "waypoint": variant.waypoint, "skills": variant.skills,
             "planner": variant.planner, "episodes": len(mine),
             **{key: interval95([s[key] for s in per_seed]).as_json() for key in per_seed[0]},
-            "per_seed": per_seed, "paper": PAPER_TABLE3[variant.name],
+            "per_seed": per_seed, "paper": PAPER_TABLE3.get(variant.name),
         })
     head = rows[0]
     return {

@@ -13,7 +13,7 @@ def test_eval_waypoint_prints_the_issue_keys_as_json(capsys):
     assert main(["eval", "waypoint", "--episodes", "1", "--seeds", "1", "--workers", "1", "--no-fidelity", "--json"]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert {"success_rate", "fall_rate", "episodes", "variants"} <= set(out)
-    assert out["episodes"] == 1 and len(out["variants"]) == 4 and len(out["per_episode"]) == 4
+    assert out["episodes"] == 1 and len(out["variants"]) == 5 and len(out["per_episode"]) == 5
     for row in out["variants"]:
         assert row["success_rate"]["mean"] in (0.0, 1.0) and row["success_rate"]["ci95"] is None
         assert row["episodes"] == 1

@@ -33,7 +33,7 @@ def test_on_the_op3_the_goals_are_the_humanoids_scaled_by_its_leg_length_and_an_
     assert ({s.robot_path for s in op3}, {s.ticks for s in op3}, {s.ticks for s in humanoid}) == ({op3_path}, {408}, {196})
 
 
-def test_waypoint_rows_are_the_papers_table_3():
+def test_waypoint_rows_are_the_papers_table_3_and_an_open_loop_pd_baseline():
     specs = waypoint_specs(WaypointConfig(episodes=1, seeds=1))
     rows = {s.variant: (s.use_waypoint, s.planner, s.skills) for s in specs}
     assert rows == {
@@ -41,6 +41,7 @@ def test_waypoint_rows_are_the_papers_table_3():
         "waypoint only": (True, "unconditional", "full"),
         "language only": (False, "diffusion", "full"),
         "no-latent (DReCon-like)": (True, "diffusion", "no-latent"),
+        "open-loop PD (no skills)": (True, "diffusion", "open-loop"),
     }
 
 
