@@ -1,6 +1,5 @@
-"""Benchmark: run-time inference of the skill encoder + decoder (one ONNX call) on one core, as JSON.
-
-Also times the numpy feature computation that precedes each call. Pin to one core with
+"""Benchmark: the skill tick on one core, as JSON: the numpy features, the encoder + decoder (one
+ONNX call) and the two together, as the node's control thread runs them. Pin to one core with
 `taskset -c 0 python benchmarks/skill_latency.py [--model DIR]`.
 """
 

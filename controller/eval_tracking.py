@@ -15,10 +15,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from insactor.controller.reference import ReferenceMotion, TargetParts, fell_off_reference
-from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.skill_features import PlanTargets, body_pos_heading, heading, world_features
 from insactor.controller.skill_model import SkillModel
 from insactor.sim.perturb import PerturbConfig
-from insactor.sim.rotations import heading_angle
 from insactor.sim.standing import size_scale
 from insactor.sim.world import World
 
@@ -45,27 +44,28 @@ class EpisodeResult:
     heading_error_deg: float
 
 
-def track(world: World, model: SkillModel, ref: ReferenceMotion, parts: TargetParts, start: int, ticks: int) -> EpisodeResult:
-    """Follow `ref` from frame `start` for `ticks` control ticks with the skill model."""
+def track(world: World, model: SkillModel, ref: ReferenceMotion, frames: PlanTargets, start: int, ticks: int) -> EpisodeResult:
+    """Follow `ref` (its frames ready as `frames`) from frame `start` for `ticks` control ticks with the skill model."""
+    parts = frames.parts
     world.reset_to_qpos(ref.qpos[start], ref.qvel[start])
     fell_at_s = None
     local_errors, mean_errors = [], []
     targets = ref.qpos[start, world.layout.hinge_qpos]
     for k in range(ticks):
         frame = start + k + 1
-        qpos, qvel = world.robot_coordinates()
-        cur = current_features(qpos, qvel, body_pos_heading(world))
-        tgt = parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
+        qpos = world.data.qpos
+        cur = world_features(world)
+        tgt = frames.features(frame, qpos[:2], heading(qpos))
         targets = model.limit(model.act(cur[None], tgt[None])[0], targets)
         world.step(targets)
         if fell_at_s is None and fell_off_reference(world, ref, frame):
             fell_at_s = world.robot.seconds_of(k + 1)
-        local = body_pos_heading(world)
+        local = body_pos_heading(world.data.qpos, world.data.xpos[world.index.body_ids])
         local_errors.append(np.linalg.norm((local - local[0]) - (parts.body_pos[frame] - parts.body_pos[frame][0]), axis=-1).mean())
         mean_errors.append(np.linalg.norm(world.data.xpos[world.index.body_ids] - ref.world_body_pos[frame], axis=-1).mean())
     end = start + ticks
     fell = fell_at_s is not None
-    yaw_error = heading_angle(world.data.qpos[3:7]) - parts.yaw[end]
+    yaw_error = heading(world.data.qpos) - parts.yaw[end]
     return EpisodeResult(
         reference=ref.name, start_frame=start, ticks=ticks, fell=fell, fell_at_s=fell_at_s,
         success=bool(not fell and max(mean_errors) < SUCCESS_ERROR_M * size_scale(world.robot)),
@@ -81,14 +81,14 @@ def evaluate(world: World, model: SkillModel, refs: list[ReferenceMotion], episo
     `episode_ticks` long (default: EPISODE_S at the robot's control rate)."""
     episode_ticks = episode_ticks if episode_ticks is not None else world.robot.ticks_in(EPISODE_S)
     rng = np.random.default_rng(seed)
-    parts = [TargetParts.of(r, world.layout) for r in refs]
+    frames = [PlanTargets(TargetParts.of(r, world.layout)) for r in refs]
     results = []
     for e in range(episodes):
         i = e % len(refs)
         ref = refs[i]
         ticks = min(episode_ticks, ref.frames - 1)
         start = int(rng.integers(0, ref.frames - 1 - ticks + 1))
-        results.append(track(world, model, ref, parts[i], start, ticks))
+        results.append(track(world, model, ref, frames[i], start, ticks))
     return results
 
 

@@ -16,7 +16,6 @@ from insactor.datasets.deepmimic import Clip
 from insactor.robot import RobotConfig
 from insactor.sim.layout import RobotLayout
 from insactor.sim.model import build_model, model_index
-from insactor.controller.skill_features import target_features
 from insactor.sim.rotations import heading_angle, quat_conj, quat_mul, quat_normalize, quat_to_mat, rotate, yaw_quat
 from insactor.sim.standing import size_scale
 from insactor.sim.state import heading_to_world, state_from_data, state_to_qpos_qvel
@@ -142,12 +141,6 @@ class TargetParts:
     def frames(self) -> int:
         """Number of frames."""
         return len(self.xy)
-
-    def features(self, frame: int, current_xy: np.ndarray, current_yaw: float) -> np.ndarray:
-        return target_features(
-            current_xy, np.asarray(current_yaw), self.xy[frame], self.yaw[frame], self.body_pos[frame],
-            self.body_quat[frame], self.root_linvel[frame], self.root_angvel[frame], self.hinges[frame],
-        )
 
 
 FALL_PELVIS_DROP_M = 0.3

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from insactor.controller.reference import ReferenceMotion, TargetParts
-from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.skill_features import PlanTargets, heading, world_features
 from insactor.controller.skill_model import SkillModel
-from insactor.sim.rotations import heading_angle
 from insactor.sim.world import World
 
 
@@ -21,14 +20,14 @@ class SkillTracker:
         self.world = world
         self.model = model
         self.ref = ref
-        self.parts = TargetParts.of(ref, world.layout)
+        self.frames = PlanTargets(TargetParts.of(ref, world.layout))
         self.name = f"{model.name} tracking {ref.name}"
         self.last_targets_rad = world.joint_positions()
 
     def targets(self, tick: int) -> np.ndarray:
         frame = min(tick + 1, self.ref.frames - 1)
-        qpos, qvel = self.world.robot_coordinates()
-        cur = current_features(qpos, qvel, body_pos_heading(self.world))
-        tgt = self.parts.features(frame, qpos[:2], heading_angle(qpos[3:7]))
+        qpos = self.world.data.qpos
+        cur = world_features(self.world)
+        tgt = self.frames.features(frame, qpos[:2], heading(qpos))
         self.last_targets_rad = self.model.limit(self.model.act(cur[None], tgt[None])[0], self.last_targets_rad)
         return self.last_targets_rad

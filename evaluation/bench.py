@@ -1,5 +1,5 @@
 """`insactor bench`: the run-time figures in one JSON object, medians and p99s: planner latency (the
-default model and its int8 copy, plan by plan in turn), skill inference latency, skill-loop lateness (paced), node speed vs real time (headless) and the
+default model and its int8 copy, plan by plan in turn), skill tick latency (features + inference), skill-loop lateness (paced), node speed vs real time (headless) and the
 HAL cycle on both emulated buses. Each part is the measurement of its benchmarks/ script."""
 
 from __future__ import annotations
@@ -51,7 +51,8 @@ def run_bench(config: BenchConfig = BenchConfig()) -> dict:
 
 def bench_lines(result: dict) -> list[str]:
     """The headline figures as lines of text."""
-    p, q, s = result["planner_latency_ms"], result["planner_int8_latency_ms"], result["skill_latency_us"]["encoder_decoder_us"]
+    p, q, skill = result["planner_latency_ms"], result["planner_int8_latency_ms"], result["skill_latency_us"]
+    s, tick = skill["encoder_decoder_us"], skill["skill_tick_us"]
     h, r = result["node_headless"], result["node_paced"]
     late = r["loop_late_us"]
     lines = [
@@ -60,7 +61,7 @@ def bench_lines(result: dict) -> list[str]:
         f"planner int8 copy: waypoint plans p50 {q['p50_ms']:.1f} ms, p99 {q['p99_ms']:.1f} ms; without a waypoint: "
         f"p50 {q['without_waypoint']['p50_ms']:.1f} ms, p99 {q['without_waypoint']['p99_ms']:.1f} ms "
         f"(x{q['p50_ratio_to_default']['waypoint']:.2f} / x{q['p50_ratio_to_default']['without_waypoint']:.2f} the default model's p50s)",
-        f"skill inference: p50 {s['p50']:.0f} us, p99 {s['p99']:.0f} us",
+        f"skill tick (features + inference): p50 {tick['p50']:.0f} us, p99 {tick['p99']:.0f} us; inference alone: p50 {s['p50']:.0f} us, p99 {s['p99']:.0f} us",
         f"node headless: {h['realtime_factor']:.1f}x real time ({h['loop_only_realtime_factor']:.1f}x without waiting for plans)",
         f"skill loop lateness (paced, 30 Hz): p50 {late['p50']:.0f} us, p99 {late['p99']:.0f} us, {r['missed_deadlines']} missed of {r['ticks']}",
     ]

@@ -1,5 +1,7 @@
-"""Skill inference latency: the encoder + decoder (one ONNX call) and the numpy features before it,
-on the walk clip (the measurement of benchmarks/skill_latency.py and `insactor bench`)."""
+"""Skill tick latency on the walk clip, as the node's control thread runs it: the numpy features
+(controller.skill_features: the measured state's and the next frame's) and the encoder + decoder
+(one ONNX call through the node's I/O binding, node.policy.BoundSkill), each timed and their sum
+(the measurement of benchmarks/skill_latency.py and `insactor bench`)."""
 
 from __future__ import annotations
 
@@ -10,40 +12,44 @@ import numpy as np
 
 from insactor.controller.commands import committed_skill_folder
 from insactor.controller.reference import TargetParts, reference_from_clip
-from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.skill_features import PlanTargets, current_features, heading
 from insactor.controller.skill_model import SkillModel
 from insactor.datasets.deepmimic import import_clip
+from insactor.node.policy import BoundSkill
 from insactor.percentiles import percentile_summary
 from insactor.robot import load_robot
-from insactor.sim.rotations import heading_angle
 from insactor.sim.world import World
 
 WARMUP_CALLS = 100
 
 
 def skill_latency(model: Path | None = None, calls: int = 5000) -> dict:
-    """Percentiles of `calls` skill calls (the first WARMUP_CALLS left out) with the world held at the clip's first frame."""
+    """Percentiles (us) of `calls` skill ticks (the first WARMUP_CALLS left out) with the world held
+    at the clip's first frame: features, inference and the whole tick (features + inference)."""
     robot = load_robot()
     folder = model or committed_skill_folder("full")
     skill = SkillModel(folder, robot)
+    bound = BoundSkill(skill)
     world = World(robot)
     ref = reference_from_clip(import_clip("humanoid3d_walk", robot), robot, model=world.model)
-    parts = TargetParts.of(ref, world.layout)
+    targets = PlanTargets(TargetParts.of(ref, world.layout))
     world.reset_to_qpos(ref.qpos[0], ref.qvel[0])
-    infer, features = [], []
+    body_ids = world.index.body_ids
+    features_s, infer_s = np.empty(calls), np.empty(calls)
     for k in range(calls):
         frame = 1 + k % (ref.frames - 2)
         t0 = time.perf_counter()
         q, v = world.robot_coordinates()
-        cur = current_features(q, v, body_pos_heading(world))[None]
-        tgt = parts.features(frame, q[:2], heading_angle(q[3:7]))[None]
+        cur = current_features(q, v, world.data.xpos[body_ids])
+        tgt = targets.features(frame, q[:2], heading(q))
         t1 = time.perf_counter()
-        skill.act(cur, tgt)
+        bound.act(cur, tgt)
         t2 = time.perf_counter()
-        features.append(t1 - t0)
-        infer.append(t2 - t1)
+        features_s[k], infer_s[k] = t1 - t0, t2 - t1
+    keep = slice(WARMUP_CALLS, None)
     return {
         "model": str(folder), "variant": skill.manifest.variant, "calls": calls, "intra_op_threads": 1,
-        "encoder_decoder_us": percentile_summary(np.asarray(infer[WARMUP_CALLS:]) * 1e6),
-        "features_us": percentile_summary(np.asarray(features[WARMUP_CALLS:]) * 1e6),
+        "encoder_decoder_us": percentile_summary(infer_s[keep] * 1e6),
+        "features_us": percentile_summary(features_s[keep] * 1e6),
+        "skill_tick_us": percentile_summary((features_s[keep] + infer_s[keep]) * 1e6),
     }

@@ -157,7 +157,7 @@ class EpisodeRecorder:
         else:
             parts = node.buffer.active.targets.parts
             self.root_error_m.append(float(np.linalg.norm(world.data.qpos[:2] - parts.xy[frame])))
-            local, planned = body_pos_heading(world), parts.body_pos[frame]
+            local, planned = body_pos_heading(world.data.qpos, world.data.xpos[world.index.body_ids]), parts.body_pos[frame]
             self.mpjpe_m.append(float(np.linalg.norm((local - local[0]) - (planned - planned[0]), axis=-1).mean()))
         self._film(node.tick)
         return True

@@ -16,12 +16,12 @@ from typing import Callable, Protocol
 import mujoco
 import numpy as np
 
+from insactor.controller.skill_features import current_features
 from insactor.hal.interface import ImuReading, JointState
 from insactor.hal.mujoco_backend import armed_in_simulation
 from insactor.hal.safety import SafetyLayer, SafetyState
 from insactor.hal.stop_signals import StopSignals
 from insactor.node.estimator import StateEstimator
-from insactor.node.features import current_features
 from insactor.sim.layout import RobotLayout
 from insactor.sim.rotations import yaw_quat
 from insactor.sim.standing import standing_qpos

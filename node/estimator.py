@@ -53,7 +53,7 @@ class Estimate:
 
 class StateEstimator:
     """Root state from joint readings and the IMU; `data` and `index` hold the estimated kinematics
-    (so `controller.skill_features.body_pos_heading(estimator)` works on it as on a World)."""
+    (so `controller.skill_features.world_features(estimator)` works on it as on a World)."""
 
     def __init__(self, robot: RobotConfig, start_xy: tuple[float, float] = (0.0, 0.0)):
         self.robot = robot

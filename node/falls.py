@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from insactor.controller.skill_features import heading
 from insactor.node.backends import Measured
 from insactor.node.config import FallRecovery
-from insactor.node.features import heading
 from insactor.node.goals import GoalTracker
 from insactor.node.history import StateHistory
 from insactor.node.messages import PlanReason

@@ -19,12 +19,12 @@ from typing import Any, Callable
 
 import numpy as np
 
+from insactor.controller.skill_features import PlanTargets, heading
 from insactor.errors import UserError
 from insactor.hal.interface import HalFault
 from insactor.node.backends import Measured
 from insactor.node.config import NodeConfig
 from insactor.node.falls import FallMonitor
-from insactor.node.features import PlanTargets, heading
 from insactor.node.goals import GoalTracker
 from insactor.node.history import StateHistory
 from insactor.node.messages import Instruction, PlanResult

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from insactor.node.features import PlanTargets
+from insactor.controller.skill_features import PlanTargets
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from insactor.controller.skill_features import PlanTargets
 from insactor.node.config import PlanLimits
-from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanResult
 
 

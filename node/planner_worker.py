@@ -24,9 +24,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from insactor.controller.skill_features import PlanTargets
 from insactor.errors import UserError
 from insactor.hal.stop_signals import stop_held
-from insactor.node.features import PlanTargets
 from insactor.node.messages import PlanJob, PlanResult
 from insactor.node.plan_parts import plan_parts, planned_posture, states_from_joints
 from insactor.sim.rotations import heading_angle

@@ -11,9 +11,9 @@ from typing import Any, Callable
 import mujoco
 import numpy as np
 
+from insactor.controller.skill_features import PlanTargets
 from insactor.node.config import NodeConfig
 from insactor.node.loop import Node
-from insactor.node.features import PlanTargets
 from insactor.node.messages import Instruction
 from insactor.node.plan_parts import plan_parts
 from insactor.node.planner_worker import PlannerSpec, make_planner

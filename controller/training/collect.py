@@ -27,11 +27,10 @@ import mujoco
 import numpy as np
 
 from insactor.controller.reference import ReferenceMotion, TargetParts, fell_off_reference
-from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.skill_features import PlanTargets, heading, world_features
 from insactor.controller.target_rate_limit import soft_rate_limit
 from insactor.robot import RobotConfig
 from insactor.sim.model import build_model, model_index
-from insactor.sim.rotations import heading_angle
 from insactor.sim.standing import size_scale
 from insactor.sim.world import World
 
@@ -92,7 +91,7 @@ class WorldGroup:
         """The stray distance that resets a world, in the robot's metres."""
         self.worlds = [World(robot, None, seed=seed + k) for k in world_ids]
         layout = self.worlds[0].layout
-        self.parts = [TargetParts.of(r, layout) for r in refs]
+        self.frames = [PlanTargets(TargetParts.of(r, layout)) for r in refs]
 
     def reset(self, which: np.ndarray, ref_id: np.ndarray, frame: np.ndarray) -> None:
         """Put the worlds `which` (indices into this group) on frame `frame` of reference `ref_id`."""
@@ -104,9 +103,9 @@ class WorldGroup:
         """Current features of every world and target features of the frame after `frame`."""
         cur, tgt = [], []
         for w, r, f in zip(self.worlds, ref_id, frame):
-            q, v = w.robot_coordinates()
-            cur.append(current_features(q, v, body_pos_heading(w)))
-            tgt.append(self.parts[r].features(f + 1, q[:2], heading_angle(q[3:7])))
+            q = w.data.qpos
+            cur.append(world_features(w))
+            tgt.append(self.frames[r].features(f + 1, q[:2], heading(q)))
         return np.asarray(cur), np.asarray(tgt)
 
     def step(self, targets: np.ndarray, ref_id: np.ndarray, frame: np.ndarray, restart: np.ndarray,

@@ -19,12 +19,11 @@ import numpy as np
 import torch
 
 from insactor.controller.reference import TargetParts
-from insactor.controller.skill_features import body_pos_heading, current_features
+from insactor.controller.skill_features import PlanTargets, heading, world_features
 from insactor.controller.training.config import SkillTrainConfig
 from insactor.controller.training.torch_kinematics import heading_frame_bodies, yaw_mat
 from insactor.controller.training.train_skills import SkillTrainer, _sim_tensors
 from insactor.robot import load_robot
-from insactor.sim.rotations import heading_angle
 from insactor.sim.world import World
 
 
@@ -41,7 +40,7 @@ def load_trainer(run: Path, robot_path: Path | None) -> SkillTrainer:
 def closed_loop_errors(trainer: SkillTrainer, start: int, ticks: int) -> tuple[list[float], list[float]]:
     """Mean world body-position error per tick in the world model and in MuJoCo, on the first reference."""
     world, ref = World(trainer.robot), trainer.refs[0]
-    parts = TargetParts.of(ref, world.layout)
+    targets = PlanTargets(TargetParts.of(ref, world.layout))
     world.reset_to_qpos(ref.qpos[start], ref.qvel[start])
     qs, xy, yaw = _sim_tensors(ref.qpos[start][None], ref.qvel[start][None])
     model_err, sim_err = [], []
@@ -54,9 +53,9 @@ def closed_loop_errors(trainer: SkillTrainer, start: int, ticks: int) -> tuple[l
             body, _ = heading_frame_bodies(trainer.fk, qs)
             pos = (yaw_mat(yaw)[:, None] @ body.unsqueeze(-1)).squeeze(-1) + torch.cat([xy, torch.zeros(1, 1)], -1)[:, None]
             model_err.append(float((pos - trainer.ref.world_pos[g]).norm(dim=-1).mean()))
-            q, v = world.robot_coordinates()
-            cur = current_features(q, v, body_pos_heading(world))
-            tgt = parts.features(start + k + 1, q[:2], heading_angle(q[3:7]))
+            q = world.data.qpos
+            cur = world_features(world)
+            tgt = targets.features(start + k + 1, q[:2], heading(q))
             act, _ = trainer.skill(torch.tensor(cur[None], dtype=torch.float32), torch.tensor(tgt[None], dtype=torch.float32), sample=False)
             world.step(act[0].numpy())
             sim_err.append(float(np.linalg.norm(world.data.xpos[world.index.body_ids] - ref.world_body_pos[start + k + 1], axis=-1).mean()))

@@ -1,4 +1,4 @@
-"""Differentiable kinematics and skill features in torch, mirroring controller/skill_features.py.
+"""Differentiable kinematics and skill features in torch, the twin of controller/skill_features.py.
 
 Forward kinematics of the humanoid from (root height, root tilt, hinge angles) gives body positions
 in the heading frame; the target features are the same numbers the run time computes with numpy.
@@ -108,7 +108,7 @@ def target_features(
     target_root_angvel: torch.Tensor,
     target_hinges: torch.Tensor,
 ) -> torch.Tensor:
-    """Torch twin of skill_features.target_features (target rotations as matrices (..., B, 3, 3))."""
+    """Torch twin of skill_features.PlanTargets.features, batched (target rotations as matrices (..., B, 3, 3))."""
     turn = yaw_mat(target_yaw - current_yaw)
     shift = target_xy - current_xy
     c, s = torch.cos(-current_yaw), torch.sin(-current_yaw)

@@ -76,7 +76,9 @@ class RefTensors:
 
 
 def _sim_tensors(qpos: np.ndarray, qvel: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    return (torch.tensor(qstate(qpos, qvel), dtype=torch.float32), torch.tensor(qpos[:, :2], dtype=torch.float32),
+    """qstate, root xy and heading of rows of qpos (N, nq) and qvel (N, nv), as float32 tensors."""
+    states = np.asarray([qstate(q, v) for q, v in zip(qpos, qvel)]).reshape(len(qpos), -1)
+    return (torch.tensor(states, dtype=torch.float32), torch.tensor(qpos[:, :2], dtype=torch.float32),
             torch.tensor(heading_angle(qpos[:, 3:7]), dtype=torch.float32))
 
 

@@ -11,7 +11,7 @@ def test_bench_prints_one_json_object_with_medians_and_p99s(capsys):
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert {"p50_ms", "p99_ms"} <= set(out["planner_latency_ms"]) and {"p50_ms", "p99_ms"} <= set(out["planner_latency_ms"]["without_waypoint"])
     assert {"p50_ms", "p99_ms", "without_waypoint", "p50_ratio_to_default"} <= set(out["planner_int8_latency_ms"])
-    assert {"p50", "p99"} <= set(out["skill_latency_us"]["encoder_decoder_us"])
+    assert all({"p50", "p99"} <= set(out["skill_latency_us"][k]) for k in ("encoder_decoder_us", "features_us", "skill_tick_us"))
     assert {"p50", "p99"} <= set(out["node_paced"]["loop_late_us"])
     assert out["node_paced"]["ticks"] == 30 and out["node_headless"]["ticks"] == 30
     assert out["node_headless"]["realtime_factor"] > 0

@@ -8,13 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from insactor.controller.skill_features import FeatureSizes, body_pos_heading, current_features
+from insactor.controller.skill_features import FeatureSizes, PlanTargets, world_features
 from insactor.errors import ConfigError
 from insactor.hal.mujoco_backend import MujocoHal
 from insactor.hal.safety import SafetyConfig, SafetyLayer, SafetyState
 from insactor.node.backends import simulated
 from insactor.node.estimator import StateEstimator
-from insactor.node.features import PlanTargets
 from insactor.node.plan_parts import plan_parts
 from insactor.robot import load_robot
 from insactor.sim.runner import RunOptions, run
@@ -84,8 +83,8 @@ def test_a_foot_that_is_not_a_body_of_the_robot_is_refused(biped):
 def test_the_skill_features_follow_its_hinge_and_body_counts(world):
     sizes = FeatureSizes.of(world.layout)
     assert (sizes.qstate, sizes.current, sizes.target) == (11 + 2 * 6, 11 + 2 * 6 + 3 * 7, 9 * 7 + 6 + 6)
-    q, v = world.robot_coordinates()
-    current = current_features(q, v, body_pos_heading(world))
+    q, _ = world.robot_coordinates()
+    current = world_features(world)
     assert current.shape == (sizes.current,)
     np.testing.assert_array_equal(current[sizes.qstate_hinges], world.joint_positions())
     plan = PlanTargets(plan_parts(world.model, world.index, world.state()[None]))

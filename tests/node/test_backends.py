@@ -4,8 +4,8 @@ kinematics only, and a run goes through the same states as with a full forward p
 import mujoco
 import numpy as np
 
+from insactor.controller.skill_features import current_features
 from insactor.node.backends import simulated
-from insactor.node.features import current_features
 from insactor.node.session import standing_qpos
 from insactor.sim.world import World
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from insactor.node.config import PlanLimits
 from insactor.controller.reference import TargetParts
-from insactor.node.features import PlanTargets
+from insactor.controller.skill_features import PlanTargets
+from insactor.node.config import PlanLimits
 from insactor.node.messages import PlanResult
 from insactor.node.plan_parts import plan_parts
 from insactor.node.plan_buffer import PlanBuffer, bad_frames, frame_problems
@@ -34,7 +34,8 @@ def test_nan_and_out_of_range_frames_are_counted_one_each(targets):
 
 
 def _result(request_tick, history_frames, frames=20):
-    parts = TargetParts(*(np.zeros((frames, 13, 4)) for _ in range(7)))
+    parts = TargetParts(np.zeros((frames, 2)), np.zeros(frames), np.zeros((frames, 13, 3)), np.tile([1.0, 0.0, 0.0, 0.0], (frames, 13, 1)),
+                        np.zeros((frames, 3)), np.zeros((frames, 3)), np.zeros((frames, 28)))
     return PlanResult(1, request_tick, "start", "t", (), None, PlanTargets(parts), history_frames, (), (), 1.0)
 
 
