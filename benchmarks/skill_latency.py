@@ -1,5 +1,6 @@
 """Benchmark: the skill tick on one core, as JSON: the numpy features, the encoder + decoder (one
-ONNX call) and the two together, as the node's control thread runs them. Pin to one core with
+ONNX call) and the two together, as the node's control thread runs them (SCHED_FIFO where
+permitted; `--normal-priority` for the default scheduler). Pin to one core with
 `taskset -c 0 python benchmarks/skill_latency.py [--model DIR]`.
 """
 
@@ -17,8 +18,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", type=Path, default=committed_skill_folder("full"))
     parser.add_argument("--calls", type=int, default=5000)
+    parser.add_argument("--normal-priority", action="store_true", help="run at normal priority, not SCHED_FIFO")
     args = parser.parse_args()
-    print(json.dumps({"benchmark": "skill_latency", **skill_latency(args.model, args.calls)}))
+    print(json.dumps({"benchmark": "skill_latency", **skill_latency(args.model, args.calls, realtime=not args.normal_priority)}))
 
 
 if __name__ == "__main__":

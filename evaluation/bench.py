@@ -38,7 +38,7 @@ def run_bench(config: BenchConfig = BenchConfig()) -> dict:
     out["planner_latency_ms"] = {"ddim_steps": config.ddim_steps, **row}
     out["planner_int8_latency_ms"] = {"ddim_steps": config.ddim_steps, **int8,
                                       "p50_ratio_to_default": {k: round(1.0 / v, 3) for k, v in ratios.items()}}
-    out["skill_latency_us"] = skill_latency(calls=config.skill_calls)
+    out["skill_latency_us"] = skill_latency(calls=config.skill_calls, cpu=config.cpu)
     headless = run_node("process", config.headless_s, config.instruction_every_s, None, False, None)
     out["node_headless"] = public(headless)
     paced = run_node("process", config.paced_s, config.instruction_every_s, None, True, config.cpu)
