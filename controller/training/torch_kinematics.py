@@ -12,21 +12,13 @@ import torch
 
 from insactor.controller.skill_features import FeatureSizes
 from insactor.sim.layout import FREE_JOINT_QPOS
+from insactor.sim import rotations
 from insactor.sim.model import ModelIndex
 
 
 def quat_to_mat(q: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices (..., 3, 3) of quaternions (..., 4), w x y z (normalised here)."""
-    q = q / q.norm(dim=-1, keepdim=True)
-    w, x, y, z = q.unbind(-1)
-    return torch.stack(
-        [
-            torch.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            torch.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            torch.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4), w x y z (normalised here): sim.rotations.quat_to_mat in torch."""
+    return rotations.quat_to_mat(q / q.norm(dim=-1, keepdim=True), torch.stack)
 
 
 def yaw_mat(yaw: torch.Tensor) -> torch.Tensor:
