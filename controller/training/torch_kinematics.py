@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from insactor.controller.skill_features import FeatureSizes
-from insactor.sim.layout import FREE_JOINT_QPOS
+from insactor.sim.layout import FREE_JOINT_QPOS, FREE_JOINT_QVEL
 from insactor.sim import rotations
 from insactor.sim.model import ModelIndex
 
@@ -78,6 +78,20 @@ class HumanoidFK(torch.nn.Module):
 def rot6d(rot: torch.Tensor) -> torch.Tensor:
     """First two columns of rotation matrices (..., 3, 3) -> (..., 6)."""
     return torch.cat([rot[..., :, 0], rot[..., :, 1]], -1)
+
+
+def qstate(qpos: torch.Tensor, qvel: torch.Tensor) -> torch.Tensor:
+    """Torch twin of skill_features.qstate for rows of qpos (..., nq) and qvel (..., nv) at once."""
+    root = qpos[..., 3:7] / qpos[..., 3:7].norm(dim=-1, keepdim=True)
+    w, x, y, z = torch.where(root[..., :1] < 0, -root, root).unbind(-1)
+    yaw = torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    hw, hz = torch.cos(-yaw / 2), torch.sin(-yaw / 2)
+    tilt = torch.stack([hw * w - hz * z, hw * x - hz * y, hw * y + hz * x, hw * z + hz * w], -1)
+    tilt = tilt / tilt.norm(dim=-1, keepdim=True)
+    c, s = torch.cos(-yaw), torch.sin(-yaw)
+    linvel = torch.stack([c * qvel[..., 0] - s * qvel[..., 1], s * qvel[..., 0] + c * qvel[..., 1], qvel[..., 2]], -1)
+    return torch.cat([torch.where(tilt[..., :1] < 0, -tilt, tilt), qpos[..., 2:3], linvel, qvel[..., 3:FREE_JOINT_QVEL],
+                      qpos[..., FREE_JOINT_QPOS:], qvel[..., FREE_JOINT_QVEL:]], -1)
 
 
 def heading_frame_bodies(fk: HumanoidFK, qstate: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -38,11 +38,10 @@ from insactor.distributed import (Dist, broadcast_object, gather_objects, local_
                                   sum_over_processes)
 from insactor.controller.plan_references import training_caption_clips, training_errands, training_plans
 from insactor.controller.reference import ReferenceMotion, TargetParts, reference_from_clip
-from insactor.controller.skill_features import qstate
 from insactor.controller.training.collect import Collector, Transitions
 from insactor.controller.training.config import SkillTrainConfig
 from insactor.controller.training.nets import MixedPrecision, SkillCVAE, SkillNetConfig, WorldModel, cpu_has_bf16_matmul
-from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies, quat_to_mat, target_features, yaw_mat
+from insactor.controller.training.torch_kinematics import HumanoidFK, heading_frame_bodies, qstate, quat_to_mat, target_features, yaw_mat
 from insactor.datasets.deepmimic import import_clip
 from insactor.errors import UserError
 from insactor.robot import RobotConfig, load_robot
@@ -76,9 +75,9 @@ class RefTensors:
 
 
 def _sim_tensors(qpos: np.ndarray, qvel: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """qstate, root xy and heading of rows of qpos (N, nq) and qvel (N, nv), as float32 tensors."""
-    states = np.asarray([qstate(q, v) for q, v in zip(qpos, qvel)]).reshape(len(qpos), -1)
-    return (torch.tensor(states, dtype=torch.float32), torch.tensor(qpos[:, :2], dtype=torch.float32),
+    """qstate (computed in float64), root xy and heading of rows of qpos (N, nq) and qvel (N, nv), as float32 tensors."""
+    states = qstate(torch.tensor(qpos, dtype=torch.float64), torch.tensor(qvel, dtype=torch.float64))
+    return (states.float(), torch.tensor(qpos[:, :2], dtype=torch.float32),
             torch.tensor(heading_angle(qpos[:, 3:7]), dtype=torch.float32))
 
 

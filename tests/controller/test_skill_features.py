@@ -89,6 +89,19 @@ def test_torch_kinematics_matches_mujoco_body_positions(walk_world):
     np.testing.assert_allclose(pos[0].numpy(), body_pos_heading(world.data.qpos, world.data.xpos[world.index.body_ids]), atol=1e-5)
 
 
+def test_torch_qstate_matches_numpy(walk_world):
+    torch = pytest.importorskip("torch")
+    from insactor.controller.training import torch_kinematics as tk
+
+    world, ref = walk_world
+    qpos = np.concatenate([ref.qpos[::40], [world.data.qpos[:35], PINNED["qpos"]]])
+    qvel = np.concatenate([ref.qvel[::40], [world.data.qvel[:34], PINNED["qvel"]]])
+    qpos[::2, 3:7] *= -1.02  # the same rotations as unnormalised quaternions of the other sign
+    expected = np.asarray([qstate(q, v) for q, v in zip(qpos, qvel)])
+    got = tk.qstate(torch.tensor(qpos, dtype=torch.float64), torch.tensor(qvel, dtype=torch.float64))
+    np.testing.assert_allclose(got.numpy(), expected, rtol=0, atol=1e-12)
+
+
 def test_torch_target_features_match_numpy(walk_world):
     torch = pytest.importorskip("torch")
     from insactor.controller.training import torch_kinematics as tk
