@@ -171,7 +171,6 @@ class PlanTargets:
         self.n_vectors = 3 * bodies + 2
         self._xy = parts.xy.tolist()
         self._yaw = parts.yaw.tolist()
-        self._turn = _rotation_buffer()
 
     @property
     def frames(self) -> int:
@@ -191,6 +190,6 @@ class PlanTargets:
         c, s = math.cos(cur_yaw), math.sin(cur_yaw)
         dx, dy = tx - cx, ty - cy
         vectors = out[:n].reshape(-1, 3)
-        np.dot(row[:n].reshape(-1, 3), heading_transpose(self._yaw[frame] - cur_yaw, self._turn), out=vectors)
+        np.dot(row[:n].reshape(-1, 3), heading_transpose(self._yaw[frame] - cur_yaw, _rotation_buffer()), out=vectors)
         vectors[:b, :2] += (c * dx + s * dy, -s * dx + c * dy)
         return out
