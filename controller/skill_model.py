@@ -26,6 +26,8 @@ from insactor.sim.model import robot_layout
 
 MANIFEST_FORMAT = "insactor-skill/1"
 ONNX_NAME = "skill.onnx"
+BATCH_DIM = "n"
+"""The name of the batch dimension of skill.onnx's inputs and outputs."""
 MANIFEST_NAME = "manifest.json"
 
 

@@ -1,13 +1,15 @@
-"""The skill model on the control thread: one character per call, through an onnxruntime I/O
-binding, so a tick allocates no input or output arrays (`SkillModel.act` casts both inputs and
-builds the feed dictionary and the output list every call)."""
+"""The skill model on the control thread: one character per call, on a session of its own whose
+batch dimension is fixed to 1 (onnxruntime folds the graph's shape computations) and through an
+onnxruntime I/O binding, so a tick allocates no input or output arrays (`SkillModel.act` casts
+both inputs and builds the feed dictionary and the output list every call)."""
 
 from __future__ import annotations
 
 import numpy as np
 import onnxruntime as ort
 
-from insactor.controller.skill_model import SkillModel
+from insactor.controller.skill_model import BATCH_DIM, ONNX_NAME, SkillModel
+from insactor.onnx_session import open_session
 
 
 class BoundSkill:
@@ -19,7 +21,8 @@ class BoundSkill:
         self._current = np.zeros((1, skill.manifest.current_dim), np.float32)
         self._target = np.zeros((1, skill.manifest.target_dim), np.float32)
         self._out = np.zeros((1, len(skill.manifest.joint_names)), np.float32)
-        self._binding = skill.session.io_binding()
+        self.session = open_session(skill.folder / ONNX_NAME, 1, {BATCH_DIM: 1})
+        self._binding = self.session.io_binding()
         self._binding.bind_ortvalue_input("current", ort.OrtValue.ortvalue_from_numpy(self._current))
         self._binding.bind_ortvalue_input("target", ort.OrtValue.ortvalue_from_numpy(self._target))
         self._binding.bind_ortvalue_output("targets_rad", ort.OrtValue.ortvalue_from_numpy(self._out))
@@ -37,5 +40,5 @@ class BoundSkill:
         """PD targets (1, joints) in rad for current and target features (1, FeatureSizes); a new array each call."""
         self._current[:] = current
         self._target[:] = target
-        self.skill.session.run_with_iobinding(self._binding)
+        self.session.run_with_iobinding(self._binding)
         return self._out.copy()

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import torch
 
-from insactor.controller.skill_model import MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest
+from insactor.controller.skill_model import BATCH_DIM, MANIFEST_FORMAT, MANIFEST_NAME, ONNX_NAME, SkillManifest
 from insactor.controller.training.nets import ExportedPolicy, MixedPrecision
 from insactor.controller.training.train_skills import SkillTrainer
 from insactor.hashing import file_sha256
@@ -36,7 +36,7 @@ def export(trainer: SkillTrainer, folder: Path, command: str | None = None) -> P
     example = (torch.zeros(1, sizes.current), torch.zeros(1, sizes.target))
     torch.onnx.export(
         graph, example, str(onnx_path), input_names=["current", "target"], output_names=["targets_rad", "z"],
-        dynamic_axes={"current": {0: "n"}, "target": {0: "n"}, "targets_rad": {0: "n"}, "z": {0: "n"}},
+        dynamic_axes={name: {0: BATCH_DIM} for name in ("current", "target", "targets_rad", "z")},
         opset_version=17, dynamo=False,
     )
     robot = trainer.robot
