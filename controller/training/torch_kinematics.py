@@ -1,4 +1,4 @@
-"""Differentiable kinematics and skill features in torch, mirroring controller/skill_features.py.
+"""Differentiable kinematics and skill features in torch, the twin of controller/skill_features.py.
 
 Forward kinematics of the humanoid from (root height, root tilt, hinge angles) gives body positions
 in the heading frame; the target features are the same numbers the run time computes with numpy.
@@ -11,22 +11,14 @@ import numpy as np
 import torch
 
 from insactor.controller.skill_features import FeatureSizes
-from insactor.sim.layout import FREE_JOINT_QPOS
+from insactor.sim.layout import FREE_JOINT_QPOS, FREE_JOINT_QVEL
+from insactor.sim import rotations
 from insactor.sim.model import ModelIndex
 
 
 def quat_to_mat(q: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices (..., 3, 3) of quaternions (..., 4), w x y z (normalised here)."""
-    q = q / q.norm(dim=-1, keepdim=True)
-    w, x, y, z = q.unbind(-1)
-    return torch.stack(
-        [
-            torch.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            torch.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            torch.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    """Rotation matrices (..., 3, 3) of quaternions (..., 4), w x y z (normalised here): sim.rotations.quat_to_mat in torch."""
+    return rotations.quat_to_mat(q / q.norm(dim=-1, keepdim=True), torch.stack)
 
 
 def yaw_mat(yaw: torch.Tensor) -> torch.Tensor:
@@ -88,6 +80,20 @@ def rot6d(rot: torch.Tensor) -> torch.Tensor:
     return torch.cat([rot[..., :, 0], rot[..., :, 1]], -1)
 
 
+def qstate(qpos: torch.Tensor, qvel: torch.Tensor) -> torch.Tensor:
+    """Torch twin of skill_features.qstate for rows of qpos (..., nq) and qvel (..., nv) at once."""
+    root = qpos[..., 3:7] / qpos[..., 3:7].norm(dim=-1, keepdim=True)
+    w, x, y, z = torch.where(root[..., :1] < 0, -root, root).unbind(-1)
+    yaw = torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    hw, hz = torch.cos(-yaw / 2), torch.sin(-yaw / 2)
+    tilt = torch.stack([hw * w - hz * z, hw * x - hz * y, hw * y + hz * x, hw * z + hz * w], -1)
+    tilt = tilt / tilt.norm(dim=-1, keepdim=True)
+    c, s = torch.cos(-yaw), torch.sin(-yaw)
+    linvel = torch.stack([c * qvel[..., 0] - s * qvel[..., 1], s * qvel[..., 0] + c * qvel[..., 1], qvel[..., 2]], -1)
+    return torch.cat([torch.where(tilt[..., :1] < 0, -tilt, tilt), qpos[..., 2:3], linvel, qvel[..., 3:FREE_JOINT_QVEL],
+                      qpos[..., FREE_JOINT_QPOS:], qvel[..., FREE_JOINT_QVEL:]], -1)
+
+
 def heading_frame_bodies(fk: HumanoidFK, qstate: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Body positions and rotations in the heading frame from a qstate (..., 11 + 2J)."""
     tilt = qstate[..., 0:4]
@@ -108,7 +114,7 @@ def target_features(
     target_root_angvel: torch.Tensor,
     target_hinges: torch.Tensor,
 ) -> torch.Tensor:
-    """Torch twin of skill_features.target_features (target rotations as matrices (..., B, 3, 3))."""
+    """Torch twin of skill_features.PlanTargets.features, batched (target rotations as matrices (..., B, 3, 3))."""
     turn = yaw_mat(target_yaw - current_yaw)
     shift = target_xy - current_xy
     c, s = torch.cos(-current_yaw), torch.sin(-current_yaw)
