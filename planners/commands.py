@@ -208,6 +208,9 @@ def add_train_planner(train_sub: argparse._SubParsersAction) -> None:
                         "student starts from the teacher unless --init-from says otherwise)")
     p.add_argument("--student-steps", type=positive_int, default=d.student_ddim_steps,
                    help="the distilled student's DDIM steps, written into its manifest (default: %(default)s)")
+    p.add_argument("--distill-guidance", action="store_true",
+                   help="the student also learns the teacher's classifier-free guidance (its guidance on plans without a goal, "
+                        "its waypoint guidance on plans with one) and is written with guidance 1.0: one network call per step")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads per process (default: %(default)s)")
     p.add_argument("--seed", type=seed, default=0)
     p.set_defaults(func=run_train_planner)
@@ -225,6 +228,8 @@ def run_train_planner(args: argparse.Namespace) -> int:
         raise UserError(f"--foot-contact-weight must be >= 0, got {args.foot_contact_weight}")
     if args.distill_from is not None and args.student_steps < 2:
         raise UserError(f"--student-steps must be >= 2 to distill, got {args.student_steps}")
+    if args.distill_guidance and args.distill_from is None:
+        raise UserError("--distill-guidance needs --distill-from: it is a way of distilling a teacher")
     if args.distill_from is not None and args.foot_contact_weight > 0:
         raise UserError("--distill-from and --foot-contact-weight do not go together: a student learns its teacher's plans")
     from insactor.planners.config import DenoiserConfig
@@ -249,6 +254,7 @@ def run_train_planner(args: argparse.Namespace) -> int:
         init_from=args.init_from or args.distill_from,
         distill_from=args.distill_from,
         student_ddim_steps=args.student_steps,
+        distill_guidance=args.distill_guidance,
         model=DenoiserConfig(plan_frames=args.plan_frames, width=args.width, layers=args.layers, heads=args.heads,
                              skip=args.skip_connection),
         corpus=CorpusConfig(plan_frames=args.plan_frames),

@@ -58,6 +58,8 @@ class TrainConfig:
     init_from: Path | None = None
     distill_from: Path | None = None
     student_ddim_steps: int = 5
+    distill_guidance: bool = False
+    """The student also learns its teacher's classifier-free guidance (`planners.distillation`)."""
     max_history_frames: int = 49
     ddim_steps: int = 10
     guidance: float = 2.5

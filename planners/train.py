@@ -8,7 +8,8 @@ them for such models), the text condition
 dropped (set to zeros) for `cond_drop` of the samples (classifier-free guidance), an EMA of the
 weights for export. With `distill_from` the run is a progressive distillation instead
 (`planners.distillation`): diffusion steps come from the student's DDIM schedule and the target is
-the teacher's two DDIM steps inverted into one. Runs unchanged under `torchrun` (DistributedDataParallel: gloo on CPU,
+the teacher's two DDIM steps inverted into one; with `distill_guidance` the teacher's steps are its
+guided predictions and the student is written with guidance 1.0 (one network call per step). Runs unchanged under `torchrun` (DistributedDataParallel: gloo on CPU,
 nccl on GPU): every process draws its own batches, rank 0 writes checkpoints and the model.
 Randomness is drawn from (seed, rank, step), so a resumed run continues exactly where it stopped.
 """
@@ -159,6 +160,15 @@ def exported_normalisation(onnx_path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(manifest.feature_mean), np.array(manifest.feature_std)
 
 
+def teacher_guidance(cfg: TrainConfig) -> tuple[float, float]:
+    """The guidance of plans without and with a goal that a teacher is sampled with: its manifest's
+    for an exported teacher, the run's `guidance` and `waypoint_guidance` for a checkpoint."""
+    if cfg.distill_from is not None and cfg.distill_from.suffix == ".onnx":
+        manifest = load_manifest(cfg.distill_from.parent / MANIFEST_NAME, check_onnx=False)
+        return manifest.guidance, manifest.goal_guidance
+    return cfg.guidance, cfg.guidance if cfg.waypoint_guidance is None else cfg.waypoint_guidance
+
+
 def train(cfg: TrainConfig, command: str) -> Path | None:
     """Train, checkpoint, export ONNX + manifest into cfg.out_dir; returns the manifest path (None on ranks > 0)."""
     torch.set_num_threads(cfg.threads)
@@ -195,7 +205,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
     if cfg.distill_from is not None:
         teacher = Denoiser(cfg.model, cfg.schedule)
         init_weights(teacher, cfg.distill_from)
-        distillation = Distillation(teacher.to(dist.device), TorchDDIM(cfg.schedule, cfg.student_ddim_steps, dist.device))
+        guidance = teacher_guidance(cfg) if cfg.distill_guidance else (1.0, 1.0)
+        distillation = Distillation(teacher.to(dist.device), TorchDDIM(cfg.schedule, cfg.student_ddim_steps, dist.device), *guidance)
     ema = copy.deepcopy(model).requires_grad_(False)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     ckpt_path = ckpt_path_of(cfg)
@@ -272,6 +283,7 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         return None
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
     onnx_path = cfg.out_dir / ONNX_NAME
+    guided_student = distillation is not None and cfg.distill_guidance
     export_onnx(copy.deepcopy(ema).cpu(), str(onnx_path))
     manifest = PlannerManifest(
         onnx_file=ONNX_NAME,
@@ -287,8 +299,8 @@ def train(cfg: TrainConfig, command: str) -> Path | None:
         diffusion=cfg.schedule,
         prediction="x0",
         ddim_steps=cfg.student_ddim_steps if distillation is not None else cfg.ddim_steps,
-        guidance=cfg.guidance,
-        waypoint_guidance=cfg.waypoint_guidance,
+        guidance=1.0 if guided_student else cfg.guidance,
+        waypoint_guidance=1.0 if guided_student else cfg.waypoint_guidance,
         corpus_hash=corpus.hash,
         vocabulary=tuple(sorted(corpus.vocabulary)),
         training=TrainingRecord(

@@ -24,8 +24,8 @@ class OracleTeacher(torch.nn.Module):
 
 
 def student():
-    """A student that samples in 5 DDIM steps: 999, 749, 500, 250, 0."""
-    return TorchDDIM(Schedule(), 5)
+    """A student that samples in 4 DDIM steps: 999, 749, 499, 249."""
+    return TorchDDIM(Schedule(), 4)
 
 
 def noised(x0, t):
@@ -35,7 +35,7 @@ def noised(x0, t):
 def test_with_a_perfect_teacher_the_target_is_the_clean_plan():
     x0 = torch.randn(3, 8, 5)
     distillation = Distillation(OracleTeacher(x0), student())
-    t, t_next = torch.tensor([999, 749, 250]), torch.tensor([749, 500, 0])
+    t, t_next = torch.tensor([999, 749, 249]), torch.tensor([749, 499, -1])
     target = distillation.target(noised(x0, t), t, t_next, torch.zeros(3, 4), x0, torch.zeros_like(x0))
     assert torch.allclose(target, x0, atol=1e-3)
 
@@ -45,7 +45,7 @@ def test_known_entries_of_the_target_are_the_known_values():
     teacher = OracleTeacher(torch.zeros(2, 8, 5))
     mask = torch.zeros(2, 8, 5)
     mask[:, 0, :2] = 1.0
-    t, t_next = torch.tensor([500, 250]), torch.tensor([250, 0])
+    t, t_next = torch.tensor([499, 249]), torch.tensor([249, -1])
     target = Distillation(teacher, student()).target(noised(x0, t), t, t_next, torch.zeros(2, 4), x0, mask)
     assert torch.equal(target[:, 0, :2], x0[:, 0, :2])
 
@@ -54,7 +54,7 @@ def test_student_steps_come_from_the_students_schedule():
     distillation = Distillation(OracleTeacher(torch.zeros(1)), student())
     t, t_next = distillation.draw_steps(torch.Generator().manual_seed(0), 200)
     pairs = {(int(a), int(b)) for a, b in zip(t, t_next)}
-    assert pairs == {(999, 749), (749, 500), (500, 250), (250, 0)}
+    assert pairs == {(999, 749), (749, 499), (499, 249), (249, -1)}
 
 
 def test_a_distilled_student_is_exported_with_its_steps_and_its_teachers_normalisation(tiny_model, tiny_config, tmp_path):
@@ -86,3 +86,50 @@ def test_the_student_starts_from_its_teacher(tiny_model, tmp_path, capsys):
     assert rc == 0
     student, expected = weights_from_onnx(str(tmp_path / "student" / "planner.onnx")), weights_from_onnx(str(teacher))
     assert set(student) == set(expected) and all(torch.equal(student[k], expected[k]) for k in expected)
+
+
+class TextTeacher(torch.nn.Module):
+    """Predicts a plan made of the text's first number (0 for the unconditional zero text), whatever else it is given."""
+
+    def forward(self, x_t, t, text, known=None, mask=None):
+        return text[:, :1, None].expand_as(x_t).clone()
+
+
+def test_a_guided_teacher_step_is_the_guided_prediction_goal_plans_with_their_own_guidance():
+    x = torch.randn(2, 8, 5)
+    mask = torch.zeros(2, 8, 5)
+    mask[1, -1, :2] = 1.0
+    text = torch.full((2, 4), 0.5)
+    distillation = Distillation(TextTeacher(), student(), guidance=2.5, goal_guidance=1.5)
+    x0 = distillation.teacher_x0(x, torch.tensor([999, 999]), text, torch.zeros_like(x), mask)
+    assert torch.allclose(x0[0], torch.full((8, 5), 1.25)) and torch.allclose(x0[1], torch.full((8, 5), 0.75))
+
+
+def test_without_guidance_the_teacher_is_called_once_on_the_batch():
+    calls = []
+
+    class Counting(TextTeacher):
+        def forward(self, x_t, *rest):
+            calls.append(len(x_t))
+            return super().forward(x_t, *rest)
+
+    x = torch.randn(3, 8, 5)
+    Distillation(Counting(), student()).teacher_x0(x, torch.tensor([999] * 3), torch.ones(3, 4), torch.zeros_like(x), torch.zeros_like(x))
+    assert calls == [3]
+
+
+def test_a_student_that_learns_guidance_is_written_with_guidance_one(tiny_model, tiny_config, tmp_path):
+    from insactor.planners.train import train
+
+    teacher_onnx = tiny_model.parent / "planner.onnx"
+    cfg = dataclasses.replace(tiny_config(tmp_path, steps=2), distill_from=teacher_onnx, init_from=teacher_onnx, student_ddim_steps=2,
+                              distill_guidance=True)
+    manifest = json.loads(train(cfg, "pytest distill guidance").read_text())
+    assert manifest["guidance"] == 1.0 and manifest["waypoint_guidance"] == 1.0 and manifest["ddim_steps"] == 2
+
+
+def test_distilling_guidance_without_a_teacher_is_refused(capsys):
+    from insactor.cli import main
+
+    rc = main(["train", "planner", "--distill-guidance"])
+    assert rc == 2 and "--distill-guidance needs --distill-from" in capsys.readouterr().err
