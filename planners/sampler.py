@@ -35,6 +35,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -49,7 +50,7 @@ from insactor.planners.inpainting import SmoothInpainting
 from insactor.planners.known_frames import known_mask
 from insactor.planners.manifest import PlannerManifest, load_manifest
 from insactor.planners.root_path import heading_from_yaw_rate, root_from_feet, root_from_velocity, walk_to_goal
-from insactor.planners.text_encoder import TextEncoder, clean_text, read_in_vocabulary, unknown_words
+from insactor.planners.text_encoder import EncodedText, TextEncoder, clean_text, read_in_vocabulary, unknown_words
 from insactor.sim.state import StateLayout
 
 DEFAULT_MODEL_DIR = Path(str(resources.files("insactor.models") / "planner"))
@@ -60,6 +61,8 @@ MAX_WAYPOINT_STEP_M = 10.0
 ROOT_XY = slice(0, 2)
 FADE_FRAMES = 15
 """Frames over which a pose correction at the end of a pinned stretch fades out (0.5 s at 30 fps)."""
+TEXT_CACHE_SIZE = 64
+"""Instructions whose embedding a `Planner` keeps (`Planner.read`)."""
 LIFT_EASE_HALF_WIDTH_FRAMES = 8
 """Frames on either side over which lifting a foot out of the floor eases in and out (0.27 s at 30
 fps): a lift frame by frame steps the body up and down between neighbours."""
@@ -154,15 +157,28 @@ class Planner:
         self.encoder.load()
         self.vocabulary = frozenset(self.manifest.vocabulary)
         self.sampler = sampler
+        self.read = lru_cache(maxsize=TEXT_CACHE_SIZE)(self._read)
 
-    def denoise(self, x_t: np.ndarray, t: int, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        """Guided x0 prediction for one normalised plan (L, dim), given the known values and their
-        mask (float32, L x dim)."""
-        n = 1 if guidance == 1.0 else 2
-        feeds = {"x_t": np.repeat(x_t[None], n, 0).astype(np.float32), "t": np.full(n, t, np.int64)}
-        feeds["text"] = text[None] if n == 1 else np.stack([text, self.encoder.encode_null()])
-        feeds["known"], feeds["mask"] = np.repeat(known[None], n, 0), np.repeat(mask[None], n, 0)
-        out = self.session.run(None, feeds)[0]
+    def _read(self, text: str) -> EncodedText:
+        """A cleaned instruction as the model reads it (`read_in_vocabulary`) and its embedding;
+        `read` is this, cached per instruction, so replanning for one instruction embeds it once."""
+        encoded = self.encoder.encode(read_in_vocabulary(text, self.vocabulary))
+        encoded.embedding.setflags(write=False)
+        return encoded
+
+    def denoiser_feeds(self, text: np.ndarray, guidance: float, known: np.ndarray, mask: np.ndarray) -> dict[str, np.ndarray]:
+        """The network inputs that stay the same through one plan's steps: the text embedding (and,
+        when `guidance` is not 1, the unconditional zero text beside it: both in one batch of 2),
+        the known values and their mask (float32, L x dim), repeated to the batch."""
+        texts = text[None] if guidance == 1.0 else np.stack([text, self.encoder.encode_null()])
+        n = len(texts)
+        return {"text": texts.astype(np.float32), "known": np.repeat(known[None], n, 0), "mask": np.repeat(mask[None], n, 0)}
+
+    def denoise(self, x_t: np.ndarray, t: int, guidance: float, feeds: dict[str, np.ndarray]) -> np.ndarray:
+        """Guided x0 prediction for one normalised plan (L, dim) at step t, in one network call
+        (`feeds` from `denoiser_feeds`)."""
+        n = len(feeds["text"])
+        out = self.session.run(None, {"x_t": np.repeat(x_t[None], n, 0), "t": np.full(n, t, np.int64), **feeds})[0]
         return out[0] if n == 1 else out[1] + guidance * (out[0] - out[1])
 
     def sample(
@@ -173,13 +189,12 @@ class Planner:
         With `walk_from` (a goal plan's last known frame), every predicted x0 also walks to the goal
         in the last frame's root x, y (`root_path.walk_to_goal`)."""
         x = rng.standard_normal(target.shape).astype(np.float32)
-        mask = known.astype(np.float32)
-        known_values = np.where(known, target, 0.0).astype(np.float32)
+        feeds = self.denoiser_feeds(text, guidance, np.where(known, target, 0.0).astype(np.float32), known.astype(np.float32))
         smooth = SmoothInpainting(known, (ROOT_XY.start, ROOT_XY.start + 1), FADE_FRAMES) if self.sampler.smooth_inpainting else None
         self.scheduler.set_timesteps(steps)
         for t, t_next in zip(self.scheduler.timesteps, self.scheduler.next_timesteps):
             x = np.where(known, target, x).astype(np.float32)
-            x0 = self.denoise(x, int(t), text, guidance, known_values, mask)
+            x0 = self.denoise(x, int(t), guidance, feeds)
             x0 = smooth.apply(x0, target) if smooth is not None else np.where(known, target, x0)
             if walk_from is not None:
                 x0 = np.where(known, x0, self._walking_to_goal(x0, target, walk_from))
@@ -241,7 +256,7 @@ class Planner:
         waypoints = [np.asarray(w, dtype=float) for w in request.waypoints_xy]
         check_waypoints(waypoints, history[-1, ROOT_XY] if history is not None else np.zeros(2))
         text = clean_text(request.text)
-        encoded = self.encoder.encode(read_in_vocabulary(text, self.vocabulary))
+        encoded = self.read(text)
         rng = np.random.default_rng(request.seed)
         quarter = self.manifest.plan_frames // 4
         pieces, starts, errors = [], [], []

@@ -176,3 +176,29 @@ def test_a_plan_keeps_every_foot_out_of_the_floor_unless_asked_not_to(planner):
     unlifted = Planner(planner.manifest_path, sampler=SamplerConfig(lift_feet_onto_floor=False)).plan(request).states
     assert foot_corners(unlifted, planner.layout)[..., 2].min() < -0.01
     assert foot_corners(planner.plan(request).states, planner.layout)[..., 2].min() > -1e-9
+
+
+def test_guidance_in_one_batch_of_two_equals_a_call_each_for_the_text_and_the_zero_text(planner):
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((N, 176)).astype(np.float32)
+    known = np.zeros((N, 176), np.float32)
+    mask = np.zeros((N, 176), np.float32)
+    mask[0, :2] = 1.0
+    text = planner.read("a person walks forward").embedding
+    batched = planner.denoise(x, 500, 2.5, planner.denoiser_feeds(text, 2.5, known, mask))
+    cond, uncond = (planner.denoise(x, 500, 1.0, planner.denoiser_feeds(v, 1.0, known, mask)) for v in (text, np.zeros_like(text)))
+    assert np.allclose(batched, uncond + 2.5 * (cond - uncond), atol=1e-5)
+
+
+def test_an_instruction_is_embedded_once_and_its_cached_embedding_equals_a_fresh_one(tiny_model, monkeypatch):
+    from insactor.planners.text_encoder import TextEncoder, read_in_vocabulary
+
+    fresh = Planner(tiny_model)
+    first = fresh.plan(PlanRequest("A person  paces", seed=3))
+    calls = []
+    encode = fresh.encoder.encode
+    monkeypatch.setattr(fresh.encoder, "encode", lambda text: calls.append(text) or encode(text))
+    again = fresh.plan(PlanRequest("a person paces", seed=3))
+    assert calls == [] and np.array_equal(first.states, again.states) and again.read_as == first.read_as
+    expected = TextEncoder().encode(read_in_vocabulary("a person paces", fresh.vocabulary)).embedding
+    assert np.array_equal(fresh.read("a person paces").embedding, expected)
