@@ -1,5 +1,6 @@
 """`insactor bench`: the run-time figures in one JSON object, medians and p99s: planner latency (the
-default model and its int8 copy, plan by plan in turn), skill inference latency, skill-loop lateness (paced), node speed vs real time (headless) and the
+default model and its int8 copy, plan by plan in turn, at the default's DDIM steps and at each of
+`BenchConfig.ddim_steps`), skill inference latency, skill-loop lateness (paced), node speed vs real time (headless) and the
 HAL cycle on both emulated buses. Each part is the measurement of its benchmarks/ script."""
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ class BenchConfig:
     """Sizes of each part."""
 
     plans: int = 30
-    ddim_steps: int = 10
+    ddim_steps: tuple[int, ...] = (10,)
+    """DDIM step counts the planners are also timed at, beside the default model's own."""
     skill_calls: int = 5000
     headless_s: float = 20.0
     paced_s: float = 15.0
@@ -32,12 +34,15 @@ def run_bench(config: BenchConfig = BenchConfig()) -> dict:
 
     out = {"benchmark": "insactor bench", "config": asdict(config), "cpus": sorted(os.sched_getaffinity(0)),
            "load_avg_1m_start": round(os.getloadavg()[0], 2)}
-    planner = planner_latency(plans=config.plans, steps=(config.ddim_steps,), baseline=INT8_MODEL_DIR)
-    row = planner["ddim_steps"][str(config.ddim_steps)]
-    int8, ratios = row.pop("baseline"), row.pop("p50_ratio_to_baseline")
-    out["planner_latency_ms"] = {"ddim_steps": config.ddim_steps, **row}
-    out["planner_int8_latency_ms"] = {"ddim_steps": config.ddim_steps, **int8,
-                                      "p50_ratio_to_default": {k: round(1.0 / v, 3) for k, v in ratios.items()}}
+    planner = planner_latency(plans=config.plans, steps=config.ddim_steps, baseline=INT8_MODEL_DIR)
+    own = planner["model_ddim_steps"]
+    by_steps = {}
+    for n, row in planner["ddim_steps"].items():
+        int8, ratios = row.pop("baseline"), row.pop("p50_ratio_to_baseline")
+        by_steps[n] = {"default": row, "int8": {**int8, "p50_ratio_to_default": {k: round(1.0 / v, 3) for k, v in ratios.items()}}}
+    out["planner_latency_ms"] = {"ddim_steps": own, **by_steps[str(own)]["default"]}
+    out["planner_int8_latency_ms"] = {"ddim_steps": own, **by_steps[str(own)]["int8"]}
+    out["planner_latency_by_ddim_steps_ms"] = by_steps
     out["skill_latency_us"] = skill_latency(calls=config.skill_calls)
     headless = run_node("process", config.headless_s, config.instruction_every_s, None, False, None)
     out["node_headless"] = public(headless)
@@ -64,6 +69,10 @@ def bench_lines(result: dict) -> list[str]:
         f"node headless: {h['realtime_factor']:.1f}x real time ({h['loop_only_realtime_factor']:.1f}x without waiting for plans)",
         f"skill loop lateness (paced, 30 Hz): p50 {late['p50']:.0f} us, p99 {late['p99']:.0f} us, {r['missed_deadlines']} missed of {r['ticks']}",
     ]
+    for n, row in result["planner_latency_by_ddim_steps_ms"].items():
+        d, q = row["default"], row["int8"]
+        lines.append(f"planner at {n} DDIM steps, p99 with / without a waypoint: default {d['p99_ms']:.1f} / "
+                     f"{d['without_waypoint']['p99_ms']:.1f} ms, int8 copy {q['p99_ms']:.1f} / {q['without_waypoint']['p99_ms']:.1f} ms")
     for bus in ("dynamixel", "can"):
         c = result["hal_cycle"][bus]
         lines.append(f"HAL cycle {bus}: wall p50 {c['wall_ms']['p50']:.2f} ms, p99 {c['wall_ms']['p99']:.2f} ms; "

@@ -116,6 +116,8 @@ def _add_bench_sizes(p: argparse.ArgumentParser) -> None:
 
     d = BenchConfig()
     p.add_argument("--plans", type=positive_int, default=d.plans, help="timed plans (default: %(default)s)")
+    p.add_argument("--ddim-steps", type=positive_int, nargs="+", default=list(d.ddim_steps),
+                   help="DDIM step counts the planners are also timed at, beside the default model's own (default: %(default)s)")
     p.add_argument("--skill-calls", type=positive_int, default=d.skill_calls, help="timed skill calls (default: %(default)s)")
     p.add_argument("--headless-s", type=positive_float, default=d.headless_s, help="simulated seconds of the headless node run (default: %(default)s)")
     p.add_argument("--paced-s", type=positive_float, default=d.paced_s, help="seconds of the paced node run (default: %(default)s)")
@@ -126,7 +128,7 @@ def _add_bench_sizes(p: argparse.ArgumentParser) -> None:
 def _bench_config(args: argparse.Namespace):
     from insactor.evaluation.bench import BenchConfig
 
-    return BenchConfig(plans=args.plans, skill_calls=args.skill_calls, headless_s=args.headless_s, paced_s=args.paced_s,
+    return BenchConfig(plans=args.plans, ddim_steps=tuple(args.ddim_steps), skill_calls=args.skill_calls, headless_s=args.headless_s, paced_s=args.paced_s,
                        hal_cycles=args.hal_cycles, cpu=args.cpu)
 
 
