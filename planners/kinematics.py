@@ -15,7 +15,7 @@ from itertools import product
 import mujoco
 import numpy as np
 
-from insactor.sim.rotations import heading_angle, quat_normalize, quat_to_mat, rotate, yaw_quat
+from insactor.sim.rotations import heading_angle, quat_normalize, quat_to_mat
 from insactor.sim.state import StateLayout
 
 FOOT_BODIES = ("right_foot", "left_foot")
@@ -94,13 +94,13 @@ def foot_corners(states: np.ndarray, layout: StateLayout, feet: FootBoxes = HUMA
     """World positions (T, F, 8, 3) of the 8 corners of each foot box (quaternions taken at unit length)."""
     parts = layout.split(states)
     ids = [layout.body_names.index(n) for n in feet.bodies]
-    pos = parts["body_pos"][:, ids]
     rot = quat_to_mat(quat_normalize(parts["body_quat"][:, ids]))
-    corners = feet.corners_m
-    local = pos[:, :, None, :] + np.einsum("tfij,fcj->tfci", rot, corners)
-    yaw = yaw_quat(heading_angle(quat_normalize(parts["root_quat"])))[:, None, None, :].repeat(len(ids), axis=1).repeat(corners.shape[1], axis=2)
-    world = rotate(yaw, local)
-    world[..., :2] += parts["root_pos"][:, None, None, :2]
+    local = parts["body_pos"][:, ids, None, :] + feet.corners_m[None] @ np.swapaxes(rot, -1, -2)
+    c, s = (v[:, None, None] for v in heading_cos_sin(parts["root_quat"]))
+    root = parts["root_pos"][:, None, None, :]
+    world = local.copy()
+    world[..., 0] = c * local[..., 0] - s * local[..., 1] + root[..., 0]
+    world[..., 1] = s * local[..., 0] + c * local[..., 1] + root[..., 1]
     return world
 
 

@@ -150,3 +150,19 @@ def test_append_aligned_starts_where_the_first_ends(turn):
     assert np.allclose(joined[len(turn) - 1], flying[-1])
     step = joined[len(turn), :2] - joined[len(turn) - 1, :2]
     assert abs(float(np.linalg.norm(step)) - float(np.linalg.norm(turn[1, :2] - turn[0, :2]))) < 1e-9
+
+
+def test_foot_corners_are_the_boxes_turned_by_the_foot_then_by_the_root_heading_and_moved_by_the_root_x_y(turn):
+    from insactor.planners.kinematics import HUMANOID_FEET, foot_corners
+    from insactor.sim.rotations import heading_angle, quat_normalize, quat_to_mat, rotate, yaw_quat
+
+    states = turn[:10].copy()
+    states[:, L.root_quat] *= 1.5
+    parts = L.split(states)
+    ids = [L.body_names.index(n) for n in HUMANOID_FEET.bodies]
+    rot = quat_to_mat(quat_normalize(parts["body_quat"][:, ids]))
+    local = parts["body_pos"][:, ids, None, :] + np.einsum("tfij,fcj->tfci", rot, HUMANOID_FEET.corners_m)
+    yaw = np.broadcast_to(yaw_quat(heading_angle(quat_normalize(parts["root_quat"])))[:, None, None, :], local.shape[:-1] + (4,))
+    expected = rotate(yaw, local)
+    expected[..., :2] += parts["root_pos"][:, None, None, :2]
+    assert np.allclose(foot_corners(states, L), expected, atol=1e-12)
