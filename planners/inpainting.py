@@ -17,20 +17,18 @@ import numpy as np
 
 
 def _weights(n_frames: int, known_frames: np.ndarray, fade_frames: int | None) -> np.ndarray:
-    """(n_frames, K) weights: row t gives frame t's correction from the K known frames' corrections."""
+    """(n_frames, K) weights: row t gives frame t's correction from the K known frames' corrections
+    (a known frame's row picks its own: the interpolation between its neighbours lands on it)."""
     w = np.zeros((n_frames, len(known_frames)))
     t = np.arange(n_frames)
     after = np.searchsorted(known_frames, t)
-    for row, k in enumerate(after):
-        if k < len(known_frames) and known_frames[k] == row:
-            w[row, k] = 1.0
-        elif k == 0 or k == len(known_frames):
-            edge = 0 if k == 0 else len(known_frames) - 1
-            gap = abs(row - known_frames[edge])
-            w[row, edge] = 1.0 if fade_frames is None else max(0.0, 1.0 - gap / fade_frames)
-        else:
-            a, b = known_frames[k - 1], known_frames[k]
-            w[row, k - 1], w[row, k] = (b - row) / (b - a), (row - a) / (b - a)
+    outside = (after == 0) | (after == len(known_frames))
+    edge = np.where(after == 0, 0, len(known_frames) - 1)[outside]
+    gap = np.abs(t[outside] - known_frames[edge])
+    w[t[outside], edge] = 1.0 if fade_frames is None else np.maximum(0.0, 1.0 - gap / fade_frames)
+    k, row = after[~outside], t[~outside]
+    a, b = known_frames[k - 1], known_frames[k]
+    w[row, k - 1], w[row, k] = (b - row) / (b - a), (row - a) / (b - a)
     return w
 
 
