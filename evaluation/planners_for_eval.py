@@ -36,6 +36,7 @@ class NullTextEncoder:
 def unconditional_planner(planner: Planner) -> Planner:
     """`planner` made deaf to the instruction: it samples from the unconditional model (waypoints still inpainted)."""
     planner.encoder = NullTextEncoder()
+    planner.read.cache_clear()
     return planner
 
 

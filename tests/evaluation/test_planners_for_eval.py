@@ -6,11 +6,14 @@ from insactor.planners.corpus import deepmimic_clips, load_captions
 from insactor.planners.sampler import Planner, PlanRequest
 
 
-def test_the_unconditional_planner_ignores_the_instruction():
-    planner = unconditional_planner(Planner())
+def test_the_unconditional_planner_ignores_the_instruction_even_one_planned_before():
+    planner = Planner()
+    heard = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=5, ddim_steps=2))
+    planner = unconditional_planner(planner)
     a = planner.plan(PlanRequest("a person walks forward", waypoints_xy=((2.0, 1.0),), seed=5, ddim_steps=2))
     b = planner.plan(PlanRequest("someone does a cartwheel", waypoints_xy=((2.0, 1.0),), seed=5, ddim_steps=2))
     np.testing.assert_array_equal(a.states, b.states)
+    assert not np.array_equal(a.states, heard.states)
     assert a.read_as == "" and a.text == "a person walks forward"
     assert not NullTextEncoder().encode("anything").embedding.any()
 
