@@ -46,15 +46,12 @@ class DDIMScheduler:
         return np.sqrt(alpha_bar), np.sqrt(1.0 - alpha_bar)
 
     def set_timesteps(self, steps: int) -> None:
-        """Visit `steps` training steps, evenly spaced from the noisiest (train_steps - 1) toward the
-        clean plan, which counts as the step after 0 (999, 899, ..., 99 for 10 of 1,000): every
-        visited step removes the same share of the way, and none is spent at step 0, where the plan
-        is as good as clean. `timesteps` in the order visited, `next_timesteps` the step each moves
-        to (CLEAN_STEP after the last)."""
+        """Visit `steps` training steps, evenly spaced from the noisiest (train_steps - 1) down to 0:
+        `timesteps` in the order visited, `next_timesteps` the step each moves to (CLEAN_STEP after the last)."""
         train_steps = self.schedule.train_steps
         if not 1 <= steps <= train_steps:
             raise ValueError(f"DDIM steps must be in 1..{train_steps}, got {steps}")
-        visited = np.round(np.linspace(train_steps - 1, CLEAN_STEP, steps + 1)[:-1]).astype(np.int64)
+        visited = np.unique(np.round(np.linspace(0, train_steps - 1, steps)).astype(np.int64))[::-1].copy()
         self.timesteps = visited
         self.next_timesteps = np.append(visited[1:], CLEAN_STEP)
 

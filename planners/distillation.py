@@ -33,7 +33,7 @@ class Distillation:
     def __init__(self, teacher: Denoiser, student: TorchDDIM, guidance: float = 1.0, goal_guidance: float = 1.0):
         split = student.timesteps > 0
         if not split.any():
-            raise ValueError(f"a distilled student needs a step after step 0, got steps {student.timesteps.tolist()}")
+            raise ValueError(f"a distilled student needs a step that starts after step 0, got steps {student.timesteps.tolist()}")
         self.teacher = teacher.eval().requires_grad_(False)
         self.scheduler = student
         self.starts = torch.from_numpy(student.timesteps[split]).to(student.device)

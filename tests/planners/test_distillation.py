@@ -24,8 +24,8 @@ class OracleTeacher(torch.nn.Module):
 
 
 def student():
-    """A student that samples in 4 DDIM steps: 999, 749, 499, 249."""
-    return TorchDDIM(Schedule(), 4)
+    """A student that samples in 5 DDIM steps: 999, 749, 500, 250, 0."""
+    return TorchDDIM(Schedule(), 5)
 
 
 def noised(x0, t):
@@ -35,7 +35,7 @@ def noised(x0, t):
 def test_with_a_perfect_teacher_the_target_is_the_clean_plan():
     x0 = torch.randn(3, 8, 5)
     distillation = Distillation(OracleTeacher(x0), student())
-    t, t_next = torch.tensor([999, 749, 249]), torch.tensor([749, 499, -1])
+    t, t_next = torch.tensor([999, 749, 250]), torch.tensor([749, 500, 0])
     target = distillation.target(noised(x0, t), t, t_next, torch.zeros(3, 4), x0, torch.zeros_like(x0))
     assert torch.allclose(target, x0, atol=1e-3)
 
@@ -45,7 +45,7 @@ def test_known_entries_of_the_target_are_the_known_values():
     teacher = OracleTeacher(torch.zeros(2, 8, 5))
     mask = torch.zeros(2, 8, 5)
     mask[:, 0, :2] = 1.0
-    t, t_next = torch.tensor([499, 249]), torch.tensor([249, -1])
+    t, t_next = torch.tensor([500, 250]), torch.tensor([250, 0])
     target = Distillation(teacher, student()).target(noised(x0, t), t, t_next, torch.zeros(2, 4), x0, mask)
     assert torch.equal(target[:, 0, :2], x0[:, 0, :2])
 
@@ -54,7 +54,7 @@ def test_student_steps_come_from_the_students_schedule():
     distillation = Distillation(OracleTeacher(torch.zeros(1)), student())
     t, t_next = distillation.draw_steps(torch.Generator().manual_seed(0), 200)
     pairs = {(int(a), int(b)) for a, b in zip(t, t_next)}
-    assert pairs == {(999, 749), (749, 499), (499, 249), (249, -1)}
+    assert pairs == {(999, 749), (749, 500), (500, 250), (250, 0)}
 
 
 def test_a_distilled_student_is_exported_with_its_steps_and_its_teachers_normalisation(tiny_model, tiny_config, tmp_path):
