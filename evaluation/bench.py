@@ -14,7 +14,7 @@ class BenchConfig:
     """Sizes of each part."""
 
     plans: int = 30
-    ddim_steps: tuple[int, ...] = (10,)
+    ddim_steps: tuple[int, ...] = (3, 5)
     """DDIM step counts the planners are also timed at, beside the default model's own."""
     skill_calls: int = 5000
     headless_s: float = 20.0
