@@ -26,7 +26,7 @@ from insactor.planners.errands import draw_errand
 from insactor.planners.retarget import Retargeter
 from insactor.planners.sampler import Planner, PlanRequest, SamplerConfig
 from insactor.robot import RobotConfig
-from insactor.sim.model import build_model, model_index
+from insactor.sim.model import model_index
 from insactor.sim.standing import standing_state
 from insactor.sim.state import StateLayout
 
@@ -71,10 +71,9 @@ class _RobotPlans:
         return self.retargeter.onto_robot(plan.states, plan.fps, np.zeros(2), 0.0, self.robot.control_hz).states
 
 
-def _character_errands(character: RobotConfig, count: int, seed: int) -> list[tuple[str, np.ndarray]]:
-    """`count` (name, states) errands of the planner's character, drawn as its corpus draws them."""
+def _character_errands(character: RobotConfig, model: mujoco.MjModel, count: int, seed: int) -> list[tuple[str, np.ndarray]]:
+    """`count` (name, states) errands of the planner's character (its compiled `model`), drawn as its corpus draws them."""
     cfg = CorpusConfig()
-    model = build_model(character)
     walkers = {n: np.asarray(clip_states(import_clip(n, character), character), dtype=float) for n in WALKER_CLIPS}
     standing = standing_state(character, model)
     layout = model_index(model, character).layout.state
@@ -116,9 +115,9 @@ def training_errands(robot: RobotConfig, model: mujoco.MjModel, count: int, seed
     """`count` errands drawn as the planner's corpus draws them, from the standing pose (the
     character's, retargeted onto a robot that is not the character)."""
     if robot.retarget is None:
-        return [reference_from_states(name, states, robot, model=model) for name, states in _character_errands(robot, count, seed)]
+        return [reference_from_states(name, states, robot, model=model) for name, states in _character_errands(robot, model, count, seed)]
     retargeter = Retargeter(robot, model)
     character = retargeter.character
     return [reference_from_states(name, retargeter.onto_robot(states, character.control_hz, np.zeros(2), 0.0, robot.control_hz).states,
                                   robot, model=model)
-            for name, states in _character_errands(character, count, seed)]
+            for name, states in _character_errands(character, retargeter.character_model, count, seed)]

@@ -15,6 +15,7 @@ new ones. Figures are means over seeds with 95% t intervals.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,9 +76,9 @@ class WaypointConfig:
     full_skills_folder: str | None = None
     no_latent_skills_folder: str | None = None
 
-    @property
+    @functools.cached_property
     def robot(self) -> RobotConfig:
-        """The robot the episodes run on."""
+        """The robot the episodes run on (loaded once)."""
         return load_robot(self.robot_path)
 
     @property

@@ -29,11 +29,16 @@ class GoalTracker(NodePart):
     last_waypoint_reached: bool = field(default=False, init=False)
     arrived: bool = field(default=False, init=False)
     _resume_text: str | None = field(default=None, init=False)
+    _reach_m: float = field(init=False)
+    _arrive_m: float | None = field(init=False)
 
     def __post_init__(self, instruction: Instruction) -> None:
         self.text = instruction.text or ""
         self.waypoints = list(instruction.waypoints_xy)
         self.last_waypoint = self.waypoints[-1] if self.waypoints else None
+        scale = size_scale(self.robot)
+        self._reach_m = self.config.waypoint_reach_m * scale
+        self._arrive_m = None if self.config.arrive_m is None else self.config.arrive_m * scale
         self.records.instruction(self.text, self.waypoints)
 
     @property
@@ -60,11 +65,10 @@ class GoalTracker(NodePart):
     def check_position(self, qpos: np.ndarray, t_s: float) -> None:
         """The root at `qpos[:2]`: the next waypoint reached, the last one arrived at (the distances
         of the config scaled to the robot: `sim.standing.size_scale`)."""
-        scale = size_scale(self.robot)
-        if self.waypoints and np.hypot(*(qpos[:2] - self.waypoints[0])) < self.config.waypoint_reach_m * scale:
+        if self.waypoints and np.hypot(*(qpos[:2] - self.waypoints[0])) < self._reach_m:
             self._reached()
-        if (len(self.waypoints) == 1 and not self.arrived and not self.on_detour and self.config.arrive_m is not None
-                and np.hypot(*(qpos[:2] - self.waypoints[0])) < self.config.arrive_m * scale):
+        if (len(self.waypoints) == 1 and not self.arrived and not self.on_detour and self._arrive_m is not None
+                and np.hypot(*(qpos[:2] - self.waypoints[0])) < self._arrive_m):
             self._arrive(t_s)
 
     def _reached(self) -> None:

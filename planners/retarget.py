@@ -563,14 +563,13 @@ class Retargeter:
         plan = self.retarget(states, fps, origin_xy=np.zeros(2))
         t0 = time.perf_counter()
         moved = move_on_floor(plan.states, self.layout, root_yaw, root_xy)
-        root = np.concatenate([moved[:, self.layout.root_pos], moved[:, self.layout.root_quat]], axis=1)
-        plan = dataclasses.replace(plan, states=moved, qpos=np.concatenate([root, plan.qpos[:, root.shape[1]:]], axis=1))
-        resampled = self.resampled(plan, rate_hz)
-        return dataclasses.replace(resampled, latency_ms=resampled.latency_ms + (time.perf_counter() - t0) * 1e3)
+        return self.resampled(dataclasses.replace(plan, states=moved, latency_ms=plan.latency_ms + (time.perf_counter() - t0) * 1e3),
+                              rate_hz)
 
     def resampled(self, plan: RetargetedPlan, rate_hz: float) -> RetargetedPlan:
-        """The robot plan at `rate_hz` frames a second: states interpolated (sim/state.py's
-        resampling), hinges linearly, the per-frame figures of the nearest frame."""
+        """The robot plan at `rate_hz` frames a second: `states` interpolated (sim/state.py's
+        resampling; the root comes from them), the hinges of `qpos` linearly, the per-frame figures
+        of the nearest frame."""
         t0 = time.perf_counter()
         step = plan.fps / rate_hz
         n = len(plan.states)
