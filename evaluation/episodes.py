@@ -22,7 +22,7 @@ from insactor.node.planner_worker import PlanService, ThreadPlanner
 from insactor.node.session import NodeOptions, build_node
 from insactor.node.telemetry import NullTelemetry
 from insactor.robot import RobotConfig, load_robot
-from insactor.sim.perturb import PerturbConfig
+from insactor.sim.perturb import perturbation_for
 from insactor.sim.standing import size_scale
 from insactor.sim.state import state_from_data
 from insactor.sim.world import World
@@ -218,7 +218,7 @@ def came_within_radius(states: np.ndarray, goal_xy: tuple[float, float] | None, 
 def run_episode(spec: EpisodeSpec, resources: Resources) -> EpisodeResult:
     """Run one episode of the node in physics and score it."""
     robot = resources.robot
-    world = World(robot, PerturbConfig() if spec.perturb else None, seed=spec.seed)
+    world = World(robot, perturbation_for(robot) if spec.perturb else None, seed=spec.seed)
     world.reset_standing()
     waypoints = (spec.goal_xy,) if spec.use_waypoint and spec.goal_xy is not None else ()
     options = NodeOptions(instruction=spec.text, waypoints_xy=waypoints, seconds=robot.seconds_of(spec.ticks), seed=spec.seed)

@@ -165,15 +165,6 @@ def _confirm_torque_off(hal: DynamixelHal) -> None:
         raise UserError(f"torque off not confirmed on joint {name!r} (Torque Enable reads {value}): nothing measured")
 
 
-def _wait_for_enter(prompt: str) -> bool:
-    """Prompt and wait for a line on stdin; False when stdin closed instead."""
-    try:
-        input(prompt)
-    except EOFError:
-        return False
-    return True
-
-
 def _until_enter_or(seconds: float | None) -> Callable[[], bool]:
     """done(): True once --seconds have passed, or (without them) once a line came on stdin."""
     if seconds is not None:
@@ -200,7 +191,7 @@ def calibrate_on_bus(robot: RobotConfig, pose: str, seconds: float | None, log: 
                 _confirm_torque_off(hal)
                 log(f"torque off on {len(robot.joints)} servos (read back)")
                 where = "[standing_pose_rad]" if pose == "standing" else "every joint at 0"
-                if seconds is None and not _wait_for_enter(f"hold the robot in the reference pose ({where}), then press Enter: "):
+                if seconds is None and stop.ask(f"hold the robot in the reference pose ({where}), then press Enter: ") is None:
                     raise UserError("stdin closed before Enter: nothing written")
                 else:
                     log(f"reading the reference pose ({where})")

@@ -10,10 +10,14 @@ A second signal during the shutdown is recorded like the first, so it cannot ski
 from __future__ import annotations
 
 import contextlib
+import select
 import signal
+import sys
 from typing import Iterator
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+PROMPT_POLL_S = 0.1
+"""How often `ask` looks at the stop request while it waits for a line."""
 
 
 class StopRequested(Exception):
@@ -53,7 +57,8 @@ class StopSignals:
 
     @contextlib.contextmanager
     def interruptible(self) -> Iterator[None]:
-        """Within the block a stop signal raises StopRequested (also on entry, when one came before)."""
+        """Within the block a stop signal raises StopRequested (also on entry, when one came before,
+        and on leaving, when code in the block swallowed the handler's exception)."""
         if self.received is not None:
             raise StopRequested(self.received)
         self._interruptible = True
@@ -61,6 +66,21 @@ class StopSignals:
             yield
         finally:
             self._interruptible = False
+        if self.received is not None:
+            raise StopRequested(self.received)
+
+    def ask(self, prompt: str) -> str | None:
+        """Write `prompt` to stdout and wait for a line on stdin; the line without its newline, or
+        None when stdin closed. A stop request while waiting raises StopRequested, also where the
+        handler's exception is lost (`input()` swallows one raised while it flushes stderr)."""
+        print(prompt, end="", flush=True)
+        while not select.select([sys.stdin], [], [], PROMPT_POLL_S)[0]:
+            if self.received is not None:
+                raise StopRequested(self.received)
+        line = sys.stdin.readline()
+        if self.received is not None:
+            raise StopRequested(self.received)
+        return line.rstrip("\n") if line else None
 
     @contextlib.contextmanager
     def held(self) -> Iterator[None]:

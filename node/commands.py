@@ -15,6 +15,7 @@ from typing import Callable
 import numpy as np
 
 from insactor.errors import UserError
+from insactor.hal.stop_signals import StopSignals
 from insactor.node.config import PLANNER_MODES, FallRecovery, NodeConfig
 from insactor.node.session import NodeOptions, build_node, open_telemetry, summary_json
 from insactor.sim.pacing import SPIN_S
@@ -53,7 +54,7 @@ def add_run_options(p: argparse.ArgumentParser, sim_only: str = "") -> None:
     pace.add_argument("--headless", action="store_true", help=f"{sim_only}as fast as possible (the default)")
     pace.add_argument("--realtime", action="store_true", help="paced to the wall clock")
     p.add_argument("--seed", type=seed, default=0)
-    p.add_argument("--perturb", action="store_true", help=f"{sim_only}throw a 2 kg box at the character every second")
+    p.add_argument("--perturb", action="store_true", help=f"{sim_only}throw a 2 kg box at the character every second (on another robot the same throw scaled to its size and mass)")
     p.add_argument("--render", type=output_file, metavar="FILE.mp4", help=f"{sim_only}write an offscreen video")
     p.add_argument("--viewer", action="store_true", help=f"{sim_only}open MuJoCo's passive viewer (needs a display)")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
@@ -170,7 +171,7 @@ def _report(result: dict, as_json: bool) -> None:
 def run_sim_node(args: argparse.Namespace, robot) -> int:
     """`insactor sim "INSTRUCTION" ...`: the whole node on MuJoCo; a stop signal ends the run at the
     next tick with its summary."""
-    from insactor.hal.stop_signals import StopRequested, StopSignals
+    from insactor.hal.stop_signals import StopRequested
     from insactor.node.backends import simulated
     from insactor.sim.runner import RunOptions, make_world, open_video, open_viewer
 
@@ -273,12 +274,12 @@ def add_deploy(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_deploy)
 
 
-def _ask_to_arm(args: argparse.Namespace) -> None:
+def _ask_to_arm(args: argparse.Namespace, stop: StopSignals) -> None:
     if args.arm:
         return
     if not sys.stdin.isatty():
         raise UserError("not armed: pass --arm (stdin is not a terminal, so there is no one to ask)")
-    if input(ARM_PROMPT).strip().lower() != "arm":
+    if (stop.ask(ARM_PROMPT) or "").strip().lower() != "arm":
         raise UserError("not armed: the operator declined; torque stays off")
 
 
@@ -399,7 +400,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
     from insactor.hal.emulators.opencr_firmware import OpenCrImuModel
     from insactor.hal.rig import emulated_rig, hardware_rig
     from insactor.hal.safety import SafetyLayer, SafetyState
-    from insactor.hal.stop_signals import StopRequested, StopSignals
+    from insactor.hal.stop_signals import StopRequested
     from insactor.node.backends import EstimatedState, HalBackend
     from insactor.node.estimator import StateEstimator
 
@@ -436,7 +437,7 @@ def _deploy(args: argparse.Namespace, robot) -> int:
                 safety.connect()
                 phase = DeployPhase.FIRST_PLAN if args.arm else DeployPhase.ASKING_TO_ARM
                 kinds = _report_connection(safety, robot, log)
-                _ask_to_arm(args)
+                _ask_to_arm(args, stop)
                 typed = _interactive(options)
                 on_tick = frame_hook(*((sim.world, sim.video, sim.viewer) if sim is not None else (None, None, None)), typed)
                 phase = DeployPhase.FIRST_PLAN

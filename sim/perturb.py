@@ -1,11 +1,17 @@
-"""The paper's perturbation: a 2 kg box thrown at the character every second from 2 m away."""
+"""The paper's perturbation: a 2 kg box thrown at the character every second from 2 m away, and the
+same throw scaled to another robot."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
+
+from insactor.robot import RobotConfig, load_robot
+from insactor.sim.model import build_model
+from insactor.sim.standing import size_scale
 
 BOX_BODY = "perturb_box"
 
@@ -20,6 +26,25 @@ class PerturbConfig:
     speed_m_s: float = 5.0
     period_s: float = 1.0
     height_jitter_m: float = 0.5
+
+
+def perturbation_for(robot: RobotConfig) -> PerturbConfig:
+    """The paper's throw made dynamically similar on `robot` (Froude scaling from the planner's
+    character): the box's size, launch distance and height jitter times the robot's size scale s,
+    its speed times sqrt(s), its mass times the robot's mass over the character's; the period stays
+    1 s. The box then changes the robot's velocity by the same fraction of its walking speed as on
+    the character (the OP3: a 0.14 kg box of half size 2.5 cm at 2.5 m/s from 0.49 m)."""
+    if robot.retarget is None:
+        return PerturbConfig()
+    s = size_scale(robot)
+    mass_ratio = _total_mass_kg(robot) / _total_mass_kg(load_robot(robot.retarget.character_path))
+    c = PerturbConfig()
+    return replace(c, mass_kg=c.mass_kg * mass_ratio, half_size_m=c.half_size_m * s, distance_m=c.distance_m * s,
+                   speed_m_s=c.speed_m_s * math.sqrt(s), height_jitter_m=c.height_jitter_m * s)
+
+
+def _total_mass_kg(robot: RobotConfig) -> float:
+    return float(build_model(robot).body_mass.sum())
 
 
 def add_box(spec: mujoco.MjSpec, config: PerturbConfig) -> None:

@@ -14,7 +14,7 @@ import numpy as np
 from insactor.errors import UserError
 from insactor.robot import RobotConfig
 from insactor.sim.pacing import DeadlineClock
-from insactor.sim.perturb import PerturbConfig
+from insactor.sim.perturb import perturbation_for
 from insactor.sim.world import World
 
 
@@ -122,7 +122,7 @@ def run(robot: RobotConfig, world: World, source: TargetSource, options: RunOpti
 
 def make_world(robot: RobotConfig, options: RunOptions) -> World:
     """The world for a run: the robot, plus the thrown box with --perturb."""
-    return World(robot, PerturbConfig() if options.perturb else None, seed=options.seed)
+    return World(robot, perturbation_for(robot) if options.perturb else None, seed=options.seed)
 
 
 def open_video(world: World, options: RunOptions, robot: RobotConfig, log):

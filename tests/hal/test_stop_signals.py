@@ -1,7 +1,10 @@
-"""A stop signal is recorded, raises only inside an interruptible block, and waits out a held block."""
+"""A stop signal is recorded, raises only inside an interruptible block, and waits out a held block;
+a prompt waiting for a line stops on it."""
 
 import os
 import signal
+import sys
+import threading
 
 import pytest
 
@@ -44,3 +47,38 @@ def test_leaving_restores_the_previous_handlers():
     with StopSignals():
         pass
     assert {s: signal.getsignal(s) for s in before} == before
+
+
+def test_a_signal_whose_exception_code_in_the_block_swallowed_raises_when_the_block_ends():
+    with StopSignals() as stop:
+        with pytest.raises(StopRequested, match="SIGTERM"):
+            with stop.interruptible():
+                try:
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    for _ in range(1000):
+                        pass
+                except StopRequested:
+                    pass
+
+
+@pytest.fixture
+def terminal_stdin(monkeypatch):
+    """A pty as stdin: (the file to type into)."""
+    controller, terminal = os.openpty()
+    with open(terminal, "r", closefd=True) as stdin, open(controller, "w", closefd=True) as keyboard:
+        monkeypatch.setattr(sys, "stdin", stdin)
+        yield keyboard
+
+
+def test_a_prompt_returns_the_typed_line(terminal_stdin, capsys):
+    terminal_stdin.write("arm\n")
+    terminal_stdin.flush()
+    assert StopSignals().ask("arm? ") == "arm"
+    assert capsys.readouterr().out == "arm? "
+
+
+def test_a_prompt_stops_on_a_request_that_no_exception_carried(terminal_stdin):
+    stop = StopSignals()
+    threading.Timer(0.2, stop.request, args=("SIGTERM",)).start()
+    with pytest.raises(StopRequested, match="SIGTERM"):
+        stop.ask("arm? ")
