@@ -17,7 +17,7 @@ import numpy as np
 from insactor.controller.reference import ReferenceMotion, TargetParts, fell_off_reference
 from insactor.controller.skill_features import PlanTargets, body_pos_heading, heading, world_features
 from insactor.controller.skill_model import SkillModel
-from insactor.sim.perturb import PerturbConfig
+from insactor.sim.perturb import perturbation_for
 from insactor.sim.standing import size_scale
 from insactor.sim.world import World
 
@@ -115,5 +115,5 @@ def summarize(results: list[EpisodeResult], **context) -> dict:
 
 
 def make_world(robot, perturb: bool, seed: int) -> World:
-    """The evaluation world, with the paper's thrown boxes when `perturb`."""
-    return World(robot, PerturbConfig() if perturb else None, seed=seed)
+    """The evaluation world, with the paper's thrown boxes (scaled to the robot) when `perturb`."""
+    return World(robot, perturbation_for(robot) if perturb else None, seed=seed)
