@@ -16,9 +16,10 @@ distance.
 `max_velocity_rad_s` (the safety layer's rate limit on targets) set to V, to measure what that
 limit costs. `--true-root` adds the two deploy rows again with `--true-root-state` (the policy
 sees the emulated robot's true root instead of the estimator's), to measure what the estimator
-costs. `--skills DIR` runs every row with that skill model instead of the committed one.
+costs. `--skills DIR` runs every row with that skill model instead of the committed one (e.g.
+a no-latent model), `--open-loop-pd` with the open-loop PD baseline in the skill model's place.
 Run: taskset -c 1 python benchmarks/deploy_vs_sim.py [--robot humanoid|op3] [--episodes 16] [--seconds 6.5] [--seed 0]
-[--max-velocity-rad-s V] [--true-root] [--skills DIR]
+[--max-velocity-rad-s V] [--true-root] [--skills DIR | --open-loop-pd]
 """
 
 from __future__ import annotations
@@ -46,10 +47,10 @@ HARDWARE_CONFIGS = {"humanoid": {"deploy_dynamixel": "humanoid_dynamixel", "depl
 """The built-in hardware configs of each simulated robot config, by row."""
 
 
-def rows(robot: str, config_dir: Path, skills: Path | None, true_root: bool) -> dict[str, list[str]]:
-    """The command of each row, deploys on the hardware configs in `config_dir`, with `skills` if
-    given, and with `true_root` the deploys again on the true root state."""
-    model = [] if skills is None else ["--skills", str(skills.resolve())]
+def rows(robot: str, config_dir: Path, controller: list[str], true_root: bool) -> dict[str, list[str]]:
+    """The command of each row, deploys on the hardware configs in `config_dir`, with the
+    `controller` options, and with `true_root` the deploys again on the true root state."""
+    model = controller
     deploys = {row: ["deploy", "--robot", str(config_dir / f"{name}.toml"), "--emulate", "--arm", *model]
                for row, name in HARDWARE_CONFIGS[robot].items()}
     if true_root:
@@ -83,7 +84,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-velocity-rad-s", type=float, default=None)
     parser.add_argument("--true-root", action="store_true", help="also run the deploys on the true root state")
-    parser.add_argument("--skills", type=Path, help="skill model folder (default: the robot's committed full model)")
+    controller = parser.add_mutually_exclusive_group()
+    controller.add_argument("--skills", type=Path, help="skill model folder (default: the robot's committed full model)")
+    controller.add_argument("--open-loop-pd", action="store_true", help="the open-loop PD baseline in the skill model's place")
     parser.add_argument("--robot", choices=sorted(HARDWARE_CONFIGS), default="humanoid", help="the built-in robot")
     args = parser.parse_args()
     scratch = tempfile.TemporaryDirectory()
@@ -96,7 +99,9 @@ def main() -> None:
     goals = rng.uniform(-half_m, half_m, size=(args.episodes, 2))
     texts = caption_texts(list(WALK_CLIPS), args.episodes, heldout=True)
     results = {}
-    for row, command in rows(args.robot, config_dir, args.skills, args.true_root).items():
+    controller = (["--open-loop-pd"] if args.open_loop_pd else
+                  ["--skills", str(args.skills.resolve())] if args.skills is not None else [])
+    for row, command in rows(args.robot, config_dir, controller, args.true_root).items():
         episodes = []
         for k, (text, goal) in enumerate(zip(texts, goals)):
             out = run(command, text, goal, args.seconds, args.seed + k)
@@ -114,7 +119,7 @@ def main() -> None:
     scratch.cleanup()
     print(json.dumps({"benchmark": "deploy_vs_sim", "robot": robot.name, "square_half_m": round(half_m, 4),
                       "success_radius_m": round(radius_m, 4), "seconds": args.seconds, "seed": args.seed,
-                      "max_velocity_rad_s": args.max_velocity_rad_s, "skills": None if args.skills is None else str(args.skills),
+                      "max_velocity_rad_s": args.max_velocity_rad_s, "skills": None if args.skills is None else str(args.skills), "open_loop_pd": args.open_loop_pd,
                       **results}))
 
 

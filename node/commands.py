@@ -48,7 +48,10 @@ def add_run_options(p: argparse.ArgumentParser, sim_only: str = "") -> None:
     help of those that need the simulator (deploy: "emulated: ")."""
     from insactor.argtypes import duration_s, output_file, seed
 
-    p.add_argument("--skills", type=Path, help="skill model folder (default: the committed full model)")
+    controller = p.add_mutually_exclusive_group()
+    controller.add_argument("--skills", type=Path, help="skill model folder (default: the robot's committed full model)")
+    controller.add_argument("--open-loop-pd", action="store_true",
+                            help="a baseline in the skill model's place: the plan's joint angles as PD targets, no feedback")
     p.add_argument("--seconds", type=duration_s, default=10.0, help="seconds to run (default: %(default)s)")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--headless", action="store_true", help=f"{sim_only}as fast as possible (the default)")
@@ -131,6 +134,10 @@ def _skill_model(args: argparse.Namespace, robot):
     from insactor.controller.skill_model import SkillModel
     from insactor.node.policy import BoundSkill
 
+    if args.open_loop_pd:
+        from insactor.node.plan_pd import PlanPdBaseline
+
+        return PlanPdBaseline(robot)
     return BoundSkill(SkillModel(args.skills or committed_skill_folder("full", robot), robot))
 
 

@@ -35,6 +35,12 @@ def test_sim_with_an_instruction_runs_the_node_and_prints_the_issue_fields(capsy
     assert out["plans_installed"] == 1
 
 
+def test_sim_with_open_loop_pd_runs_the_baseline_in_the_skill_models_place(capsys):
+    assert main(["sim", "a person walks forward", "--seconds", "0.5", "--open-loop-pd", "--json"]) == 0
+    out = _json(capsys)
+    assert (out["controller"], out["ticks"], out["plans_installed"]) == ("baseline:open-loop-pd:plan", 15, 1)
+
+
 @pytest.mark.parametrize("argv, message", [
     (["sim", "--waypoint", "1,1"], "--waypoint needs an instruction"),
     (["sim", "--recover"], "--recover needs an instruction"),
