@@ -57,7 +57,8 @@ def add_run_options(p: argparse.ArgumentParser, sim_only: str = "") -> None:
     pace.add_argument("--headless", action="store_true", help=f"{sim_only}as fast as possible (the default)")
     pace.add_argument("--realtime", action="store_true", help="paced to the wall clock")
     p.add_argument("--seed", type=seed, default=0)
-    p.add_argument("--perturb", action="store_true", help=f"{sim_only}throw a 2 kg box at the character every second (on another robot the same throw scaled to its size and mass)")
+    p.add_argument("--perturb", action="store_true", help=f"{sim_only}throw a 2 kg box at the character every second "
+                   "(at another robot the same throw scaled to its size and mass)")
     p.add_argument("--render", type=output_file, metavar="FILE.mp4", help=f"{sim_only}write an offscreen video")
     p.add_argument("--viewer", action="store_true", help=f"{sim_only}open MuJoCo's passive viewer (needs a display)")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
