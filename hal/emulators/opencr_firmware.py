@@ -213,13 +213,19 @@ class OpenCrFirmware:
             self.gyro_zero_lsb = self._calibration_sum // CALIBRATION_SAMPLES  # the firmware's sum >> 9: a floor
             zeroed = raw_gyro
         else:
-            zeroed = raw_gyro - self.gyro_zero_lsb
+            zeroed = wrap_int16(raw_gyro - self.gyro_zero_lsb)
         self._gyro_history = [zeroed, *self._gyro_history[:-1]]
         gyro = self._averaged_gyro()
         if not calibrating:
             gx, gy, gz = (math.radians(float(v) * FILTER_GYRO_DEG_S_PER_LSB) for v in gyro)
             self.filter.update(gx, gy, gz, *(float(v) for v in raw_acc), 1.0 / self.model.sample_hz)
         return self._registers(gyro, raw_acc)
+
+
+def wrap_int16(values: np.ndarray) -> np.ndarray:
+    """Values stored into the firmware's int16_t variables: a saturated raw sample minus its zero
+    offset wraps around, as the C conversion does on the board."""
+    return (values - INT16_MIN) % (INT16_MAX - INT16_MIN + 1) + INT16_MIN
 
 
 def still_accel_m_s2(quat_wxyz: np.ndarray, gravity_m_s2: float) -> np.ndarray:

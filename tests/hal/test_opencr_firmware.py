@@ -13,7 +13,8 @@ import pytest
 
 from insactor.hal.emulators.opencr_firmware import GYRO_DEADBAND_LSB, OpenCrFirmware, OpenCrImuModel
 from insactor.hal.imu.euler import quat_from_rpy
-from insactor.hal.imu.opencr import ACC_LSB_PER_G, BOARD_AXES, GYRO_LSB_PER_DEG_S, STANDARD_GRAVITY_M_S2
+from insactor.hal.imu.opencr import (ACC_LSB_PER_G, BOARD_AXES, GYRO_LSB_PER_DEG_S, SENSOR_BLOCK_BYTES, STANDARD_GRAVITY_M_S2,
+                                     pack_sensor_block)
 from insactor.sim.rotations import quat_conj, rotate
 
 GRAVITY_M_S2 = 9.81  # MuJoCo's
@@ -147,3 +148,15 @@ def test_a_restarted_board_reads_the_new_motion_at_once_and_stays_the_same_board
     np.testing.assert_array_equal(firmware.chip.scale, scale)
     with pytest.raises(RuntimeError, match="before power_up"):
         OpenCrFirmware(model).restart(gyro, accel, quat)
+
+
+def test_a_saturated_gyro_less_its_zero_offset_wraps_around_as_the_firmwares_int16_does():
+    firmware = OpenCrFirmware(OpenCrImuModel())
+    level = np.array([0.0, 0.0, GRAVITY_M_S2])
+    firmware.power_up(level)
+    firmware.gyro_zero_lsb = np.array([40, 0, 0])
+    beyond_full_scale = np.array([-40.0 * BOARD_AXES[0], 0.0, 0.0])  # 2,290 deg/s on the board's x, past its 2,000
+    registers = [firmware.sample(beyond_full_scale, level) for _ in range(50)][-1]
+    assert firmware.raw_gyro_lsb[0] == -32768
+    assert registers.gyro_lsb[0] == -32768 - 40 + 65536
+    assert len(pack_sensor_block(0, 11.1, registers.gyro_lsb, registers.acc_lsb, registers.angles)) == SENSOR_BLOCK_BYTES
