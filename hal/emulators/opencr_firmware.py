@@ -179,7 +179,7 @@ class OpenCrFirmware:
             raise RuntimeError("OpenCrFirmware.restart() before power_up(): the gyro is not calibrated")
         self.chip.signal = None
         raw_gyro, raw_acc = self._chip_sample(gyro_rad_s, accel_m_s2)
-        self._gyro_history = [raw_gyro - self.gyro_zero_lsb] * GYRO_AVERAGE_SAMPLES
+        self._gyro_history = [wrap_int16(raw_gyro - self.gyro_zero_lsb)] * GYRO_AVERAGE_SAMPLES
         roll, pitch, heading = rpy_from_quat(np.asarray(quat_wxyz))
         self.filter.q = [float(v) for v in quat_from_rpy(-roll, -pitch, heading)]  # the board's axes, yaw free (no magnetometer)
         return self._registers(self._averaged_gyro(), raw_acc)

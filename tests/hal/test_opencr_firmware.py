@@ -160,3 +160,15 @@ def test_a_saturated_gyro_less_its_zero_offset_wraps_around_as_the_firmwares_int
     assert firmware.raw_gyro_lsb[0] == -32768
     assert registers.gyro_lsb[0] == -32768 - 40 + 65536
     assert len(pack_sensor_block(0, 11.1, registers.gyro_lsb, registers.acc_lsb, registers.angles)) == SENSOR_BLOCK_BYTES
+
+
+def test_every_register_fits_its_int16_through_violent_motion_and_restarts():
+    rng = np.random.default_rng(0)
+    firmware = OpenCrFirmware(OpenCrImuModel(seed=3))
+    firmware.power_up(np.array([0.0, 0.0, GRAVITY_M_S2]))
+    blocks = []
+    for k in range(2000):
+        gyro_rad_s, accel_m_s2 = rng.normal(0.0, 60.0, 3), rng.normal(0.0, 60.0, 3)  # past both full scales
+        r = firmware.restart(gyro_rad_s, accel_m_s2, np.array([1.0, 0.0, 0.0, 0.0])) if k % 50 == 0 else firmware.sample(gyro_rad_s, accel_m_s2)
+        blocks.append(pack_sensor_block(0, 11.1, r.gyro_lsb, r.acc_lsb, r.angles))
+    assert {len(b) for b in blocks} == {SENSOR_BLOCK_BYTES}
