@@ -15,9 +15,12 @@ class Caption:
     clip: str
 
 
-def heldout_round_robin() -> list[Caption]:
-    """Every held-out paraphrase: each clip's first, then each clip's second, ... (clips sorted by name)."""
+def heldout_round_robin(clips: tuple[str, ...] | None = None) -> list[Caption]:
+    """Every held-out paraphrase (of `clips` only, when given): each clip's first, then each clip's
+    second, ... (clips sorted by name)."""
     heldout = heldout_captions()
+    if clips is not None:
+        heldout = {c: heldout[c] for c in clips}
     clips = sorted(heldout)
     depth = max(len(v) for v in heldout.values())
     return [Caption(heldout[c][k], c) for k in range(depth) for c in clips if k < len(heldout[c])]

@@ -56,11 +56,25 @@ def add_eval_waypoint(eval_sub: argparse._SubParsersAction) -> None:
                    help=f"the rows to run, of {', '.join(ROW_KEYS)} (default: all)")
     p.add_argument("--robot", type=Path, help="robot config (default: the humanoid); the goal square and the success radius "
                                               "scale to its size; another robot than the planner's character needs --no-fidelity")
+    p.add_argument("--clips", nargs="+", metavar="CLIP",
+                   help="instruct with the held-out captions of these clips only, e.g. the families a robot's skills "
+                        "were trained on (default: every clip's)")
     p.add_argument("--absolute-falls", action="store_true",
                    help="count every fallen-looking pose as a fall, also one the plan calls for (a crawl)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON on the last line")
     _add_common(p)
     p.set_defaults(func=run_eval_waypoint)
+
+
+def caption_clips(names: list[str]) -> tuple[str, ...]:
+    """`--clips` checked against the clips that have held-out captions (sorted, each once)."""
+    from insactor.planners.corpus import heldout_captions
+
+    known = heldout_captions()
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise UserError(f"--clips: no held-out captions for {', '.join(unknown)}; the clips are {', '.join(sorted(known))}")
+    return tuple(sorted(set(names)))
 
 
 def waypoint_config(args: argparse.Namespace):
@@ -78,6 +92,8 @@ def waypoint_config(args: argparse.Namespace):
         node_settings["no_latent_skills_folder"] = str(args.no_latent_skills)
     if args.robot is not None:
         node_settings["robot_path"] = str(args.robot)
+    if args.clips is not None:
+        node_settings["clips"] = caption_clips(args.clips)
     return WaypointConfig(episodes=args.episodes, seeds=args.seeds, seed=args.seed, perturb=args.perturb,
                           rows=tuple(k for k in ROW_KEYS if k in args.rows), **node_settings)
 

@@ -50,6 +50,8 @@ class WaypointConfig:
     no_latent_skills_folder: str | None = None
     rows: tuple[str, ...] = ROW_KEYS
     """The rows to run (`WaypointVariant.key`), in the table's order."""
+    clips: tuple[str, ...] | None = None
+    """Instruct with the held-out captions of these clips only (None: of every clip)."""
 
     @property
     def variants(self) -> tuple[WaypointVariant, ...]:
@@ -79,7 +81,7 @@ def goals(seed: int, count: int, half_m: float = SQUARE_HALF_M) -> np.ndarray:
 
 def waypoint_specs(config: WaypointConfig) -> list[EpisodeSpec]:
     """Every episode of the evaluation: seeds x rows x episodes."""
-    captions = heldout_round_robin()
+    captions = heldout_round_robin(config.clips)
     specs = []
     for k in range(config.seeds):
         seed = config.seed + 1000 * k
@@ -133,7 +135,8 @@ def summarize_waypoint(config: WaypointConfig, results: list[EpisodeResult], sco
         "planned_posture_window_s": config.planned_posture_window_s, "full_skills_folder": config.full_skills_folder,
         "no_latent_skills_folder": config.no_latent_skills_folder, "robot": config.robot.name,
         "success_radius_m": success_radius_m(config.robot), "square_half_m": config.square_half_m,
-        "rows": list(config.rows), "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
+        "rows": list(config.rows),
+        "clips": None if config.clips is None else list(config.clips), "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
         "per_episode": [episode_json(r) for r in results],
     }
 

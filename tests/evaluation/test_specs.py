@@ -60,6 +60,14 @@ def test_round_robin_covers_every_heldout_caption_once_and_starts_with_one_per_c
     assert all(c.text in heldout[c.clip] for c in captions)
 
 
+def test_waypoint_episodes_of_named_clips_instruct_with_their_heldout_captions_only():
+    clips = ("humanoid3d_walk", "walker_turn_left0")
+    specs = waypoint_specs(WaypointConfig(episodes=6, seeds=1, rows=("language+waypoint",), clips=clips))
+    heldout = heldout_captions()
+    assert {s.clip for s in specs} == set(clips)
+    assert all(s.text in heldout[s.clip] for s in specs)
+
+
 def test_instruction_specs_run_every_physical_row_clean_and_perturbed():
     specs = instruction_specs(InstructionsConfig(texts=3, seeds=2, perturb=True))
     assert len(specs) == 2 * 2 * len(PHYSICAL_ROWS) * 3

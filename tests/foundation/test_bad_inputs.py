@@ -126,6 +126,8 @@ CASES = [
     ("eval-waypoint-seeds-zero", ["eval", "waypoint", "--seeds", "0"], "--seeds"),
     ("eval-waypoint-arrive-nan", ["eval", "waypoint", "--arrive-m", "nan"], "--arrive-m"),
     ("eval-waypoint-workers-zero", ["eval", "waypoint", "--workers", "0"], "--workers"),
+    ("eval-waypoint-unknown-clip", ["eval", "waypoint", "--no-fidelity", "--clips", "humanoid3d_walk", "humanoid3d_moonwalk"],
+     "--clips: no held-out captions for humanoid3d_moonwalk"),
     ("eval-instructions-texts-negative", ["eval", "instructions", "--texts", "-2"], "--texts"),
     ("eval-plans-steps-zero", ["eval", "plans", "--steps", "0"], "--steps"),
     ("train-skills-rounds-zero", ["train", "skills", "--out", "{dir}/run", "--rounds", "0"], "--rounds"),
