@@ -106,7 +106,7 @@ def add_eval_tracking(eval_sub: argparse._SubParsersAction) -> None:
     p = eval_sub.add_parser("tracking", help="run the skill controller in MuJoCo on reference windows and score it")
     p.add_argument("--source", choices=("clips", "plans"), default="clips")
     p.add_argument("--episodes", type=positive_int, default=26)
-    p.add_argument("--perturb", action="store_true", help="throw the paper's 2 kg box every second")
+    p.add_argument("--perturb", action="store_true", help="throw the paper's 2 kg box every second (scaled to another robot's size and mass)")
     p.add_argument("--variant", choices=VARIANTS, default="full")
     p.add_argument("--model", type=Path, help="skill model folder (default: the committed one of --variant)")
     p.add_argument("--robot", type=Path)
