@@ -50,12 +50,11 @@ HARDWARE_CONFIGS = {"humanoid": {"deploy_dynamixel": "humanoid_dynamixel", "depl
 def rows(robot: str, config_dir: Path, controller: list[str], true_root: bool) -> dict[str, list[str]]:
     """The command of each row, deploys on the hardware configs in `config_dir`, with the
     `controller` options, and with `true_root` the deploys again on the true root state."""
-    model = controller
-    deploys = {row: ["deploy", "--robot", str(config_dir / f"{name}.toml"), "--emulate", "--arm", *model]
+    deploys = {row: ["deploy", "--robot", str(config_dir / f"{name}.toml"), "--emulate", "--arm", *controller]
                for row, name in HARDWARE_CONFIGS[robot].items()}
     if true_root:
         deploys.update({f"{row}_true_root": [*command, "--true-root-state"] for row, command in list(deploys.items())})
-    return {"sim": ["sim", "--robot", str(builtin_robot_path(robot)), "--headless", *model], **deploys}
+    return {"sim": ["sim", "--robot", str(builtin_robot_path(robot)), "--headless", *controller], **deploys}
 
 
 def configs_with_max_velocity(robot: str, out_dir: Path, max_velocity_rad_s: float) -> Path:
