@@ -1,5 +1,7 @@
 """MIT-mode codec bit layout, and the CAN backend against emulated motors on virtual buses."""
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -132,6 +134,22 @@ def test_damp_sends_zero_stiffness_with_damping(damped_chest_motor, eventually):
     assert motor.commands_received[-1].kd > 0.0
 
 
+@contextlib.contextmanager
+def connected_can_hal(robot, plant, channels):
+    """A connected CanHal on started motor emulators that drive `plant`; closes both on leaving."""
+    buses = robot_motor_buses(robot, plant, channels)
+    for b in buses.values():
+        b.start()
+    hal = CanHal(robot, channels=channels, interface="virtual")
+    try:
+        hal.connect()
+        yield hal
+    finally:
+        hal.close()
+        for b in buses.values():
+            b.stop()
+
+
 @pytest.fixture
 def floating_plant_hal(can_robot, can_channels):
     """An armed CanHal on motors driving a weightless humanoid in mid-air (the replies to arming's
@@ -140,22 +158,13 @@ def floating_plant_hal(can_robot, can_channels):
     plant = MujocoPlant(World(can_robot))
     plant.joints.model.opt.gravity[:] = 0.0
     plant.joints.data.qpos[2] = 10.0
-    buses = robot_motor_buses(can_robot, plant, can_channels)
-    for b in buses.values():
-        b.start()
-    hal = CanHal(can_robot, channels=can_channels, interface="virtual")
-    try:
-        hal.connect()
+    with connected_can_hal(can_robot, plant, can_channels) as hal:
         hal.arm()
         hal.read()
         k = can_robot.joint_names.index("left_elbow")
         targets = hal.last_targets_rad.copy()
         targets[k] = 0.5 * (hal.lower_rad[k] + hal.upper_rad[k])
         yield hal, plant, k, targets
-    finally:
-        hal.close()
-        for b in buses.values():
-            b.stop()
 
 
 def test_mujoco_driven_motor_moves_the_simulated_joint(floating_plant_hal):
@@ -206,19 +215,10 @@ def test_zero_motors_makes_the_present_angle_the_motor_zero(can_robot, can_chann
     plant = MujocoPlant(World(can_robot))
     k = can_robot.joint_names.index("left_knee")
     plant.joints.data.qpos[plant.joints.index.qpos_adr[k]] = 0.3
-    buses = robot_motor_buses(can_robot, plant, can_channels)
-    for b in buses.values():
-        b.start()
-    hal = CanHal(can_robot, channels=can_channels, interface="virtual")
-    try:
-        hal.connect()
+    with connected_can_hal(can_robot, plant, can_channels) as hal:
         assert abs(hal.read().positions_rad[k] - 0.3) <= 25.0 / 65535
         hal.zero_motors()
         assert abs(hal.read().positions_rad[k]) <= 25.0 / 65535
-    finally:
-        hal.close()
-        for b in buses.values():
-            b.stop()
 
 
 def test_vectorised_commands_equal_the_reference_encoder(can_robot):
