@@ -25,8 +25,9 @@ def test_two_hour_model_trained_from_scratch_within_two_hours():
     assert manifest["training_curve"][-1]["elapsed_s"] <= TWO_HOURS_S
 
 
+@pytest.mark.parametrize("variant", ["full", "no-latent"])
 @pytest.mark.parametrize("config", ["op3", "op3_dynamixel"])
-def test_the_op3s_committed_full_model_is_the_default_of_its_configs_at_its_rate(config):
+def test_the_op3s_committed_models_are_the_defaults_of_its_configs_at_its_rate(config, variant):
     op3 = load_robot(builtin_robot_path(config))
-    model = SkillModel(committed_skill_folder("full", op3), op3)
-    assert (model.manifest.robot, model.manifest.control_hz, model.manifest.variant) == ("robotis_op3", 62.5, "full")
+    model = SkillModel(committed_skill_folder(variant, op3), op3)
+    assert (model.manifest.robot, model.manifest.control_hz, model.manifest.variant) == ("robotis_op3", 62.5, variant)
