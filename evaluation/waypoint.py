@@ -135,8 +135,8 @@ def summarize_waypoint(config: WaypointConfig, results: list[EpisodeResult], sco
         "planned_posture_window_s": config.planned_posture_window_s, "full_skills_folder": config.full_skills_folder,
         "no_latent_skills_folder": config.no_latent_skills_folder, "robot": config.robot.name,
         "success_radius_m": success_radius_m(config.robot), "square_half_m": config.square_half_m,
-        "rows": list(config.rows),
-        "clips": None if config.clips is None else list(config.clips), "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
+        "rows": list(config.rows), "clips": None if config.clips is None else list(config.clips),
+        "success_rate": head["success_rate"]["mean"], "fall_rate": head["fall_rate"]["mean"], "variants": rows,
         "per_episode": [episode_json(r) for r in results],
     }
 
