@@ -49,6 +49,9 @@ def add_train_skills(train_sub: argparse._SubParsersAction) -> None:
     p.add_argument("--errands", type=nonnegative_int, default=d.errands,
                    help="also train on this many errands of the planner's corpus: walks of the walker clips that start "
                         "and stop standing (default: %(default)s)")
+    p.add_argument("--standing-start-share", type=float, default=d.standing_start_share,
+                   help="the share of collection episodes on plans and errands that start on their first frame, "
+                        "standing, as the node's first plan does (default: %(default)s)")
     p.add_argument("--warm-start-steps", type=nonnegative_int, default=d.warm_start_steps,
                    help="round-0 updates that fit the CVAE to open-loop PD tracking before training through the world model")
     p.add_argument("--no-rate-limit", dest="rate_limit", action="store_false",
@@ -82,11 +85,14 @@ def run_train_skills(args: argparse.Namespace) -> int:
         raise UserError(f"--kl-weight must be >= 0, got {args.kl_weight}")
     if args.warm_start_steps < 0:
         raise UserError(f"--warm-start-steps must be >= 0, got {args.warm_start_steps}")
+    if not 0.0 <= args.standing_start_share <= 1.0:
+        raise UserError(f"--standing-start-share must be in [0, 1], got {args.standing_start_share}")
     for name in ("plans", "errands"):
         if getattr(args, name) < 0:
             raise UserError(f"--{name} must be >= 0, got {getattr(args, name)}")
     config = SkillTrainConfig(
-        clips=tuple(args.clips), plans=args.plans, plan_root=args.plan_root, errands=args.errands, variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
+        clips=tuple(args.clips), plans=args.plans, plan_root=args.plan_root, errands=args.errands,
+        standing_start_share=args.standing_start_share, variant=args.variant, kl_weight=args.kl_weight if args.variant == "full" else 0.0,
         rounds=args.rounds, worlds=args.worlds, ticks_per_round=args.ticks_per_round, wm_steps=args.wm_steps,
         policy_steps=args.policy_steps, warm_start_steps=args.warm_start_steps, seed=args.seed,
         rate_limit=args.rate_limit, observe=args.observe, threads=args.threads, collect_workers=args.collect_workers or default_collect_workers(),

@@ -274,11 +274,16 @@ class Collector:
     processes of a torchrun job, each on its share of the worlds): stream 0 draws from a generator
     seeded by `seed`, stream s > 0 from one seeded by (seed, s), and stream s numbers its episodes
     s, s + streams, s + 2 streams, ... so that episode numbers never clash between streams.
-    `observe`: what the policy sees of the worlds (controller/training/observation.py)."""
+    `observe`: what the policy sees of the worlds (controller/training/observation.py).
+    `standing_starts` (one flag a reference, default none): the references an episode may start on
+    frame 0 of, which a `standing_start_share` of the episodes drawn on them does."""
 
     def __init__(self, robot: RobotConfig, refs: list[ReferenceMotion], world_ids: range, seed: int,
                  noise_rad: float = 0.1, reset_error_m: float = 0.4, max_step_rad: np.ndarray | None = None,
-                 workers: int = 1, stream: int = 0, streams: int = 1, observe: str = "true"):
+                 workers: int = 1, stream: int = 0, streams: int = 1, observe: str = "true",
+                 standing_starts: np.ndarray | None = None, standing_start_share: float = 0.0):
+        if not 0.0 <= standing_start_share <= 1.0:
+            raise ValueError(f"standing_start_share must be in [0, 1], got {standing_start_share}")
         if observe not in OBSERVATIONS:
             raise ValueError(f"observe must be one of {', '.join(OBSERVATIONS)}, got {observe!r}")
         self.robot = robot
@@ -293,6 +298,8 @@ class Collector:
         self.layout = model_index(build_model(robot), robot).layout
         self.lo = np.array([j.range_rad[0] for j in robot.joints])
         self.hi = np.array([j.range_rad[1] for j in robot.joints])
+        self.standing_starts = np.zeros(len(refs), dtype=bool) if standing_starts is None else np.asarray(standing_starts, dtype=bool)
+        self.standing_start_share = standing_start_share
         n = len(world_ids)
         self.frames = np.array([r.frames for r in refs])
         self.ref_id = np.zeros(n, dtype=int)
@@ -346,6 +353,8 @@ class Collector:
     def _random_start(self) -> tuple[int, int]:
         weights = np.array([r.frames - 1 for r in self.refs], dtype=float)
         ref_id = int(self.rng.choice(len(self.refs), p=weights / weights.sum()))
+        if self.standing_starts[ref_id] and self.standing_start_share and self.rng.random() < self.standing_start_share:
+            return ref_id, 0
         return ref_id, int(self.rng.integers(0, self.refs[ref_id].frames - 1))
 
     def _begin_episode(self, k: int) -> None:

@@ -199,7 +199,9 @@ class SkillTrainer:
                             "give each process at least one world")
         self.collector = Collector(self.robot, self.refs, range(int(share[0]), int(share[-1]) + 1), config.seed,
                                    config.noise_rad, config.reset_error_m, max_step_rad=step, workers=config.collect_workers,
-                                   stream=self.dist.rank, streams=self.dist.world_size, observe=config.observe)
+                                   stream=self.dist.rank, streams=self.dist.world_size, observe=config.observe,
+                                   standing_starts=np.arange(len(self.refs)) >= len(config.clips),
+                                   standing_start_share=config.standing_start_share)
         self.ref = RefTensors(self.refs, self.index.layout)
         self.wm = WorldModel(self.fk)
         lo, hi = (torch.tensor(v, dtype=torch.float32) for v in (self.collector.lo, self.collector.hi))
