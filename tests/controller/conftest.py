@@ -1,6 +1,20 @@
-"""A tiny skill model, trained and exported once for the controller tests (seconds, not minutes)."""
+"""Shared fixtures of the controller tests: the humanoid with its walk and run clips as references, and a
+tiny skill model, trained and exported once (seconds, not minutes)."""
 
 import pytest
+
+
+@pytest.fixture(scope="module")
+def walk_and_run():
+    """(robot, [walk reference, run reference]) of the built-in humanoid."""
+    from insactor.controller.reference import reference_from_clip
+    from insactor.datasets.deepmimic import import_clip
+    from insactor.robot import load_robot
+    from insactor.sim.model import build_model
+
+    robot = load_robot()
+    model = build_model(robot)
+    return robot, [reference_from_clip(import_clip(c, robot), robot, model=model) for c in ("humanoid3d_walk", "humanoid3d_run")]
 
 
 @pytest.fixture(scope="session")

@@ -4,19 +4,7 @@ state goes on exactly where it stopped, whatever the number of workers."""
 import numpy as np
 import pytest
 
-from insactor.controller.reference import reference_from_clip
 from insactor.controller.training.collect import Collector, Transitions
-from insactor.datasets.deepmimic import import_clip
-from insactor.robot import load_robot
-from insactor.sim.model import build_model
-
-
-@pytest.fixture(scope="module")
-def setting():
-    robot = load_robot()
-    model = build_model(robot)
-    refs = [reference_from_clip(import_clip(c, robot), robot, model=model) for c in ("humanoid3d_walk", "humanoid3d_run")]
-    return robot, refs
 
 
 def feature_policy(cur: np.ndarray, tgt: np.ndarray) -> np.ndarray:
@@ -27,8 +15,8 @@ def feature_policy(cur: np.ndarray, tgt: np.ndarray) -> np.ndarray:
     return np.tanh(cur @ w_cur + tgt @ w_tgt)
 
 
-def collector(setting, workers: int, **kw) -> Collector:
-    robot, refs = setting
+def collector(walk_and_run, workers: int, **kw) -> Collector:
+    robot, refs = walk_and_run
     return Collector(robot, refs, range(3), seed=5, max_step_rad=np.array(robot.max_target_step_rad), workers=workers, **kw)
 
 
@@ -37,10 +25,10 @@ def assert_same(a: Transitions, b: Transitions) -> None:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
-def test_worker_processes_collect_the_same_transitions_as_one_process(setting):
+def test_worker_processes_collect_the_same_transitions_as_one_process(walk_and_run):
     runs = []
     for workers in (1, 2):
-        with collector(setting, workers) as c:
+        with collector(walk_and_run, workers) as c:
             assert c.workers == workers
             runs.append((Transitions.concat([c.run(40, None), c.run(40, feature_policy)]), c.failures_per_ref.copy()))
     (serial, serial_failures), (parallel, parallel_failures) = runs
@@ -49,26 +37,26 @@ def test_worker_processes_collect_the_same_transitions_as_one_process(setting):
     np.testing.assert_array_equal(serial_failures, parallel_failures)
 
 
-def test_a_collector_restored_from_its_state_goes_on_as_if_never_stopped(setting):
-    with collector(setting, 1) as c:
+def test_a_collector_restored_from_its_state_goes_on_as_if_never_stopped(walk_and_run):
+    with collector(walk_and_run, 1) as c:
         c.run(30, feature_policy)
         state = c.state()
         uninterrupted = c.run(30, feature_policy)
-    with collector(setting, 2) as resumed:
+    with collector(walk_and_run, 2) as resumed:
         assert resumed.load_state(state)
         assert_same(resumed.run(30, feature_policy), uninterrupted)
 
 
-def test_a_state_of_other_worlds_is_refused(setting):
-    robot, refs = setting
-    with collector(setting, 1) as c:
+def test_a_state_of_other_worlds_is_refused(walk_and_run):
+    robot, refs = walk_and_run
+    with collector(walk_and_run, 1) as c:
         state = c.state()
     other = Collector(robot, refs, range(3, 6), seed=5)
     assert not other.load_state(state)
 
 
-def test_side_by_side_collectors_number_their_episodes_apart(setting):
-    robot, refs = setting
+def test_side_by_side_collectors_number_their_episodes_apart(walk_and_run):
+    robot, refs = walk_and_run
     streams = [Collector(robot, refs, range(s * 2, s * 2 + 2), seed=5, stream=s, streams=2) for s in (0, 1)]
     episodes = [c.run(60, feature_policy).episode for c in streams]
     assert np.all(episodes[0] % 2 == 0) and np.all(episodes[1] % 2 == 1)
