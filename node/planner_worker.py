@@ -27,7 +27,7 @@ import numpy as np
 from insactor.controller.skill_features import PlanTargets
 from insactor.errors import UserError
 from insactor.hal.stop_signals import stop_held
-from insactor.node.messages import PlanJob, PlanResult
+from insactor.node.messages import PlanJob, PlanReason, PlanResult
 from insactor.node.plan_parts import plan_parts, planned_posture, states_from_joints
 from insactor.sim.rotations import heading_angle
 
@@ -59,9 +59,11 @@ class PlannerSpec:
 class PlanService:
     """A loaded planner plus the robot's MuJoCo model: does the whole job of one PlanJob. A robot
     that is not the planner's character (its config has `[retarget]` and other bodies) gets the
-    planner's plans retargeted (`planners/retarget.py`): planned without history from where the
-    robot stands, its waypoints scaled into the character's plan, and resampled to the robot's
-    control rate; such a plan has no history frames (frame 0 is the tick after the request)."""
+    planner's plans retargeted (`planners/retarget.py`): planned from where the robot stands, its
+    waypoints scaled into the character's plan, and resampled to the robot's control rate; the
+    first plan of a run (`PlanReason.START`, the robot standing still) from the character's standing
+    pose, any later one without history (the robot's state is no character state); such a plan has
+    no history frames (frame 0 is the tick after the request)."""
 
     def __init__(self, planner: PlannerLike, robot_path: Path | None = None):
         from insactor.robot import load_robot
@@ -78,7 +80,10 @@ class PlanService:
         if robot.retarget is not None and planner_layout is not None and planner_layout != self.index.layout.state:
             from insactor.planners.retarget import Retargeter
 
+            from insactor.sim.standing import standing_state
+
             self.retargeter = Retargeter(robot, self.model)
+            self.character_standing = standing_state(self.retargeter.character, self.retargeter.character_model)[None]
 
     def run(self, job: PlanJob) -> PlanResult:
         """History states, the plan, its parts; a planning UserError becomes `error`."""
@@ -91,7 +96,8 @@ class PlanService:
         else:
             root_xy, root_yaw = history[-1, :2], float(heading_angle(history[-1, 3:7]))
             waypoints = self.retargeter.plan_waypoints(job.waypoints_xy, root_xy, root_yaw)
-            request = PlanRequest(job.text, waypoints, None, seed=job.seed, ddim_steps=job.ddim_steps)
+            standing = self.character_standing if job.reason is PlanReason.START else None
+            request = PlanRequest(job.text, waypoints, standing, seed=job.seed, ddim_steps=job.ddim_steps)
         try:
             plan = self.planner.plan(request)
         except UserError as exc:
