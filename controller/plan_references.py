@@ -6,14 +6,14 @@ clip and start wherever the planner puts frame 0. Training plans use training ca
 from the standing pose (as the node's first plan does) and half of them walk to a waypoint drawn
 uniformly in a square around the start (the paper's waypoint task). Errands are the corpus's walks
 that start and stop standing (planners.errands): what waypoint plans are trained to look like.
-For a robot that is not the planner's character (a `[retarget]` table) every plan is planned from
-the character's standing pose and retargeted onto the robot (planners/retarget.py) at its control
-rate; waypoints are drawn in the character's square, which the retargeting scales.
+For a robot that is not the planner's character (a `[retarget]` table) every plan is planned for
+the character (a training plan from its standing pose) and retargeted onto the robot
+(planners/retarget.py) at its control rate; waypoints are drawn in the character's square, which
+the retargeting scales.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -59,15 +59,22 @@ class _RobotPlans:
 
     def __init__(self, robot: RobotConfig, model: mujoco.MjModel, planner: Planner):
         self.robot = robot
+        self.model = model
         self.planner = planner
         self.retargeter = Retargeter(robot, model) if robot.retarget is not None else None
 
-    def states(self, request: PlanRequest) -> np.ndarray:
-        """The plan's states (T, robot state dim) at the robot's control rate; a retargeted plan is
-        planned without history and starts at the origin facing +x."""
+    def standing(self) -> np.ndarray:
+        """The planner's character's standing state (1, its state dim): the history of a plan from standing."""
         if self.retargeter is None:
-            return self.planner.plan(request).states
-        plan = self.planner.plan(dataclasses.replace(request, history=None))
+            return standing_state(self.robot, self.model)[None]
+        return standing_state(self.retargeter.character, self.retargeter.character_model)[None]
+
+    def states(self, request: PlanRequest) -> np.ndarray:
+        """The plan's states (T, robot state dim) at the robot's control rate (`request.history`:
+        the character's states); a retargeted plan starts at the origin facing +x."""
+        plan = self.planner.plan(request)
+        if self.retargeter is None:
+            return plan.states
         return self.retargeter.onto_robot(plan.states, plan.fps, np.zeros(2), 0.0, self.robot.control_hz).states
 
 
@@ -100,7 +107,7 @@ def training_plans(robot: RobotConfig, model: mujoco.MjModel, clips: list[str], 
     """`count` plans of training captions from the standing pose; every other one to a waypoint;
     their root path rebuilt from the standing feet, or with `root_from_feet=False` from the root's velocity."""
     plans = _RobotPlans(robot, model, Planner(planner_path, sampler=SamplerConfig(root_from_feet=root_from_feet)))
-    start = standing_state(robot, model)[None] if plans.retargeter is None else None
+    start = plans.standing()
     rng = np.random.default_rng(seed)
     refs = []
     for k, text in enumerate(caption_texts(clips, count, heldout=False)):

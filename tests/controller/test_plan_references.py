@@ -93,6 +93,15 @@ def test_the_op3s_training_plans_are_retargeted_and_reach_the_waypoint_scaled_to
     assert error_m < max(0.05, 1.5 * size_scale(op3) * np.linalg.norm(character.states[-1, :2] - goal))
 
 
+def test_the_op3s_training_plans_start_from_its_standing_pose(op3_model):
+    from insactor.sim.standing import standing_qpos
+
+    op3, model = op3_model
+    hinges = model_index(model, op3).layout.hinge_qpos
+    for ref in training_plans(op3, model, ["humanoid3d_walk", "walker_turn_left0"], 4, seed=0):
+        assert np.abs(ref.qpos[0, hinges] - standing_qpos(op3)[hinges]).max() < 0.15
+
+
 def test_the_op3s_errands_start_within_0_1_rad_of_its_standing_pose(op3_model):
     from insactor.sim.standing import standing_qpos
 
