@@ -79,7 +79,6 @@ class PlanService:
         planner_layout = getattr(planner, "layout", None)
         if robot.retarget is not None and planner_layout is not None and planner_layout != self.index.layout.state:
             from insactor.planners.retarget import Retargeter
-
             from insactor.sim.standing import standing_state
 
             self.retargeter = Retargeter(robot, self.model)

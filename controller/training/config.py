@@ -41,10 +41,10 @@ class SkillTrainConfig:
     lr: float = 3e-4
     noise_rad: float = 0.1
     standing_start_share: float = 0.0
-    """The share of collection episodes on a plan or an errand that start on its first frame, standing,
-    where the node's first plan starts, and every plan of a retargeted robot (the rest start on a frame drawn
-    uniformly; a world that falls is put back on the reference where it fell, so without such starts
-    a plan's first frames are the least visited)."""
+    """The share of collection episodes on a plan or an errand that start on its first frame,
+    standing, where the node's first plan starts (the rest start on a frame drawn uniformly; a world
+    that falls is put back on the reference where it fell, so without such starts a plan's first
+    frames are the least visited)."""
     reset_error_m: float = 0.4
     """A collection world whose bodies stray this far from the reference on average is reset (the
     character's metres; times `sim.standing.size_scale` for another robot)."""
