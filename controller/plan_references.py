@@ -67,7 +67,7 @@ class _RobotPlans:
         """The planner's character's standing state (1, its state dim): the history of a plan from standing."""
         if self.retargeter is None:
             return standing_state(self.robot, self.model)[None]
-        return standing_state(self.retargeter.character, self.retargeter.character_model)[None]
+        return self.retargeter.character_standing_state[None]
 
     def states(self, request: PlanRequest) -> np.ndarray:
         """The plan's states (T, robot state dim) at the robot's control rate (`request.history`:

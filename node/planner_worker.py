@@ -79,10 +79,8 @@ class PlanService:
         planner_layout = getattr(planner, "layout", None)
         if robot.retarget is not None and planner_layout is not None and planner_layout != self.index.layout.state:
             from insactor.planners.retarget import Retargeter
-            from insactor.sim.standing import standing_state
 
             self.retargeter = Retargeter(robot, self.model)
-            self.character_standing = standing_state(self.retargeter.character, self.retargeter.character_model)[None]
 
     def run(self, job: PlanJob) -> PlanResult:
         """History states, the plan, its parts; a planning UserError becomes `error`."""
@@ -95,7 +93,7 @@ class PlanService:
         else:
             root_xy, root_yaw = history[-1, :2], float(heading_angle(history[-1, 3:7]))
             waypoints = self.retargeter.plan_waypoints(job.waypoints_xy, root_xy, root_yaw)
-            standing = self.character_standing if job.reason is PlanReason.START else None
+            standing = self.retargeter.character_standing_state[None] if job.reason is PlanReason.START else None
             request = PlanRequest(job.text, waypoints, standing, seed=job.seed, ddim_steps=job.ddim_steps)
         try:
             plan = self.planner.plan(request)

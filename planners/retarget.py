@@ -294,7 +294,9 @@ class Retargeter:
         self.upper_rad = np.array([j.range_rad[1] for j in robot.joints])
         self.standing_qpos = standing_qpos(robot)
         self.standing = self._robot_poses(self.standing_qpos[None])
-        character_standing = world_poses(standing_state(self.character, self.character_model)[None], self.character_layout)
+        self.character_standing_state = standing_state(self.character, self.character_model)
+        """The character's standing state (its state dim): the history of a plan that starts standing."""
+        character_standing = world_poses(self.character_standing_state[None], self.character_layout)
         self.scale = size_scale(robot)
         self.key_points = tuple(self._key_point(i, k, character_standing) for i, k in enumerate(config.key_points))
         self._tasks = _Tasks.of(self.key_points, self.tree)

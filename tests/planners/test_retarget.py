@@ -51,7 +51,7 @@ def _variant(tmp_path: Path, old: str, new: str) -> Path:
 
 
 def _standing_character(retargeter: Retargeter, frames: int) -> np.ndarray:
-    return np.repeat(standing_state(retargeter.character, retargeter.character_model)[None], frames, axis=0)
+    return np.repeat(retargeter.character_standing_state[None], frames, axis=0)
 
 
 def test_the_humanoids_standing_pose_becomes_the_op3s_standing_pose(retargeter):
